@@ -1,0 +1,36 @@
+// Every hyper-parameter of DePAint (../shared/spec/algorithm.md). Defaults are
+// the paper's values, and the public reference code's where the paper gives none.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace depaint::algo {
+
+enum class Advantage { kReinforce, kGae };
+
+struct DepaintOptions {
+  int iterations = 2000;     // T (the loop t = 1..T after the initialisation)
+  int batch = 10;            // B trajectories per agent per iteration
+  int horizon = 20;          // H
+  double gamma = 0.99;
+  double eta1 = 3e-4;        // primal (policy) learning rate, ascent
+  double eta2 = 1e-3;        // dual learning rate, descent
+  double eta1_init = 3e-5;   // first-step primal learning rate (Algorithm 1 initialisation)
+  double critic_lr = 1e-3;   // Adam
+  int critic_epochs = 1;     // full-batch Adam steps per iteration for each critic
+  double beta = 0.2;         // momentum, primal and dual; 1 = no momentum (ablation)
+  Advantage advantage = Advantage::kReinforce;
+  double gae_lambda = 0.95;
+  double peak_penalty = 20.0;  // M in Chat = C - M * 1[K < k]
+  double omega_min = 0.2;      // importance-weight clip (applied in log space)
+  double omega_max = 5.0;
+  double primal_clip = 10.0;   // element-wise clip of the tracked primal step x (<= 0: off)
+  double dual_clip = 100.0;    // clip of the tracked dual step y (<= 0: off)
+  bool private_dual = false;   // lambda_i updated locally from vhat_i, never exchanged
+  double lambda_init = 0.0;
+  std::uint64_t seed = 0;
+  int threads = 0;             // worker threads over agents; 0 = all cores
+};
+
+}  // namespace depaint::algo

@@ -1,0 +1,49 @@
+// The seam between the algorithm and the network. DePAint needs exactly one
+// primitive: every agent i sends a vector to its neighbours and receives the
+// W-weighted mix  out_i = sum_{j in N_i + {i}} W_ij * msg_j.  The algorithm
+// never knows whether its peers are threads in this process or MPI ranks.
+//
+// Determinism: every implementation sums in ascending j (self included at its
+// index), in double, then rounds to float once. Identical inputs therefore
+// give identical bits in every backend.
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace depaint::comm {
+
+// Which of the algorithm's two message rounds this is (for audits and logs).
+enum class Round {
+  kTracking,    // (a) x_j + uhat_j - uhat_j^prev  [, y_j + vhat_j - vhat_j^prev]
+  kParameters,  // (b) theta_j + eta1 * x_j^(t+1)  [, lambda_j - eta2 * y_j^(t+1)]
+};
+const char* round_name(Round round);
+
+class Communicator {
+ public:
+  virtual ~Communicator() = default;
+
+  virtual int num_agents() const = 0;
+  // Agents whose state lives in this process (all of them in-process, one per MPI rank).
+  virtual const std::vector<int>& local_agents() const = 0;
+
+  // One neighbour exchange. msgs[k] / outs[k] belong to local_agents()[k];
+  // each points at `len` floats. outs may alias msgs only if the backend says so
+  // (none does: pass separate buffers).
+  virtual void mix(Round round, std::span<const float* const> msgs,
+                   std::span<float* const> outs, std::size_t len) = 0;
+
+  // Logging only (never used for learning): gather `len` doubles from every
+  // agent into `all` (num_agents x len, agent-major). Local entries in `local`
+  // follow local_agents(). Team metrics and the consensus error use it.
+  virtual void gather_for_logging(std::span<const double* const> local, std::size_t len,
+                                  double* all) = 0;
+
+  // Total floats this process has sent to other agents so far (payload only).
+  virtual std::size_t floats_sent() const = 0;
+};
+
+}  // namespace depaint::comm

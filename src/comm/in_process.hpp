@@ -1,0 +1,33 @@
+// All agents in one process: messages are read straight from the senders'
+// buffers. Counts what *would* cross the network, so bytes per iteration can
+// be compared with the MPI backend.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "comm/communicator.hpp"
+#include "graph/topology.hpp"
+
+namespace depaint::comm {
+
+class InProcessCommunicator final : public Communicator {
+ public:
+  InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd weights, int num_threads);
+
+  int num_agents() const override { return graph_.num_nodes; }
+  const std::vector<int>& local_agents() const override { return local_; }
+  void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
+           std::size_t len) override;
+  void gather_for_logging(std::span<const double* const> local, std::size_t len,
+                          double* all) override;
+  std::size_t floats_sent() const override { return floats_sent_; }
+
+ private:
+  graph::Graph graph_;
+  Eigen::MatrixXd weights_;
+  std::vector<int> local_;
+  int num_threads_;
+  std::size_t floats_sent_ = 0;
+};
+
+}  // namespace depaint::comm

@@ -1,0 +1,44 @@
+// The run configuration: one TOML file, every key known, typed and range-checked.
+// Unknown keys, wrong types and out-of-range values are errors that name the key.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "algo/depaint_options.hpp"
+#include "env/task.hpp"
+
+namespace depaint::io {
+
+struct RunConfig {
+  std::string algorithm = "depaint";   // "depaint" (later: "cmix")
+  std::string topology = "ring";       // ring | dense | bipartite | file:PATH | matrix:PATH
+  std::string backend = "in_process";  // in_process (later: mpi)
+  env::TaskConfig task;
+  algo::DepaintOptions depaint;
+  int eval_episodes = 100;             // episodes of the final evaluation in train
+};
+
+// Thrown for every bad configuration; what() names the key (or file) and the problem.
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Parse a TOML file (empty path: defaults only), then apply `overrides`
+// ("key=value", full dotted key or its documented short alias), then validate.
+RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides);
+// Same from TOML text (tests, policy files that embed their config).
+RunConfig parse_config(const std::string& toml_text, const std::string& source_name,
+                       const std::vector<std::string>& overrides);
+
+// The resolved configuration as TOML, every key present; parse_config(to_toml(c)) == c.
+std::string to_toml(const RunConfig& config);
+
+// One row per key: full key, short alias (or empty), type, default, meaning. For docs and --help.
+struct KeyDoc {
+  std::string key, alias, type, default_value, meaning;
+};
+std::vector<KeyDoc> config_reference();
+
+}  // namespace depaint::io

@@ -1,0 +1,24 @@
+// Learning curves of one or more result folders into one PNG via gnuplot.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace depaint::io {
+
+struct PlotOptions {
+  std::string title;
+  int width = 1500, height = 900;
+  int smooth = 1;  // moving-average window in iterations (1 = raw)
+};
+
+// Panels: objective_return, utility_return, constraint_violation,
+// peak_violation_rate, consensus_error, lambda_mean (+ predator_return,
+// prey_return when present), x = env_steps. Each argument is DIR or LABEL=DIR;
+// folders sharing a label (default label: "runs") form one curve: the mean
+// across them and a shaded band of +- one standard deviation. Throws naming
+// the folder on bad input (missing metrics.csv, missing column).
+void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png,
+               const PlotOptions& options);
+
+}  // namespace depaint::io

@@ -1,0 +1,25 @@
+// The saved policy ("policy.bin"): a text header line, a JSON line, then raw
+// little-endian float32 parameters. Documented in docs/formats.md.
+//
+//   DEPAINT-POLICY 1\n
+//   {"num_agents":n,"layer_sizes":[in,128,64,5],"params_per_member":P,
+//    "params_per_agent":n*P,"dtype":"float32","config":"<resolved TOML>"}\n
+//   n * n * P float32: agent 0's local copy theta_0 (members 0..n-1), then agent 1's, ...
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace depaint::io {
+
+struct PolicyFile {
+  int num_agents = 0;
+  std::vector<int> layer_sizes;         // one member's policy network
+  std::string config_toml;              // resolved config of the run that made it
+  std::vector<std::vector<float>> theta;  // theta[i] = agent i's local copy, n * P floats
+};
+
+void write_policy_file(const std::string& path, const PolicyFile& policy);  // atomic
+PolicyFile read_policy_file(const std::string& path);  // throws naming the file and the problem
+
+}  // namespace depaint::io

@@ -1,0 +1,19 @@
+# One GoogleTest program per file: tests/<room>_<what>_test.cpp links depaint_<room>.
+# (cli_* tests run the built `depaint` binary; its path arrives as DEPAINT_BIN.)
+include(GoogleTest)
+file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+foreach(src IN LISTS test_sources)
+  get_filename_component(name ${src} NAME_WE)
+  string(REGEX MATCH "^[a-z]+" room ${name})
+  add_executable(${name} ${src})
+  if(room STREQUAL "cli")
+    target_link_libraries(${name} PRIVATE depaint_io GTest::gtest_main)
+    add_dependencies(${name} depaint)
+  else()
+    target_link_libraries(${name} PRIVATE depaint_${room} GTest::gtest_main)
+  endif()
+  target_compile_definitions(${name} PRIVATE
+    DEPAINT_BIN="$<TARGET_FILE:depaint>"
+    DEPAINT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endforeach()
