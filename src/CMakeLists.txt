@@ -17,7 +17,7 @@ add_library(depaint_comm STATIC comm/in_process.cpp)
 target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_comm PUBLIC depaint_graph OpenMP::OpenMP_CXX)
 
-add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp)
+add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp)
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm OpenMP::OpenMP_CXX)
 

@@ -1,0 +1,557 @@
+// DePAint, top to bottom. Section names follow ../shared/spec/algorithm.md,
+// "One iteration t at agent i", steps 1-6; equation names are the paper's labels.
+#include "algo/depaint.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <map>
+
+#include "algo/advantages.hpp"
+#include "nn/categorical.hpp"
+
+namespace depaint::algo {
+
+using Eigen::Index;
+using Eigen::VectorXf;
+
+NonFiniteError::NonFiniteError(int agent_, int iteration_, const std::string& quantity_)
+    : std::runtime_error("non-finite " + quantity_ + " at agent " + std::to_string(agent_) +
+                         ", iteration " + std::to_string(iteration_) +
+                         " (the update was not applied; lower the learning rates or tighten "
+                         "the clipping)"),
+      agent(agent_), iteration(iteration_), quantity(quantity_) {}
+
+std::vector<int> policy_layer_sizes(int state_dim) { return {state_dim, 128, 64, env::kNumActions}; }
+
+namespace {
+
+std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64, 1}; }
+
+// Figures of one agent's batch that the team metrics combine (logging only).
+struct BatchFigures {
+  double objective = 0;      // mean over trajectories of sum_h R_i
+  double utility = 0;        // mean over trajectories of sum_h C_i (before the peak penalty)
+  double discounted_c = 0;   // Jhat_i^C with the peak penalty (eq. lagrange_grad_lambda_est)
+  double peak_violations = 0, alive_steps = 0;
+};
+
+// Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
+void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                       double peak_penalty, std::vector<double>& chat) {
+  const int n = batch.num_agents;
+  for (std::size_t k = 0; k < chat.size(); ++k) {
+    const std::size_t idx = k * n + agent;
+    const double c = constraint.has_average ? batch.utility[idx] : 0.0;
+    const bool peak_broken = batch.peak_margin[idx] < constraint.peak_threshold;
+    chat[k] = batch.alive[k] ? c - (peak_broken ? peak_penalty : 0.0) : 0.0;
+  }
+}
+
+BatchFigures batch_figures(const RolloutBuffer& batch, int agent,
+                           const env::AgentConstraint& constraint, double gamma,
+                           std::span<const double> chat) {
+  BatchFigures f;
+  const int n = batch.num_agents;
+  const BatchShape shape{batch.horizon, batch.batch};
+  double discount = 1.0;
+  for (int h = 0; h < batch.horizon; ++h) {
+    for (int b = 0; b < batch.batch; ++b) {
+      const std::size_t k = batch.index(h, b);
+      if (!batch.alive[k]) continue;
+      const std::size_t idx = k * n + agent;
+      f.objective += batch.reward[idx];
+      f.utility += constraint.has_average ? batch.utility[idx] : 0.0;
+      f.discounted_c += discount * chat[k];
+      f.alive_steps += 1;
+      if (batch.peak_margin[idx] < constraint.peak_threshold) f.peak_violations += 1;
+    }
+    discount *= gamma;
+  }
+  (void)shape;
+  f.objective /= batch.batch;
+  f.utility /= batch.batch;
+  f.discounted_c /= batch.batch;
+  return f;
+}
+
+bool all_finite(const VectorXf& v) { return v.allFinite(); }
+
+}  // namespace
+
+// Everything agent i owns. Only `theta`, `lambda`, `x`, `y` (and the momentum
+// estimates they are built from) ever shape a message; the rest never leaves.
+struct Depaint::Agent {
+  int id = 0;
+  std::unique_ptr<env::BatchedTask> task;  // agent i's own copy of the environment
+  env::AgentConstraint constraint;          // private thresholds c_i, k_i
+  std::mt19937_64 action_rng;
+
+  // Primal/dual state, each a single flat vector (consensus = vector ops).
+  VectorXf theta, theta_prev;   // local copy of the whole team's policy, n * P
+  VectorXf x, uhat, uhat_prev;  // tracking variable and momentum estimate
+  VectorXf u, ubar;             // raw estimates at theta^t and theta^(t-1)
+  double lambda = 0, lambda_prev = 0;
+  double y = 0, vhat = 0, vhat_prev = 0, v = 0, vbar = 0;
+
+  // Critics V^R_i, V^C_i (private), Adam each.
+  VectorXf critic_r, critic_c, critic_grad;
+  std::unique_ptr<nn::Adam<float>> adam_r, adam_c;
+  nn::MlpWorkspace<float> critic_ws;
+  Eigen::MatrixXf critic_out_grad;  // 1 x (H+1)B
+
+  // The batch and per-sample scratch (time-major, H*B).
+  RolloutBuffer batch;
+  RolloutScratch scratch;
+  std::vector<double> reward, chat, values, targets, adv_r, adv_c;
+  std::vector<double> logp_new, logp_old, log_omega, return_c;
+  std::vector<nn::MlpWorkspace<float>> ws_new, ws_old;  // per team member
+  std::vector<Eigen::MatrixXf> lp_new, lp_old;          // A x H*B log-probs per member
+  Eigen::MatrixXf logits_grad;                          // A x H*B
+  std::vector<float> weight;                            // per-sample policy-gradient weight
+  std::vector<int> member_actions;                      // H*B, one member's actions
+
+  // Messages of the two rounds and what came back.
+  VectorXf message, mixed;
+  BatchFigures figures;
+  std::exception_ptr error;
+};
+
+Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_config,
+                 comm::Communicator& comm)
+    : options_(options),
+      task_config_(task_config),
+      comm_(comm),
+      policy_net_({1, 1}),
+      critic_net_({1, 1}) {
+  num_agents_ = comm_.num_agents();
+  // A probe task gives the sizes; each agent then builds its own.
+  auto probe = env::make_task(task_config_, 1, options_.seed, 0);
+  if (probe->num_agents() != num_agents_)
+    throw std::invalid_argument("the communication graph has " + std::to_string(num_agents_) +
+                                " agents but the task has " + std::to_string(probe->num_agents()));
+  state_dim_ = probe->state_dim();
+  policy_net_ = nn::Mlp<float>(policy_layer_sizes(state_dim_));
+  critic_net_ = nn::Mlp<float>(critic_layer_sizes(state_dim_));
+  const Index p = policy_net_.num_params();
+  const Index d = p * num_agents_;
+  const int horizon = options_.horizon, batch = options_.batch;
+  const std::size_t samples = static_cast<std::size_t>(horizon) * batch;
+
+  // theta^0: the same for every agent, drawn from the run seed alone.
+  VectorXf theta0(d);
+  {
+    std::mt19937_64 rng(mix_seed(options_.seed, 0x7e7a0));
+    for (int j = 0; j < num_agents_; ++j) policy_net_.init(theta0.data() + j * p, rng);
+  }
+  const bool share_dual = !options_.private_dual;
+  const Index message_len = d + (share_dual ? 1 : 0);
+
+  for (int id : comm_.local_agents()) {
+    auto a = std::make_unique<Agent>();
+    a->id = id;
+    a->task = env::make_task(task_config_, batch, options_.seed, static_cast<std::uint64_t>(id));
+    a->constraint = a->task->constraint(id);
+    a->action_rng.seed(mix_seed(options_.seed, static_cast<std::uint64_t>(id), 0xac7));
+    a->theta = theta0;
+    a->theta_prev = theta0;
+    a->x = VectorXf::Zero(d);
+    a->uhat = VectorXf::Zero(d);
+    a->uhat_prev = VectorXf::Zero(d);
+    a->u = VectorXf::Zero(d);
+    a->ubar = VectorXf::Zero(d);
+    a->lambda = a->lambda_prev = options_.lambda_init;
+
+    std::mt19937_64 critic_rng(mix_seed(options_.seed, static_cast<std::uint64_t>(id), 0xc217));
+    a->critic_r.resize(critic_net_.num_params());
+    a->critic_c.resize(critic_net_.num_params());
+    critic_net_.init(a->critic_r.data(), critic_rng);
+    critic_net_.init(a->critic_c.data(), critic_rng);
+    a->critic_grad.resize(critic_net_.num_params());
+    nn::Adam<float>::Options adam;
+    adam.lr = options_.critic_lr;
+    a->adam_r = std::make_unique<nn::Adam<float>>(critic_net_.num_params(), adam);
+    a->adam_c = std::make_unique<nn::Adam<float>>(critic_net_.num_params(), adam);
+    critic_net_.prepare(a->critic_ws, (horizon + 1) * batch);
+    a->critic_out_grad.resize(1, (horizon + 1) * batch);
+
+    a->batch.resize(horizon, batch, num_agents_, state_dim_);
+    for (auto* vec : {&a->reward, &a->chat, &a->targets, &a->adv_r, &a->adv_c, &a->logp_new,
+                      &a->logp_old})
+      vec->assign(samples, 0.0);
+    a->values.assign(samples + batch, 0.0);
+    a->log_omega.assign(batch, 0.0);
+    a->return_c.assign(batch, 0.0);
+    a->ws_new.resize(num_agents_);
+    a->ws_old.resize(num_agents_);
+    for (int j = 0; j < num_agents_; ++j) {
+      policy_net_.prepare(a->ws_new[j], static_cast<Index>(samples));
+      policy_net_.prepare(a->ws_old[j], static_cast<Index>(samples));
+    }
+    a->lp_new.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
+    a->lp_old.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
+    a->logits_grad.resize(env::kNumActions, samples);
+    a->weight.assign(samples, 0.0f);
+    a->member_actions.assign(samples, 0);
+    a->message.resize(message_len);
+    a->mixed.resize(message_len);
+    agents_.push_back(std::move(a));
+  }
+  threads_ = options_.threads > 0 ? options_.threads : omp_get_max_threads();
+  threads_ = std::max(1, std::min<int>(threads_, static_cast<int>(agents_.size())));
+}
+
+Depaint::~Depaint() = default;
+
+std::span<const float> Depaint::theta(int local_index) const {
+  const auto& t = agents_.at(local_index)->theta;
+  return {t.data(), static_cast<std::size_t>(t.size())};
+}
+double Depaint::lambda(int local_index) const { return agents_.at(local_index)->lambda; }
+
+// Steps 1-4 at one agent: sample, fit critics, estimate u, v and their momentum
+// versions. `with_previous` adds the importance-weighted estimate at theta^(t-1).
+void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
+  const int n = num_agents_;
+  const Index p = policy_net_.num_params();
+  const int horizon = options_.horizon, num_traj = options_.batch;
+  const BatchShape shape{horizon, num_traj};
+  const std::size_t samples = static_cast<std::size_t>(horizon) * num_traj;
+  const Index cols = static_cast<Index>(samples);
+  const double gamma = options_.gamma;
+
+  // 1. Sample B trajectories, every member acting from this agent's own theta_i^t.
+  std::vector<const float*> members(n);
+  for (int j = 0; j < n; ++j) members[j] = a.theta.data() + j * p;
+  collect_batch(*a.task, policy_net_, members, a.action_rng, a.batch, a.scratch);
+  const RolloutBuffer& batch = a.batch;
+  for (std::size_t k = 0; k < samples; ++k) a.reward[k] = batch.reward[k * n + a.id];
+  penalised_utility(batch, a.id, a.constraint, options_.peak_penalty, a.chat);
+  a.figures = batch_figures(batch, a.id, a.constraint, gamma, a.chat);
+
+  // 2. Critics: TD(0) regression, full batch, Adam. Then their values for the advantages.
+  auto fit_and_evaluate = [&](VectorXf& params, nn::Adam<float>& adam, const std::vector<double>& x,
+                              std::vector<double>& advantages) {
+    const auto& states = batch.states;  // (H+1)B columns
+    auto read_values = [&]() {
+      critic_net_.forward(params.data(), states, a.critic_ws);
+      const auto out = critic_net_.output(a.critic_ws);
+      for (Index k = 0; k < out.cols(); ++k) a.values[k] = out(0, k);
+    };
+    for (int epoch = 0; epoch < options_.critic_epochs; ++epoch) {
+      read_values();
+      td0_targets(shape, gamma, x, a.values, batch.terminal, a.targets);
+      double alive = 0;
+      for (std::size_t k = 0; k < samples; ++k) alive += batch.alive[k];
+      a.critic_out_grad.setZero();
+      for (std::size_t k = 0; k < samples; ++k)
+        if (batch.alive[k])
+          a.critic_out_grad(0, k) = static_cast<float>(2.0 * (a.values[k] - a.targets[k]) / alive);
+      a.critic_grad.setZero();
+      critic_net_.backward(params.data(), states, a.critic_out_grad, a.critic_ws, a.critic_grad.data());
+      adam.step(params.data(), a.critic_grad.data());
+    }
+    read_values();
+    if (options_.advantage == Advantage::kGae)
+      gae_advantages(shape, gamma, options_.gae_lambda, x, a.values, batch.alive, batch.terminal,
+                     advantages);
+    else
+      reinforce_advantages(shape, gamma, x, a.values, batch.alive, advantages);
+  };
+  fit_and_evaluate(a.critic_r, *a.adam_r, a.reward, a.adv_r);
+  fit_and_evaluate(a.critic_c, *a.adam_c, a.chat, a.adv_c);
+
+  // 3. Gradient estimates at theta^t (eq. obj_grad_est, util_grad_est,
+  //    lagrange_grad_theta_est): u = (1/B) sum_b sum_h grad log pi(a_h|s_h) (A^R_h + lambda A^C_h).
+  const auto states = batch.states.leftCols(cols);
+  auto log_probs_of = [&](const VectorXf& theta, std::vector<nn::MlpWorkspace<float>>& ws,
+                          std::vector<Eigen::MatrixXf>& lp, std::vector<double>& joint) {
+    std::fill(joint.begin(), joint.end(), 0.0);
+    for (int j = 0; j < n; ++j) {
+      policy_net_.forward(theta.data() + j * p, states, ws[j]);
+      nn::log_softmax<float>(policy_net_.output(ws[j]), lp[j]);
+      for (std::size_t k = 0; k < samples; ++k)
+        joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
+    }
+  };
+  auto accumulate_gradient = [&](const VectorXf& theta, std::vector<nn::MlpWorkspace<float>>& ws,
+                                 std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
+    grad.setZero();
+    for (int j = 0; j < n; ++j) {
+      nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(),
+                                        a.logits_grad);
+      policy_net_.backward(theta.data() + j * p, states, a.logits_grad, ws[j], grad.data() + j * p);
+    }
+  };
+  log_probs_of(a.theta, a.ws_new, a.lp_new, a.logp_new);
+  for (std::size_t k = 0; k < samples; ++k)
+    a.weight[k] = batch.alive[k]
+                      ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj)
+                      : 0.0f;
+  accumulate_gradient(a.theta, a.ws_new, a.lp_new, a.u);
+  // v = Jhat^C - c (eq. lagrange_grad_lambda_est).
+  discounted_returns(shape, gamma, a.chat, batch.alive, a.return_c);
+  double mean_return_c = 0;
+  for (double r : a.return_c) mean_return_c += r;
+  mean_return_c /= num_traj;
+  const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
+  a.v = mean_return_c - threshold;
+
+  // 4. Momentum-based variance reduction (eq. momentum_obj_grad, momentum_util_grad).
+  if (!with_previous) {
+    // Initialisation (uhat^0 = u^0) or beta = 1 (no momentum): uhat = u exactly.
+    a.uhat = a.u;
+    a.vhat = a.v;
+  } else {
+    // The same estimator at theta^(t-1), lambda^(t-1), on the NEW trajectories,
+    // each weighted by omega(tau) = prod_h pi_{t-1}(a_h|s_h) / pi_t(a_h|s_h),
+    // kept in log space and clipped there.
+    log_probs_of(a.theta_prev, a.ws_old, a.lp_old, a.logp_old);
+    const double log_min = std::log(options_.omega_min), log_max = std::log(options_.omega_max);
+    for (int b = 0; b < num_traj; ++b) {
+      double log_w = 0;
+      for (int h = 0; h < horizon; ++h) {
+        const std::size_t k = batch.index(h, b);
+        if (batch.alive[k]) log_w += a.logp_old[k] - a.logp_new[k];
+      }
+      a.log_omega[b] = std::clamp(log_w, log_min, log_max);
+    }
+    double vbar_sum = 0;
+    for (int b = 0; b < num_traj; ++b) vbar_sum += std::exp(a.log_omega[b]) * a.return_c[b];
+    a.vbar = vbar_sum / num_traj - threshold;
+    for (std::size_t k = 0; k < samples; ++k) {
+      const double omega = std::exp(a.log_omega[k % num_traj]);
+      a.weight[k] = batch.alive[k] ? static_cast<float>(omega *
+                                                        (a.adv_r[k] + a.lambda_prev * a.adv_c[k]) /
+                                                        num_traj)
+                                   : 0.0f;
+    }
+    accumulate_gradient(a.theta_prev, a.ws_old, a.lp_old, a.ubar);
+    const float beta = static_cast<float>(options_.beta);
+    a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
+    a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
+  }
+  if (!all_finite(a.u)) throw NonFiniteError(a.id, iteration_, "policy gradient u");
+  if (!all_finite(a.uhat)) throw NonFiniteError(a.id, iteration_, "momentum estimate uhat");
+  if (!std::isfinite(a.vhat)) throw NonFiniteError(a.id, iteration_, "dual gradient vhat");
+}
+
+// Steps 5-6: the two neighbour exchanges, then the commit of the new state.
+void Depaint::exchange_and_update(double primal_lr) {
+  const Index d = agents_.front()->theta.size();
+  const bool share_dual = !options_.private_dual;
+  const std::size_t len = static_cast<std::size_t>(d + (share_dual ? 1 : 0));
+  std::vector<const float*> sends;
+  std::vector<float*> receives;
+  for (auto& a : agents_) {
+    sends.push_back(a->message.data());
+    receives.push_back(a->mixed.data());
+  }
+  auto clip = [](double value, double limit) {
+    return limit > 0 ? std::clamp(value, -limit, limit) : value;
+  };
+
+  // 5. Gradient tracking (eq. theta_tracking, lambda_tracking), round (a).
+  for (auto& a : agents_) {
+    a->message.head(d) = a->x + a->uhat - a->uhat_prev;
+    if (share_dual) a->message[d] = static_cast<float>(a->y + a->vhat - a->vhat_prev);
+  }
+  comm_.mix(comm::Round::kTracking, sends, receives, len);
+  std::vector<VectorXf> x_next;
+  std::vector<double> y_next;
+  for (auto& a : agents_) {
+    x_next.push_back(a->mixed.head(d));
+    y_next.push_back(share_dual ? static_cast<double>(a->mixed[d]) : 0.0);
+    if (!all_finite(x_next.back())) throw NonFiniteError(a->id, iteration_, "tracking variable x");
+  }
+
+  // 6. Parameter update (eq. theta_update, lambda_update), round (b):
+  //    theta ascends along the (clipped) tracked step; lambda descends and is projected.
+  const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
+  for (std::size_t k = 0; k < agents_.size(); ++k) {
+    Agent& a = *agents_[k];
+    if (limit_x > 0)
+      a.message.head(d) =
+          a.theta + static_cast<float>(primal_lr) *
+                        x_next[k].cwiseMax(static_cast<float>(-limit_x)).cwiseMin(static_cast<float>(limit_x));
+    else
+      a.message.head(d) = a.theta + static_cast<float>(primal_lr) * x_next[k];
+    if (share_dual) a.message[d] = static_cast<float>(a.lambda - options_.eta2 * clip(y_next[k], limit_y));
+  }
+  comm_.mix(comm::Round::kParameters, sends, receives, len);
+
+  // Check every agent before committing any, so a failure leaves all of them at theta^t.
+  for (auto& a : agents_)
+    if (!a->mixed.allFinite()) throw NonFiniteError(a->id, iteration_, "policy parameters theta");
+  for (std::size_t k = 0; k < agents_.size(); ++k) {
+    Agent& a = *agents_[k];
+    const double lambda_next =
+        share_dual ? std::max(0.0, static_cast<double>(a.mixed[d]))
+                   : std::max(0.0, a.lambda - options_.eta2 * clip(a.vhat, limit_y));  // private_dual
+    a.theta_prev.swap(a.theta);
+    a.theta = a.mixed.head(d);
+    a.lambda_prev = a.lambda;
+    a.lambda = lambda_next;
+    a.uhat_prev.swap(a.uhat);
+    a.vhat_prev = a.vhat;
+    a.x = x_next[k];
+    a.y = y_next[k];
+  }
+}
+
+IterationStats Depaint::gather_stats() {
+  // Logging only: team sums of private figures. Never fed back into learning.
+  constexpr std::size_t kFields = 6;
+  std::vector<std::vector<double>> local(agents_.size(), std::vector<double>(kFields));
+  std::vector<const double*> local_ptrs;
+  for (std::size_t k = 0; k < agents_.size(); ++k) {
+    const Agent& a = *agents_[k];
+    const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
+    local[k] = {a.figures.objective,       a.figures.utility,
+                std::max(0.0, threshold - a.figures.discounted_c),
+                a.figures.peak_violations, a.figures.alive_steps, a.lambda};
+    local_ptrs.push_back(local[k].data());
+  }
+  std::vector<double> all(static_cast<std::size_t>(num_agents_) * kFields);
+  comm_.gather_for_logging(local_ptrs, kFields, all.data());
+
+  IterationStats s;
+  s.iteration = iteration_;
+  std::map<std::string, double> by_type;
+  std::vector<std::string> type_order;
+  double peak = 0, steps = 0;
+  for (int i = 0; i < num_agents_; ++i) {
+    const double* f = all.data() + static_cast<std::size_t>(i) * kFields;
+    s.objective_return += f[0];
+    s.utility_return += f[1];
+    s.constraint_violation += f[2] / num_agents_;
+    peak += f[3];
+    steps += f[4];
+    s.lambda_mean += f[5] / num_agents_;
+    const std::string type = agents_.front()->task->agent_type(i);
+    if (!by_type.count(type)) type_order.push_back(type);
+    by_type[type] += f[0];
+  }
+  s.peak_violation_rate = steps > 0 ? peak / steps : 0.0;
+  env_steps_ += static_cast<long long>(steps);
+  s.env_steps = env_steps_;
+  if (type_order.size() > 1)
+    for (const auto& t : type_order) s.per_type.emplace_back(t + "_return", by_type[t]);
+
+  // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies.
+  const std::size_t d = static_cast<std::size_t>(agents_.front()->theta.size());
+  std::vector<std::vector<double>> mine(agents_.size(), std::vector<double>(d));
+  std::vector<const double*> mine_ptrs;
+  for (std::size_t k = 0; k < agents_.size(); ++k) {
+    for (std::size_t e = 0; e < d; ++e) mine[k][e] = agents_[k]->theta[static_cast<Index>(e)];
+    mine_ptrs.push_back(mine[k].data());
+  }
+  std::vector<double> thetas(static_cast<std::size_t>(num_agents_) * d);
+  comm_.gather_for_logging(mine_ptrs, d, thetas.data());
+  double total = 0;
+  for (int i = 0; i < num_agents_; ++i)
+    for (int j = i + 1; j < num_agents_; ++j) {
+      double sq = 0;
+      const double* ti = thetas.data() + i * d;
+      const double* tj = thetas.data() + j * d;
+      for (std::size_t e = 0; e < d; ++e) sq += (ti[e] - tj[e]) * (ti[e] - tj[e]);
+      total += 2.0 * std::sqrt(sq);
+    }
+  s.consensus_error = total / (static_cast<double>(num_agents_) * num_agents_);
+  return s;
+}
+
+namespace {
+// Run body(k) for every local agent on `threads` threads; rethrow the first error.
+template <typename Body>
+void for_each_agent(int count, int threads, Body body) {
+  std::vector<std::exception_ptr> errors(count);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int k = 0; k < count; ++k) {
+    try {
+      body(k);
+    } catch (...) {
+      errors[k] = std::current_exception();
+    }
+  }
+  for (auto& e : errors)
+    if (e) std::rethrow_exception(e);
+}
+}  // namespace
+
+IterationStats Depaint::initialise() {
+  if (iteration_ >= 0) throw std::logic_error("Depaint::initialise called twice");
+  iteration_ = 0;
+  // One batch at theta^0: uhat^0 = u^0, vhat^0 = v^0; x^0 = y^0 = 0 and uhat^(-1) = 0,
+  // so round (a) sends exactly uhat^0 and gives x^1 = sum_j W_ij uhat_j^0.
+  for_each_agent(static_cast<int>(agents_.size()), threads_,
+                 [&](int k) { sample_and_estimate(*agents_[k], false); });
+  exchange_and_update(options_.eta1_init);
+  return gather_stats();
+}
+
+IterationStats Depaint::iterate() {
+  if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
+  ++iteration_;
+  const bool momentum = options_.beta < 1.0;
+  for_each_agent(static_cast<int>(agents_.size()), threads_,
+                 [&](int k) { sample_and_estimate(*agents_[k], momentum); });
+  exchange_and_update(options_.eta1);
+  return gather_stats();
+}
+
+EvaluationResult evaluate_team(const env::TaskConfig& task_config, const DepaintOptions& options,
+                               std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed) {
+  if (episodes < 1) throw std::invalid_argument("episodes must be at least 1");
+  auto task = env::make_task(task_config, episodes, seed, 0x5eed);
+  const int n = task->num_agents();
+  if (static_cast<int>(thetas.size()) != n)
+    throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) +
+                                " agents but the task has " + std::to_string(n));
+  const nn::Mlp<float> net(policy_layer_sizes(task->state_dim()));
+  const Index p = net.num_params();
+  std::vector<const float*> members(n);
+  for (int j = 0; j < n; ++j) {
+    if (static_cast<Index>(thetas[j].size()) != p * n)
+      throw std::invalid_argument("agent " + std::to_string(j) + "'s policy copy has " +
+                                  std::to_string(thetas[j].size()) + " parameters, expected " +
+                                  std::to_string(p * n));
+    members[j] = thetas[j].data() + j * p;  // decentralized execution: own block of own copy
+  }
+  RolloutBuffer batch;
+  batch.resize(options.horizon, episodes, n, task->state_dim());
+  RolloutScratch scratch;
+  std::mt19937_64 rng(mix_seed(seed, 0xe7a1));
+  collect_batch(*task, net, members, rng, batch, scratch);
+
+  EvaluationResult r;
+  r.episodes = episodes;
+  std::vector<double> chat(static_cast<std::size_t>(options.horizon) * episodes);
+  std::map<std::string, double> by_type;
+  std::vector<std::string> type_order;
+  double peak = 0, steps = 0;
+  for (int i = 0; i < n; ++i) {
+    const auto constraint = task->constraint(i);
+    penalised_utility(batch, i, constraint, options.peak_penalty, chat);
+    const BatchFigures f = batch_figures(batch, i, constraint, options.gamma, chat);
+    const double threshold = constraint.has_average ? constraint.average_threshold : 0.0;
+    r.objective_return += f.objective;
+    r.utility_return += f.utility;
+    r.constraint_violation += std::max(0.0, threshold - f.discounted_c) / n;
+    peak += f.peak_violations;
+    steps += f.alive_steps;
+    const std::string type = task->agent_type(i);
+    if (!by_type.count(type)) type_order.push_back(type);
+    by_type[type] += f.objective;
+  }
+  r.peak_violation_rate = steps > 0 ? peak / steps : 0.0;
+  if (type_order.size() > 1)
+    for (const auto& t : type_order) r.per_type.emplace_back(t + "_return", by_type[t]);
+  return r;
+}
+
+}  // namespace depaint::algo

@@ -1,0 +1,73 @@
+// depaint: train, evaluate and plot decentralized safe multi-agent policies.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "cli/commands.hpp"
+#include "io/config.hpp"
+#include "io/plot.hpp"
+
+int main(int argc, char** argv) {
+  using namespace depaint;
+  CLI::App app{"DePAint: decentralized safe multi-agent RL with peak and average constraints"};
+  app.require_subcommand(1);
+
+  cli::TrainArgs train;
+  auto* train_cmd = app.add_subcommand("train", "train a team with DePAint");
+  train_cmd->add_option("--config", train.config_path, "TOML config (default: built-in paper defaults)")
+      ->check(CLI::ExistingFile);
+  train_cmd->add_option("--out", train.out_dir, "output folder")->capture_default_str();
+  train_cmd->add_option("--set", train.overrides, "override a config key: key=value (repeatable)");
+  train_cmd->add_flag("--quiet", train.quiet, "no progress bar");
+  train_cmd->add_flag("!--no-plot", train.plot, "do not write curves.png");
+
+  cli::EvalArgs eval;
+  auto* eval_cmd = app.add_subcommand("eval", "evaluate a saved policy");
+  eval_cmd->add_option("--policy", eval.policy_path, "policy.bin from a training run")->required();
+  eval_cmd->add_option("--episodes", eval.episodes, "episodes")->capture_default_str()->check(CLI::PositiveNumber);
+  eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes")->capture_default_str();
+  eval_cmd->add_flag("--json", eval.json, "print JSON");
+
+  std::vector<std::string> plot_dirs;
+  std::string plot_out = "curves.png";
+  io::PlotOptions plot_options;
+  auto* plot_cmd = app.add_subcommand("plot", "learning curves of one or more runs (DIR or LABEL=DIR) into a PNG");
+  plot_cmd->add_option("dirs", plot_dirs, "run folders")->required();
+  plot_cmd->add_option("--out", plot_out, "PNG to write")->capture_default_str();
+  plot_cmd->add_option("--title", plot_options.title, "figure title");
+  plot_cmd->add_option("--smooth", plot_options.smooth, "moving-average window (iterations)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+
+  auto* keys_cmd = app.add_subcommand("config-keys", "list every config key with its default");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : cli::kExitBadInput;
+  }
+  try {
+    if (*train_cmd) return cli::run_train(train);
+    if (*eval_cmd) return cli::run_eval(eval);
+    if (*plot_cmd) {
+      io::plot_runs(plot_dirs, plot_out, plot_options);
+      std::cout << plot_out << "\n";
+      return 0;
+    }
+    if (*keys_cmd) {
+      for (const auto& k : io::config_reference())
+        std::cout << k.key << (k.alias.empty() ? "" : " (" + k.alias + ")") << " : " << k.type
+                  << " = " << k.default_value << "  # " << k.meaning << "\n";
+      return 0;
+    }
+  } catch (const io::ConfigError& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return cli::kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return cli::kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return cli::kExitRuntime;
+  }
+  return 0;
+}

@@ -1,0 +1,191 @@
+// depaint train: resolve the config, build the graph and the agents, run
+// Algorithm 1, and leave config.toml, metrics.csv, policy.bin, summary.json and
+// curves.png in the output folder.
+#include <csignal>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "algo/depaint.hpp"
+#include "cli/commands.hpp"
+#include "cli/progress.hpp"
+#include "comm/in_process.hpp"
+#include "graph/mixing.hpp"
+#include "io/atomic_file.hpp"
+#include "io/config.hpp"
+#include "io/metrics.hpp"
+#include "io/plot.hpp"
+#include "io/policy_file.hpp"
+
+namespace depaint::cli {
+
+namespace {
+
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void on_interrupt(int) { g_interrupted = 1; }
+
+io::PolicyFile policy_of(const algo::Depaint& learner, const std::string& config_toml) {
+  io::PolicyFile file;
+  file.num_agents = learner.num_agents();
+  file.layer_sizes = learner.policy_net().sizes();
+  file.config_toml = config_toml;
+  for (std::size_t k = 0; k < learner.local_agents().size(); ++k) {
+    const auto theta = learner.theta(static_cast<int>(k));
+    file.theta.emplace_back(theta.begin(), theta.end());
+  }
+  return file;
+}
+
+io::MetricsRow row_of(const algo::IterationStats& s, double wall) {
+  io::MetricsRow row;
+  row.iteration = s.iteration;
+  row.env_steps = s.env_steps;
+  row.objective_return = s.objective_return;
+  row.utility_return = s.utility_return;
+  row.constraint_violation = s.constraint_violation;
+  row.peak_violation_rate = s.peak_violation_rate;
+  row.consensus_error = s.consensus_error;
+  row.lambda_mean = s.lambda_mean;
+  row.wall_seconds = wall;
+  row.extra = s.per_type;
+  return row;
+}
+
+nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
+  nlohmann::json j = {{"episodes", r.episodes},
+                      {"objective_return", r.objective_return},
+                      {"utility_return", r.utility_return},
+                      {"constraint_violation", r.constraint_violation},
+                      {"peak_violation_rate", r.peak_violation_rate}};
+  for (const auto& [name, value] : r.per_type) j[name] = value;
+  return j;
+}
+
+}  // namespace
+
+int run_train(const TrainArgs& args) {
+  const io::RunConfig config = io::load_config(args.config_path, args.overrides);
+  if (config.algorithm != "depaint")
+    throw io::ConfigError("algorithm: \"" + config.algorithm + "\" is not available in this build (only \"depaint\")");
+  if (config.backend != "in_process")
+    throw io::ConfigError("backend: \"" + config.backend + "\" is not available in this build (only \"in_process\")");
+  const std::string resolved = io::to_toml(config);
+  std::cout << "# resolved configuration\n" << resolved << std::flush;
+
+  io::ensure_writable_dir(args.out_dir);
+  const std::filesystem::path out(args.out_dir);
+  io::write_file_atomic((out / "config.toml").string(), resolved);
+
+  const int n = env::make_task(config.task, 1, 0, 0)->num_agents();
+  graph::Topology topology;
+  try {
+    topology = graph::make_topology(config.topology, n);
+  } catch (const std::exception& e) {
+    throw io::ConfigError(std::string("topology: ") + e.what());
+  }
+  comm::InProcessCommunicator comm(topology.graph, topology.weights, config.depaint.threads);
+  algo::Depaint learner(config.depaint, config.task, comm);
+
+  io::MetricsWriter metrics((out / "metrics.csv").string());
+  ProgressBar progress(config.depaint.iterations, !args.quiet);
+  const auto start = std::chrono::steady_clock::now();
+  auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  auto record = [&](const algo::IterationStats& s) {
+    metrics.append(row_of(s, wall()));
+    if (progress.update(s)) metrics.flush();  // what the screen reported is on disk
+  };
+  auto save_policy = [&] { io::write_policy_file((out / "policy.bin").string(), policy_of(learner, resolved)); };
+
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
+  int exit_code = 0;
+  try {
+    record(learner.initialise());
+    for (int t = 1; t <= config.depaint.iterations; ++t) {
+      if (g_interrupted) {
+        exit_code = kExitInterrupted;
+        break;
+      }
+      record(learner.iterate());
+    }
+  } catch (const algo::NonFiniteError& e) {
+    metrics.flush();
+    save_policy();  // the last good state: the failing update was not applied
+    progress.finish();
+    std::cerr << "error: " << e.what() << "\n  saved the last good policy and the metrics in "
+              << args.out_dir << "\n";
+    return kExitNonFinite;
+  }
+  metrics.flush();
+  save_policy();
+  progress.finish();
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  if (exit_code == kExitInterrupted) {
+    std::cerr << "interrupted after iteration " << learner.iterations_done() << "; metrics and policy saved in "
+              << args.out_dir << "\n";
+    return exit_code;
+  }
+
+  // Final decentralized evaluation: every agent acts from its own copy.
+  const auto policy = policy_of(learner, resolved);
+  const auto eval = algo::evaluate_team(config.task, config.depaint, policy.theta,
+                                        config.eval_episodes, config.depaint.seed + 1000003);
+  const auto& rows = metrics.rows();
+  auto mean_of = [&](auto field, std::size_t first, std::size_t last) {
+    double sum = 0;
+    for (std::size_t k = first; k < last; ++k) sum += field(rows[k]);
+    return last > first ? sum / static_cast<double>(last - first) : 0.0;
+  };
+  const std::size_t window = std::min<std::size_t>(100, rows.size());
+  nlohmann::json summary;
+  summary["iterations"] = learner.iterations_done();
+  summary["env_steps"] = rows.back().env_steps;
+  summary["wall_seconds"] = rows.back().wall_seconds;
+  for (const auto& [name, field] :
+       std::vector<std::pair<std::string, double (*)(const io::MetricsRow&)>>{
+           {"objective_return", [](const io::MetricsRow& r) { return r.objective_return; }},
+           {"utility_return", [](const io::MetricsRow& r) { return r.utility_return; }},
+           {"constraint_violation", [](const io::MetricsRow& r) { return r.constraint_violation; }},
+           {"peak_violation_rate", [](const io::MetricsRow& r) { return r.peak_violation_rate; }},
+           {"lambda_mean", [](const io::MetricsRow& r) { return r.lambda_mean; }}}) {
+    summary["first_window"][name] = mean_of(field, 0, window);
+    summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
+  }
+  summary["window_iterations"] = window;
+  summary["evaluation"] = evaluation_json(eval);
+  io::write_file_atomic((out / "summary.json").string(), summary.dump(2) + "\n");
+
+  std::cout << "# results (" << args.out_dir << ")\n"
+            << "iterations            " << learner.iterations_done() << "\n"
+            << "env_steps             " << rows.back().env_steps << "\n"
+            << "wall_seconds          " << rows.back().wall_seconds << "\n"
+            << "objective_return      first " << window << " it: " << summary["first_window"]["objective_return"].get<double>()
+            << "   last " << window << " it: " << summary["last_window"]["objective_return"].get<double>() << "\n"
+            << "constraint_violation  first: " << summary["first_window"]["constraint_violation"].get<double>()
+            << "   last: " << summary["last_window"]["constraint_violation"].get<double>() << "\n"
+            << "peak_violation_rate   first: " << summary["first_window"]["peak_violation_rate"].get<double>()
+            << "   last: " << summary["last_window"]["peak_violation_rate"].get<double>() << "\n"
+            << "evaluation (" << eval.episodes << " episodes, each agent acting from its own copy): objective "
+            << eval.objective_return << ", utility " << eval.utility_return << ", violation "
+            << eval.constraint_violation << ", peak rate " << eval.peak_violation_rate << "\n";
+  if (args.plot) {
+    const std::string png = (out / "curves.png").string();
+    try {
+      io::PlotOptions options;
+      options.title = "DePAint: " + config.task.name + ", " + std::to_string(n) + " agents, " + config.topology;
+      options.smooth = std::max(1, config.depaint.iterations / 100);
+      io::plot_runs({args.out_dir}, png, options);
+      std::cout << "plot                  " << png << "\n";
+    } catch (const std::exception& e) {
+      std::cerr << "warning: no plot: " << e.what() << "\n";
+      return kExitRuntime;
+    }
+  }
+  return 0;
+}
+
+}  // namespace depaint::cli

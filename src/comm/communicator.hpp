@@ -22,6 +22,16 @@ enum class Round {
 };
 const char* round_name(Round round);
 
+// The arithmetic of one agent's mix, shared by every backend so the bits agree:
+// out[k] = float( sum_t weights[t] * double(vectors[t][k]) ), summed in the
+// order given (callers pass ascending agent index, self at its own index),
+// starting from +0.0 in double, with a fused multiply-add when the target has
+// one (FP_FAST_FMA) and a separate multiply and add otherwise, so the result
+// does not depend on the optimiser's contraction choices. `out` must not alias
+// any vector.
+void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors,
+                  float* out, std::size_t len);
+
 class Communicator {
  public:
   virtual ~Communicator() = default;

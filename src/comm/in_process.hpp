@@ -26,6 +26,9 @@ class InProcessCommunicator final : public Communicator {
   graph::Graph graph_;
   Eigen::MatrixXd weights_;
   std::vector<int> local_;
+  // Per agent: the senders {i} + N_i in ascending order and their weights W_ij.
+  std::vector<std::vector<int>> sources_;
+  std::vector<std::vector<double>> source_weights_;
   int num_threads_;
   std::size_t floats_sent_ = 0;
 };

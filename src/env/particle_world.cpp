@@ -1,0 +1,148 @@
+// Particle-world (MPE) physics on structure-of-arrays state. See
+// ../shared/spec/environments.md; the evaluation order follows MPE's
+// core.py so that results stay close to the reference code.
+#include "env/particle_world.hpp"
+
+#include <cmath>
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+
+#include "env/task.hpp"
+
+namespace depaint::env {
+
+namespace {
+
+// Unit force direction per discrete action: 0:-x 1:+x 2:-y 3:+y 4:none.
+constexpr double kActionDir[kNumActions][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {0, 0}};
+
+void check_model_sizes(const WorldModel& m) {
+  const auto e = static_cast<std::size_t>(m.num_entities);
+  auto bad = [](const char* what) {
+    throw std::invalid_argument(std::string("WorldModel: ") + what);
+  };
+  if (m.num_entities < 0 || m.num_agents < 0 || m.num_agents > m.num_entities)
+    bad("need 0 <= num_agents <= num_entities");
+  if (m.size.size() != e) bad("size must have num_entities entries");
+  if (m.mass.size() != e) bad("mass must have num_entities entries");
+  if (m.max_speed.size() != e) bad("max_speed must have num_entities entries");
+  if (m.movable.size() != e) bad("movable must have num_entities entries");
+  if (m.collide.size() != e) bad("collide must have num_entities entries");
+  if (!m.sensitivity.empty() && m.sensitivity.size() != static_cast<std::size_t>(m.num_agents))
+    bad("sensitivity must be empty or have num_agents entries");
+  for (double mass : m.mass)
+    if (!(mass > 0)) bad("mass must be > 0");
+}
+
+// Contact forces (from the positions before the step, which are still in
+// `pos`) added to `force`, then integration. `force` of copy b already holds
+// the agents' own forces; every other entity's entry is zero.
+void contacts_and_integrate(const WorldModel& m, WorldData& d, int b) {
+  const int ne = m.num_entities;
+  const PhysicsConstants& c = m.constants;
+  const std::size_t base = static_cast<std::size_t>(b) * ne * 2;
+  const double* p = d.pos.data() + base;
+  double* v = d.vel.data() + base;
+  double* f = d.force.data() + base;
+
+  for (int a = 0; a < ne; ++a) {
+    if (!m.collide[a]) continue;
+    for (int o = a + 1; o < ne; ++o) {
+      if (!m.collide[o]) continue;
+      const double dx = p[2 * a] - p[2 * o];
+      const double dy = p[2 * a + 1] - p[2 * o + 1];
+      const double dist = std::sqrt(dx * dx + dy * dy);
+      // Coincident centres: the direction is undefined, so no force rather than NaN.
+      if (dist == 0.0) continue;
+      const double pen = contact_penetration(dist, m.size[a] + m.size[o], c.contact_margin);
+      if (pen == 0.0) continue;  // far apart: exp underflowed, the force is exactly zero
+      const double scale = c.contact_force * pen / dist;
+      const double fx = scale * dx, fy = scale * dy;
+      if (m.movable[a]) { f[2 * a] += fx; f[2 * a + 1] += fy; }
+      if (m.movable[o]) { f[2 * o] -= fx; f[2 * o + 1] -= fy; }
+    }
+  }
+
+  const double keep = 1.0 - c.damping;
+  for (int e = 0; e < ne; ++e) {
+    if (!m.movable[e]) continue;
+    double vx = v[2 * e] * keep + (f[2 * e] / m.mass[e]) * c.dt;
+    double vy = v[2 * e + 1] * keep + (f[2 * e + 1] / m.mass[e]) * c.dt;
+    const double vmax = m.max_speed[e];
+    if (vmax > 0) {
+      const double speed = std::sqrt(vx * vx + vy * vy);
+      if (speed > vmax) { vx = vx / speed * vmax; vy = vy / speed * vmax; }
+    }
+    v[2 * e] = vx;
+    v[2 * e + 1] = vy;
+    d.pos[base + 2 * e] += vx * c.dt;
+    d.pos[base + 2 * e + 1] += vy * c.dt;
+  }
+}
+
+void clear_forces(WorldData& d, std::size_t base, int ne) {
+  for (int k = 0; k < 2 * ne; ++k) d.force[base + k] = 0.0;
+}
+
+}  // namespace
+
+void WorldData::resize(const WorldModel& model, int envs) {
+  check_model_sizes(model);
+  if (envs < 0) throw std::invalid_argument("WorldData: num_envs must be >= 0");
+  num_envs = envs;
+  const std::size_t len = static_cast<std::size_t>(envs) * model.num_entities * 2;
+  pos.assign(len, 0.0);
+  vel.assign(len, 0.0);
+  force.assign(len, 0.0);
+}
+
+double contact_penetration(double dist, double dist_min, double margin) {
+  const double x = -(dist - dist_min) / margin;
+  // softplus(x) = log(1 + e^x): for x > 0 write it as x + log1p(e^-x) so e^x never overflows.
+  if (x > 0) return margin * (x + std::log1p(std::exp(-x)));
+  // e^x underflows to exactly 0 below about -745; skip the libm calls (same result).
+  if (x < -750.0) return 0.0;
+  return margin * std::log1p(std::exp(x));
+}
+
+void step_world(const WorldModel& m, WorldData& d, const int* actions) {
+  const int ne = m.num_entities, na = m.num_agents;
+  // Validate first so that a bad action leaves every copy untouched.
+  const std::size_t total = static_cast<std::size_t>(d.num_envs) * na;
+  for (std::size_t k = 0; k < total; ++k)
+    if (actions[k] < 0 || actions[k] >= kNumActions)
+      throw std::out_of_range("step_world: action " + std::to_string(actions[k]) +
+                              " outside [0, " + std::to_string(kNumActions) + ")");
+  for (int b = 0; b < d.num_envs; ++b) {
+    const std::size_t base = static_cast<std::size_t>(b) * ne * 2;
+    clear_forces(d, base, ne);
+    for (int i = 0; i < na; ++i) {
+      if (!m.movable[i]) continue;
+      const double s = (m.sensitivity.empty() || m.sensitivity[i] <= 0)
+                           ? m.constants.default_sensitivity
+                           : m.sensitivity[i];
+      const int a = actions[static_cast<std::size_t>(b) * na + i];
+      d.force[base + 2 * i] = kActionDir[a][0] * s;
+      d.force[base + 2 * i + 1] = kActionDir[a][1] * s;
+    }
+    contacts_and_integrate(m, d, b);
+  }
+}
+
+void step_world_forces(const WorldModel& m, WorldData& d, const double* agent_forces) {
+  const int ne = m.num_entities, na = m.num_agents;
+  for (int b = 0; b < d.num_envs; ++b) {
+    const std::size_t base = static_cast<std::size_t>(b) * ne * 2;
+    clear_forces(d, base, ne);
+    const double* af = agent_forces + static_cast<std::size_t>(b) * na * 2;
+    for (int i = 0; i < na; ++i) {
+      if (!m.movable[i]) continue;
+      d.force[base + 2 * i] = af[2 * i];
+      d.force[base + 2 * i + 1] = af[2 * i + 1];
+    }
+    contacts_and_integrate(m, d, b);
+  }
+}
+
+}  // namespace depaint::env

@@ -1,0 +1,484 @@
+#include "io/config.hpp"
+
+#include <algorithm>
+#include <cerrno>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <optional>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+#include "io/metrics.hpp"  // format_double: one canonical spelling of a double
+
+namespace depaint::io {
+
+namespace {
+
+enum class Kind { kInt, kSeed, kFloat, kBool, kString };
+
+// A numeric interval; infinite ends are open by construction.
+struct Range {
+  double lo = -HUGE_VAL, hi = HUGE_VAL;
+  bool lo_open = true, hi_open = true;
+  bool contains(double v) const {
+    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+  bool unbounded() const { return std::isinf(lo) && std::isinf(hi); }
+  std::string text() const {
+    auto num = [](double v) { return std::isinf(v) ? std::string(v > 0 ? "inf" : "-inf") : format_double(v); };
+    return std::string(lo_open ? "(" : "[") + num(lo) + ", " + num(hi) + (hi_open ? ")" : "]");
+  }
+};
+Range at_least(double lo) { return {lo, HUGE_VAL, false, true}; }
+Range above(double lo) { return {lo, HUGE_VAL, true, true}; }
+Range closed(double lo, double hi) { return {lo, hi, false, false}; }
+Range half_open_above(double lo, double hi) { return {lo, hi, true, false}; }  // (lo, hi]
+const Range kAny{};
+
+// One configuration key. Accessors return a reference into a RunConfig, so the
+// table below is the single place that maps file keys to struct fields.
+struct Spec {
+  std::string key;    // full dotted key, its canonical place in the file
+  std::string alias;  // last component, accepted by --set ("" when the key is already top level)
+  Kind kind;
+  std::string meaning;
+  Range range = kAny;
+  std::vector<std::string> choices;  // for strings; empty: any (see check_string)
+  int* (*int_ref)(RunConfig&) = nullptr;
+  std::uint64_t* (*seed_ref)(RunConfig&) = nullptr;
+  double* (*float_ref)(RunConfig&) = nullptr;
+  bool* (*bool_ref)(RunConfig&) = nullptr;
+  // Strings go through get/set so an enum (advantage) can look like one.
+  std::string (*get_string)(const RunConfig&) = nullptr;
+  void (*set_string)(RunConfig&, const std::string&) = nullptr;
+};
+
+Spec int_key(std::string key, Range r, int* (*ref)(RunConfig&), std::string meaning) {
+  Spec s{std::move(key), "", Kind::kInt, std::move(meaning), r};
+  s.int_ref = ref;
+  return s;
+}
+Spec float_key(std::string key, Range r, double* (*ref)(RunConfig&), std::string meaning) {
+  Spec s{std::move(key), "", Kind::kFloat, std::move(meaning), r};
+  s.float_ref = ref;
+  return s;
+}
+Spec bool_key(std::string key, bool* (*ref)(RunConfig&), std::string meaning) {
+  Spec s{std::move(key), "", Kind::kBool, std::move(meaning)};
+  s.bool_ref = ref;
+  return s;
+}
+Spec string_key(std::string key, std::vector<std::string> choices, std::string (*get)(const RunConfig&),
+                void (*set)(RunConfig&, const std::string&), std::string meaning) {
+  Spec s{std::move(key), "", Kind::kString, std::move(meaning)};
+  s.choices = std::move(choices);
+  s.get_string = get;
+  s.set_string = set;
+  return s;
+}
+
+std::vector<Spec> build_specs() {
+  std::vector<Spec> v;
+  // Top level.
+  v.push_back(string_key(
+      "algorithm", {"depaint"}, [](const RunConfig& c) { return c.algorithm; },
+      [](RunConfig& c, const std::string& s) { c.algorithm = s; }, "learning algorithm"));
+  v.push_back(string_key(
+      "topology", {}, [](const RunConfig& c) { return c.topology; },
+      [](RunConfig& c, const std::string& s) { c.topology = s; },
+      "communication graph: ring | dense | bipartite | file:PATH (edge list) | matrix:PATH (mixing matrix)"));
+  v.push_back(string_key(
+      "backend", {"in_process"}, [](const RunConfig& c) { return c.backend; },
+      [](RunConfig& c, const std::string& s) { c.backend = s; }, "communication backend"));
+  {
+    Spec s{"seed", "", Kind::kSeed, "master random seed (initial policy and every environment stream)",
+           at_least(0)};
+    s.seed_ref = [](RunConfig& c) { return &c.depaint.seed; };
+    v.push_back(s);
+  }
+  v.push_back(int_key("iterations", at_least(1), [](RunConfig& c) { return &c.depaint.iterations; },
+                      "T: training iterations after the initialisation step"));
+  v.push_back(int_key("threads", at_least(0), [](RunConfig& c) { return &c.depaint.threads; },
+                      "worker threads over agents (0: all cores); results do not depend on it"));
+  v.push_back(int_key("eval_episodes", at_least(1), [](RunConfig& c) { return &c.eval_episodes; },
+                      "episodes of the final evaluation"));
+  // [env]
+  v.push_back(string_key(
+      "env.name", {"cooperative_navigation", "predator_prey"}, [](const RunConfig& c) { return c.task.name; },
+      [](RunConfig& c, const std::string& s) { c.task.name = s; }, "task"));
+  v.push_back(int_key("env.agents", at_least(2), [](RunConfig& c) { return &c.task.num_agents; },
+                      "n: agents (and landmarks) of cooperative navigation"));
+  v.push_back(int_key("env.predators", at_least(1), [](RunConfig& c) { return &c.task.predators; },
+                      "predators (predator_prey)"));
+  v.push_back(int_key("env.prey", at_least(0), [](RunConfig& c) { return &c.task.prey; },
+                      "prey (predator_prey)"));
+  v.push_back(bool_key("env.scripted_prey", [](RunConfig& c) { return &c.task.scripted_prey; },
+                       "predator_prey: prey flee the nearest predator and are not learners"));
+  v.push_back(float_key("env.box", above(0), [](RunConfig& c) { return &c.task.box; },
+                        "b: half-width of the bounding box [-b, b]^2 of the peak constraint"));
+  v.push_back(float_key("env.average_threshold", kAny, [](RunConfig& c) { return &c.task.average_threshold; },
+                        "c_i: average-constraint threshold, J_i^C >= c_i"));
+  v.push_back(float_key("env.peak_threshold", kAny, [](RunConfig& c) { return &c.task.peak_threshold; },
+                        "k_i: peak-constraint threshold, K_i >= k_i"));
+  // [depaint]
+  v.push_back(int_key("depaint.batch", at_least(1), [](RunConfig& c) { return &c.depaint.batch; },
+                      "B: trajectories per agent per iteration"));
+  v.push_back(int_key("depaint.horizon", at_least(1), [](RunConfig& c) { return &c.depaint.horizon; },
+                      "H: steps per trajectory"));
+  v.push_back(float_key("depaint.gamma", half_open_above(0, 1), [](RunConfig& c) { return &c.depaint.gamma; },
+                        "discount factor"));
+  v.push_back(float_key("depaint.eta1", at_least(0), [](RunConfig& c) { return &c.depaint.eta1; },
+                        "primal (policy) learning rate"));
+  v.push_back(float_key("depaint.eta2", at_least(0), [](RunConfig& c) { return &c.depaint.eta2; },
+                        "dual learning rate"));
+  v.push_back(float_key("depaint.eta1_init", at_least(0), [](RunConfig& c) { return &c.depaint.eta1_init; },
+                        "primal learning rate of the initialisation step"));
+  v.push_back(float_key("depaint.critic_lr", at_least(0), [](RunConfig& c) { return &c.depaint.critic_lr; },
+                        "critic learning rate (Adam)"));
+  v.push_back(int_key("depaint.critic_epochs", at_least(1), [](RunConfig& c) { return &c.depaint.critic_epochs; },
+                      "full-batch Adam steps per iteration for each critic"));
+  v.push_back(float_key("depaint.beta", half_open_above(0, 1), [](RunConfig& c) { return &c.depaint.beta; },
+                        "momentum of the primal and dual estimators (1: no momentum)"));
+  v.push_back(string_key(
+      "depaint.advantage", {"reinforce", "gae"},
+      [](const RunConfig& c) { return std::string(c.depaint.advantage == algo::Advantage::kGae ? "gae" : "reinforce"); },
+      [](RunConfig& c, const std::string& s) {
+        c.depaint.advantage = s == "gae" ? algo::Advantage::kGae : algo::Advantage::kReinforce;
+      },
+      "advantage estimator"));
+  v.push_back(float_key("depaint.gae_lambda", closed(0, 1), [](RunConfig& c) { return &c.depaint.gae_lambda; },
+                        "GAE lambda (advantage = gae)"));
+  v.push_back(float_key("depaint.peak_penalty", at_least(0), [](RunConfig& c) { return &c.depaint.peak_penalty; },
+                        "M: penalty in Chat = C - M * 1[K < k]"));
+  v.push_back(float_key("depaint.omega_min", above(0), [](RunConfig& c) { return &c.depaint.omega_min; },
+                        "lower clip of the importance weight"));
+  v.push_back(float_key("depaint.omega_max", above(0), [](RunConfig& c) { return &c.depaint.omega_max; },
+                        "upper clip of the importance weight (>= omega_min)"));
+  v.push_back(float_key("depaint.primal_clip", kAny, [](RunConfig& c) { return &c.depaint.primal_clip; },
+                        "element-wise clip of the tracked primal step (<= 0: off)"));
+  v.push_back(float_key("depaint.dual_clip", kAny, [](RunConfig& c) { return &c.depaint.dual_clip; },
+                        "clip of the tracked dual step (<= 0: off)"));
+  v.push_back(bool_key("depaint.private_dual", [](RunConfig& c) { return &c.depaint.private_dual; },
+                       "update lambda_i locally, never exchange it"));
+  v.push_back(float_key("depaint.lambda_init", at_least(0), [](RunConfig& c) { return &c.depaint.lambda_init; },
+                        "initial Lagrange multiplier"));
+
+  // Alias = last component, only when no other key shares it (checked, so a new key cannot break --set).
+  for (auto& s : v) {
+    const auto dot = s.key.rfind('.');
+    if (dot == std::string::npos) continue;
+    const std::string last = s.key.substr(dot + 1);
+    const bool unique = std::count_if(v.begin(), v.end(), [&](const Spec& o) {
+                          const auto d = o.key.rfind('.');
+                          return (d == std::string::npos ? o.key : o.key.substr(d + 1)) == last;
+                        }) == 1;
+    if (unique) s.alias = last;
+  }
+  return v;
+}
+
+const std::vector<Spec>& specs() {
+  static const std::vector<Spec> table = build_specs();
+  return table;
+}
+
+const Spec* find_spec(const std::string& name, bool allow_alias) {
+  for (const auto& s : specs())
+    if (s.key == name || (allow_alias && !s.alias.empty() && s.alias == name)) return &s;
+  return nullptr;
+}
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diag = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// " (did you mean depaint.beta?)" or "".
+std::string suggestion(const std::string& name) {
+  const auto dot = name.rfind('.');
+  const std::string last = dot == std::string::npos ? name : name.substr(dot + 1);
+  const Spec* best = nullptr;
+  std::size_t best_d = std::numeric_limits<std::size_t>::max();
+  for (const auto& s : specs()) {
+    // A right leaf in the wrong place (e.g. `beta` at top level of the file) is the likeliest slip.
+    if (s.alias == last || s.key == last) return " (did you mean " + s.key + "?)";
+    for (const std::string& cand : {s.key, s.alias}) {
+      if (cand.empty()) continue;
+      const std::size_t d = std::min(edit_distance(name, cand), edit_distance(last, cand));
+      if (d < best_d) best_d = d, best = &s;
+    }
+  }
+  const std::size_t limit = std::max<std::size_t>(2, last.size() / 3);
+  return best != nullptr && best_d <= limit ? " (did you mean " + best->key + "?)" : "";
+}
+
+std::string quote(const std::string& s) {
+  std::string out = "\"";
+  for (unsigned char ch : s) {
+    switch (ch) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      case '\r': out += "\\r"; break;
+      default:
+        if (ch < 0x20 || ch == 0x7f) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04X", ch);
+          out += buf;
+        } else {
+          out += static_cast<char>(ch);
+        }
+    }
+  }
+  return out + "\"";
+}
+
+// A TOML float literal that reads back to the same bits.
+std::string toml_float(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  std::string s = format_double(v);
+  if (s.find_first_of(".eE") == std::string::npos) s += ".0";  // "1" would read back as an integer
+  return s;
+}
+
+std::string describe(const toml::node& node) {
+  if (auto s = node.as_string()) return "string " + quote(s->get());
+  if (auto i = node.as_integer()) return "integer " + std::to_string(i->get());
+  if (auto f = node.as_floating_point()) return "float " + toml_float(f->get());
+  if (auto b = node.as_boolean()) return std::string("boolean ") + (b->get() ? "true" : "false");
+  if (node.is_table()) return "a table";
+  if (node.is_array()) return "an array";
+  return "a date/time";
+}
+
+std::string value_text(const Spec& s, const RunConfig& config) {
+  RunConfig c = config;  // accessors hand out mutable pointers; work on a copy
+  switch (s.kind) {
+    case Kind::kInt: return std::to_string(*s.int_ref(c));
+    case Kind::kSeed: return std::to_string(*s.seed_ref(c));
+    case Kind::kFloat: return toml_float(*s.float_ref(c));
+    case Kind::kBool: return *s.bool_ref(c) ? "true" : "false";
+    case Kind::kString: return quote(s.get_string(c));
+  }
+  return "";
+}
+
+std::string type_text(const Spec& s) {
+  switch (s.kind) {
+    case Kind::kInt:
+    case Kind::kSeed: return "integer " + s.range.text();
+    case Kind::kFloat: return s.range.unbounded() ? "float" : "float " + s.range.text();
+    case Kind::kBool: return "boolean";
+    case Kind::kString: {
+      if (s.choices.empty()) return "string";
+      std::string out = "string: ";
+      for (std::size_t i = 0; i < s.choices.size(); ++i) out += (i ? " | " : "") + s.choices[i];
+      return out;
+    }
+  }
+  return "";
+}
+
+// Empty when valid, else why not.
+std::string check_string(const Spec& s, const std::string& v) {
+  if (!s.choices.empty()) {
+    if (std::find(s.choices.begin(), s.choices.end(), v) != s.choices.end()) return "";
+    return "unknown value " + quote(v) + "; expected " + type_text(s).substr(8);
+  }
+  if (s.key == "topology") {
+    if (v == "ring" || v == "dense" || v == "bipartite") return "";
+    for (const char* prefix : {"file:", "matrix:"}) {
+      const std::size_t n = std::strlen(prefix);
+      if (v.compare(0, n, prefix) == 0) return v.size() > n ? "" : std::string(prefix) + " needs a path";
+    }
+    return "unknown topology " + quote(v) + "; expected ring, dense, bipartite, file:PATH or matrix:PATH";
+  }
+  return "";
+}
+
+// Assign `node` to key `s` of `c`, type- and range-checked. `where` prefixes messages.
+void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::string& where) {
+  auto fail = [&](const std::string& what) -> void { throw ConfigError(where + s.key + what); };
+  switch (s.kind) {
+    case Kind::kInt:
+    case Kind::kSeed: {
+      auto i = node.as_integer();
+      if (!i) return fail(": expected an integer, got " + describe(node));
+      const long long v = i->get();
+      if (!s.range.contains(static_cast<double>(v)))
+        return fail(" = " + std::to_string(v) + " is out of range " + s.range.text());
+      if (s.kind == Kind::kInt) {
+        if (v > INT_MAX) return fail(" = " + std::to_string(v) + " is too large (at most " + std::to_string(INT_MAX) + ")");
+        *s.int_ref(c) = static_cast<int>(v);
+      } else {
+        *s.seed_ref(c) = static_cast<std::uint64_t>(v);  // range guarantees v >= 0
+      }
+      return;
+    }
+    case Kind::kFloat: {
+      double v;
+      if (auto f = node.as_floating_point()) v = f->get();
+      else if (auto i = node.as_integer()) v = static_cast<double>(i->get());  // `beta = 1` means 1.0
+      else return fail(": expected a number, got " + describe(node));
+      if (!std::isfinite(v)) return fail(" = " + toml_float(v) + " is not finite");
+      if (!s.range.contains(v)) return fail(" = " + toml_float(v) + " is out of range " + s.range.text());
+      *s.float_ref(c) = v;
+      return;
+    }
+    case Kind::kBool: {
+      auto b = node.as_boolean();
+      if (!b) return fail(": expected a boolean (true or false), got " + describe(node));
+      *s.bool_ref(c) = b->get();
+      return;
+    }
+    case Kind::kString: {
+      auto str = node.as_string();
+      if (!str) return fail(": expected a string, got " + describe(node));
+      const std::string problem = check_string(s, str->get());
+      if (!problem.empty()) return fail(": " + problem);
+      s.set_string(c, str->get());
+      return;
+    }
+  }
+}
+
+std::string location(const std::string& source, const toml::node& node) {
+  const auto& r = node.source();
+  if (r.begin.line == 0) return source + ": ";
+  return source + ":" + std::to_string(r.begin.line) + ": ";
+}
+
+// Walk the parsed file; every leaf must be a known key in its canonical place.
+void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c) {
+  for (auto&& [k, node] : table) {
+    const std::string key = prefix + std::string(k.str());
+    if (const Spec* s = find_spec(key, false)) {
+      assign(*s, node, c, location(source, node));
+      continue;
+    }
+    const bool is_section = prefix.empty() && (key == "env" || key == "depaint");
+    if (is_section) {
+      auto sub = node.as_table();
+      if (!sub) throw ConfigError(location(source, node) + key + ": expected a table ([" + key + "]), got " + describe(node));
+      apply_table(*sub, key + ".", source, c);
+      continue;
+    }
+    throw ConfigError(location(source, node) + "unknown key " + key + suggestion(key));
+  }
+}
+
+void apply_override(const std::string& text, RunConfig& c) {
+  const auto eq = text.find('=');
+  auto trim = [](std::string s) {
+    const auto b = s.find_first_not_of(" \t");
+    const auto e = s.find_last_not_of(" \t");
+    return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+  };
+  if (eq == std::string::npos) throw ConfigError("--set " + text + ": expected key=value");
+  const std::string name = trim(text.substr(0, eq));
+  const std::string value = trim(text.substr(eq + 1));
+  if (name.empty()) throw ConfigError("--set " + text + ": expected key=value");
+  const Spec* s = find_spec(name, true);
+  if (s == nullptr) throw ConfigError("--set " + text + ": unknown key " + name + suggestion(name));
+
+  // Read the value as TOML (1, 0.5, true, "x"); anything that is not a single TOML
+  // value (e.g. dense, file:graph.txt) is taken as a bare string.
+  toml::table holder;
+  bool parsed = false;
+  if (!value.empty() && value.find('\n') == std::string::npos) {
+    try {
+      holder = toml::parse("v = " + value);
+      parsed = holder.size() == 1 && holder.contains("v") && !holder["v"].is_table();
+    } catch (const toml::parse_error&) {
+      parsed = false;
+    }
+  }
+  if (!parsed) {
+    holder = toml::table{};
+    holder.insert_or_assign("v", value);
+  }
+  assign(*s, *holder.get("v"), c, "--set " + text + ": ");
+}
+
+// Checks that involve more than one key; run once everything is applied.
+void validate(const RunConfig& c) {
+  if (c.depaint.omega_max < c.depaint.omega_min)
+    throw ConfigError("depaint.omega_max = " + toml_float(c.depaint.omega_max) + " must be >= depaint.omega_min = " +
+                      toml_float(c.depaint.omega_min));
+}
+
+}  // namespace
+
+RunConfig parse_config(const std::string& toml_text, const std::string& source_name,
+                       const std::vector<std::string>& overrides) {
+  RunConfig config;
+  toml::table table;
+  try {
+    table = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& e) {
+    const auto& b = e.source().begin;
+    throw ConfigError(source_name + ":" + std::to_string(b.line) + ":" + std::to_string(b.column) +
+                      ": TOML syntax error: " + std::string(e.description()));
+  }
+  apply_table(table, "", source_name, config);
+  for (const auto& o : overrides) apply_override(o, config);
+  validate(config);
+  return config;
+}
+
+RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides) {
+  if (path.empty()) return parse_config("", "(defaults)", overrides);
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) throw ConfigError("cannot read config file " + path + ": " + std::strerror(errno));
+  std::string text;
+  char buffer[8192];
+  std::size_t n;
+  while ((n = std::fread(buffer, 1, sizeof buffer, f)) > 0) text.append(buffer, n);
+  const bool bad = std::ferror(f) != 0;
+  const int err = errno;
+  std::fclose(f);
+  if (bad) throw ConfigError("cannot read config file " + path + ": " + std::strerror(err));
+  return parse_config(text, path, overrides);
+}
+
+std::string to_toml(const RunConfig& config) {
+  std::ostringstream out;
+  out << "# DePAint run configuration (every key; see docs/config.md)\n";
+  std::string section;
+  for (const auto& s : specs()) {
+    const auto dot = s.key.find('.');
+    const std::string sec = dot == std::string::npos ? "" : s.key.substr(0, dot);
+    const std::string leaf = dot == std::string::npos ? s.key : s.key.substr(dot + 1);
+    if (sec != section) {
+      out << "\n[" << sec << "]\n";
+      section = sec;
+    }
+    out << leaf << " = " << value_text(s, config) << "  # " << s.meaning << "\n";
+  }
+  return out.str();
+}
+
+std::vector<KeyDoc> config_reference() {
+  std::vector<KeyDoc> docs;
+  const RunConfig defaults;
+  for (const auto& s : specs()) docs.push_back({s.key, s.alias, type_text(s), value_text(s, defaults), s.meaning});
+  return docs;
+}
+
+}  // namespace depaint::io

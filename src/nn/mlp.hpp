@@ -28,7 +28,7 @@ template <typename T>
 struct MlpWorkspace {
   std::vector<Matrix<T>> act;    // act[l] = output of layer l (after ReLU for hidden layers; logits for the last)
   std::vector<Matrix<T>> delta;  // delta[l] = dLoss/d(pre-activation of layer l)
-  Matrix<T> input_grad;          // dLoss/dInput (in x N), filled only when requested
+  Matrix<T> input_grad;          // dLoss/dInput in its leading (in x cols) block, filled only when requested
   Eigen::Index capacity = 0;  // columns prepared
   Eigen::Index cols = 0;      // columns of the last forward call
 };
@@ -62,8 +62,13 @@ class Mlp {
   // activations for backward.
   void forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, MlpWorkspace<T>& ws) const;
   // Output of the last forward call: the leading (out x n) block of ws.act.back().
-  Eigen::Block<const Matrix<T>> output(const MlpWorkspace<T>& ws) const {
+  Eigen::Block<const Matrix<T>, Eigen::Dynamic, Eigen::Dynamic, true> output(const MlpWorkspace<T>& ws) const {
     return ws.act.back().leftCols(ws.cols);
+  }
+  // dLoss/dInput of the last backward(..., want_input_grad = true): the leading
+  // (in x n) block of ws.input_grad (the matrix itself has capacity columns).
+  Eigen::Block<const Matrix<T>, Eigen::Dynamic, Eigen::Dynamic, true> input_grad(const MlpWorkspace<T>& ws) const {
+    return ws.input_grad.leftCols(ws.cols);
   }
 
   // Backward pass for the last forward call: given dLoss/dOutput (out x ws.cols),
@@ -73,7 +78,8 @@ class Mlp {
                 const Eigen::Ref<const Matrix<T>>& output_grad, MlpWorkspace<T>& ws,
                 T* grad_flat, bool want_input_grad = false) const;
 
-  // Multiply-adds of one forward pass per sample (for GFLOP/s reports: 2x this is FLOPs).
+  // Multiply-adds of one forward pass per sample, weights only: sum of in*out
+  // (bias adds and ReLU not counted). For GFLOP/s reports: 2x this is FLOPs.
   double forward_macs_per_sample() const;
 
  private:

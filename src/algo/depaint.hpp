@@ -1,0 +1,100 @@
+// DePAint (Algorithm 1 of the paper, made precise by ../shared/spec/algorithm.md).
+//
+// This object runs the agents that live in this process (all of them with the
+// in-process communicator, one per MPI rank). Everything an agent owns stays in
+// its `Agent` record; the only data that leaves it goes through
+// `comm::Communicator::mix` in the two rounds of the spec.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "algo/depaint_options.hpp"
+#include "algo/rollout.hpp"
+#include "comm/communicator.hpp"
+#include "env/task.hpp"
+#include "nn/adam.hpp"
+#include "nn/mlp.hpp"
+
+namespace depaint::algo {
+
+// Team-level numbers of one iteration, measured on the batches sampled in it
+// (definitions: docs/formats.md). Logging only.
+struct IterationStats {
+  int iteration = 0;
+  long long env_steps = 0;  // cumulative, all agents' environments
+  double objective_return = 0, utility_return = 0, constraint_violation = 0;
+  double peak_violation_rate = 0, consensus_error = 0, lambda_mean = 0;
+  std::vector<std::pair<std::string, double>> per_type;  // "<type>_return" when a task has several types
+};
+
+// A non-finite value appeared; the update that produced it was not applied.
+struct NonFiniteError : std::runtime_error {
+  NonFiniteError(int agent, int iteration, const std::string& quantity);
+  int agent, iteration;
+  std::string quantity;
+};
+
+class Depaint {
+ public:
+  Depaint(const DepaintOptions& options, const env::TaskConfig& task_config,
+          comm::Communicator& comm);
+  ~Depaint();
+
+  // Algorithm 1, lines 1-5, plus the first parameter update (gives theta^1).
+  IterationStats initialise();
+  // One iteration t = 1, 2, ... of the main loop.
+  IterationStats iterate();
+  int iterations_done() const { return iteration_; }
+
+  int num_agents() const { return num_agents_; }
+  const nn::Mlp<float>& policy_net() const { return policy_net_; }
+  Eigen::Index params_per_member() const { return policy_net_.num_params(); }
+  // Local copy theta_i of the whole team's policy (n * params_per_member floats)
+  // for the k-th local agent, and its multiplier.
+  std::span<const float> theta(int local_index) const;
+  double lambda(int local_index) const;
+  const std::vector<int>& local_agents() const { return comm_.local_agents(); }
+
+ private:
+  struct Agent;
+  void sample_and_estimate(Agent& agent, bool with_previous);
+  void exchange_and_update(double primal_lr);
+  IterationStats gather_stats();
+
+  DepaintOptions options_;
+  env::TaskConfig task_config_;
+  comm::Communicator& comm_;
+  int num_agents_ = 0;
+  int state_dim_ = 0;
+  nn::Mlp<float> policy_net_;
+  nn::Mlp<float> critic_net_;
+  std::vector<std::unique_ptr<Agent>> agents_;  // local agents, in comm_.local_agents() order
+  int iteration_ = -1;
+  long long env_steps_ = 0;
+  int threads_ = 1;
+};
+
+// Decentralized execution of a saved team: member j acts from block j of
+// agent j's local copy. Returns the same figures as training reports.
+struct EvaluationResult {
+  int episodes = 0;
+  double objective_return = 0, utility_return = 0, constraint_violation = 0;
+  double peak_violation_rate = 0;
+  std::vector<std::pair<std::string, double>> per_type;
+};
+EvaluationResult evaluate_team(const env::TaskConfig& task_config, const DepaintOptions& options,
+                               std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed);
+
+// Layer sizes of one member's policy network for a task with this state size.
+std::vector<int> policy_layer_sizes(int state_dim);
+
+}  // namespace depaint::algo

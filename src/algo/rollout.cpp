@@ -1,0 +1,98 @@
+#include "algo/rollout.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nn/categorical.hpp"
+
+namespace depaint::algo {
+
+void RolloutBuffer::resize(int h, int b, int n, int state_dim) {
+  horizon = h;
+  batch = b;
+  num_agents = n;
+  const std::size_t steps = static_cast<std::size_t>(h) * b;
+  states.resize(state_dim, (h + 1) * b);
+  actions.assign(steps * n, 0);
+  reward.assign(steps * n, 0.0);
+  utility.assign(steps * n, 0.0);
+  peak_margin.assign(steps * n, 0.0);
+  alive.assign(steps, 0);
+  terminal.assign(steps, 0);
+  capture_count.assign(steps, 0.0);
+}
+
+std::uint64_t mix_seed(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
+  auto splitmix = [](std::uint64_t z) {
+    z += 0x9e3779b97f4a7c15ULL;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  return splitmix(splitmix(splitmix(a) ^ b) ^ c);
+}
+
+int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng) {
+  const double u = uniform01(rng);
+  double cumulative = 0.0;
+  const int num_actions = static_cast<int>(log_probs.rows());
+  for (int a = 0; a < num_actions - 1; ++a) {
+    cumulative += std::exp(static_cast<double>(log_probs(a, col)));
+    if (u < cumulative) return a;
+  }
+  return num_actions - 1;  // also absorbs rounding when the probabilities sum to just under 1
+}
+
+void collect_batch(env::BatchedTask& task, const nn::Mlp<float>& net,
+                   std::span<const float* const> member_params, std::mt19937_64& rng,
+                   RolloutBuffer& out, RolloutScratch& scratch) {
+  const int n = task.num_agents();
+  const int num_envs = task.num_envs();
+  const int horizon = out.horizon;
+  if (scratch.member_ws.size() != static_cast<std::size_t>(n)) {
+    scratch.member_ws.resize(n);
+    for (auto& ws : scratch.member_ws) net.prepare(ws, num_envs);
+    scratch.log_probs.resize(env::kNumActions, num_envs);
+    scratch.step_actions.assign(static_cast<std::size_t>(num_envs) * n, 0);
+    scratch.ended.assign(num_envs, 0);
+    scratch.step_out.resize(num_envs, n);
+  }
+  task.reset();
+  std::fill(scratch.ended.begin(), scratch.ended.end(), 0);
+  out.steps_taken = 0;
+
+  for (int h = 0; h < horizon; ++h) {
+    auto state_block = out.states.middleCols(static_cast<Eigen::Index>(h) * num_envs, num_envs);
+    task.observe(state_block);
+    // Actions: member by member (one batched forward each), then env copy by copy.
+    for (int j = 0; j < n; ++j) {
+      net.forward(member_params[j], state_block, scratch.member_ws[j]);
+      nn::log_softmax<float>(net.output(scratch.member_ws[j]), scratch.log_probs);
+      for (int b = 0; b < num_envs; ++b)
+        scratch.step_actions[static_cast<std::size_t>(b) * n + j] =
+            sample_action(scratch.log_probs, b, rng);
+    }
+    task.step(scratch.step_actions.data(), scratch.step_out);
+
+    for (int b = 0; b < num_envs; ++b) {
+      const std::size_t k = out.index(h, b);
+      const bool alive = !scratch.ended[b];
+      out.alive[k] = alive;
+      out.terminal[k] = alive && scratch.step_out.episode_done[b];
+      out.capture_count[k] = alive ? scratch.step_out.capture_count[b] : 0.0;
+      for (int i = 0; i < n; ++i) {
+        const std::size_t src = static_cast<std::size_t>(b) * n + i;
+        const std::size_t dst = k * n + i;
+        out.actions[dst] = scratch.step_actions[src];
+        out.reward[dst] = alive ? scratch.step_out.reward[src] : 0.0;
+        out.utility[dst] = alive ? scratch.step_out.utility[src] : 0.0;
+        out.peak_margin[dst] = scratch.step_out.peak_margin[src];
+      }
+      if (alive) ++out.steps_taken;
+      if (scratch.step_out.episode_done[b]) scratch.ended[b] = 1;
+    }
+  }
+  task.observe(out.states.middleCols(static_cast<Eigen::Index>(horizon) * num_envs, num_envs));
+}
+
+}  // namespace depaint::algo

@@ -1,0 +1,30 @@
+// The depaint subcommands. Each returns the process exit code.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace depaint::cli {
+
+struct TrainArgs {
+  std::string config_path;             // empty: defaults only
+  std::string out_dir = "runs/train";
+  std::vector<std::string> overrides;  // key=value
+  bool quiet = false;                  // no progress bar
+  bool plot = true;                    // write DIR/curves.png at the end
+};
+int run_train(const TrainArgs& args);
+
+struct EvalArgs {
+  std::string policy_path;
+  int episodes = 100;
+  std::uint64_t seed = 12345;
+  bool json = false;
+};
+int run_eval(const EvalArgs& args);
+
+// Exit codes: 0 ok, 1 runtime failure, 2 bad input (config, paths, files), 3 numerical failure, 130 interrupted.
+inline constexpr int kExitRuntime = 1, kExitBadInput = 2, kExitNonFinite = 3, kExitInterrupted = 130;
+
+}  // namespace depaint::cli

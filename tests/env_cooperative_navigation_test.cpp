@@ -1,0 +1,352 @@
+// Cooperative navigation: hand-built states, reset rules, determinism, robustness.
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "env/cooperative_navigation.hpp"
+#include "env/random.hpp"
+#include "env/task.hpp"
+
+using namespace depaint::env;
+
+namespace {
+
+TaskConfig config_with(int n) {
+  TaskConfig c;
+  c.num_agents = n;
+  return c;
+}
+
+// Fixed action sequence from a seeded generator (portable mapping: top bits mod 5).
+std::vector<int> random_actions(std::mt19937_64& rng, std::size_t count) {
+  std::vector<int> a(count);
+  for (auto& x : a) x = static_cast<int>((rng() >> 32) % kNumActions);
+  return a;
+}
+
+bool same_bits(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() &&
+         std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0;
+}
+
+}  // namespace
+
+TEST(EnvCoopNav, ShapesNamesAndConstraints) {
+  TaskConfig c = config_with(5);
+  c.average_threshold = 7.5;
+  c.peak_threshold = 0.1;
+  CooperativeNavigation task(c, 3, 1, 2);
+  EXPECT_EQ(task.name(), "cooperative_navigation");
+  EXPECT_EQ(task.num_agents(), 5);
+  EXPECT_EQ(task.num_envs(), 3);
+  EXPECT_EQ(task.state_dim(), 20);  // the paper's input size for n = 5
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_TRUE(task.constraint(i).has_average);
+    EXPECT_EQ(task.constraint(i).average_threshold, 7.5);
+    EXPECT_EQ(task.constraint(i).peak_threshold, 0.1);
+    EXPECT_EQ(task.agent_type(i), "agent");
+  }
+  EXPECT_EQ(task.world_model().num_entities, 10);
+  EXPECT_EQ(task.world_model().size[0], 0.15);
+  EXPECT_FALSE(task.world_model().collide[5]);  // landmarks do not collide
+  EXPECT_FALSE(task.world_model().movable[5]);
+}
+
+TEST(EnvCoopNav, LoneAgentHasNoAverageConstraint) {
+  CooperativeNavigation task(config_with(1), 1, 0, 0);
+  EXPECT_FALSE(task.constraint(0).has_average);
+  EXPECT_EQ(task.constraint(0).average_threshold, 0.0);
+  StepOutput out;
+  task.measure(out);
+  EXPECT_EQ(out.utility[0], 0.0);
+}
+
+TEST(EnvCoopNav, FactoryNamesAndErrors) {
+  auto task = make_task(config_with(3), 4, 9, 0);
+  EXPECT_EQ(task->name(), "cooperative_navigation");
+  EXPECT_EQ(task->state_dim(), 12);
+  TaskConfig pp;
+  pp.name = "predator_prey";
+  try {
+    make_task(pp, 1, 0, 0);
+    FAIL() << "predator_prey should not be available yet";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()), "env.name: predator_prey is not implemented yet");
+  }
+  TaskConfig bad;
+  bad.name = "simple_tag";
+  try {
+    make_task(bad, 1, 0, 0);
+    FAIL() << "unknown task accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("simple_tag"), std::string::npos);
+  }
+  EXPECT_THROW(make_task(config_with(0), 1, 0, 0), std::invalid_argument);
+  EXPECT_THROW(make_task(config_with(3), 0, 0, 0), std::invalid_argument);
+}
+
+TEST(EnvCoopNav, ObservationLayout) {
+  CooperativeNavigation task(config_with(2), 2, 0, 0);
+  task.set_agent(1, 0, 0.5, -0.25);
+  task.set_landmark(1, 0, -0.5, 0.75);
+  task.set_agent(1, 1, 0.125, 0.0);
+  task.set_landmark(1, 1, 0.125, 1.0);
+  Eigen::MatrixXf s(8, 2);
+  task.observe(s);
+  const float expect[8] = {0.5f, -0.25f, -1.0f, 1.0f, 0.125f, 0.0f, 0.0f, 1.0f};
+  for (int r = 0; r < 8; ++r) EXPECT_EQ(s(r, 1), expect[r]) << "row " << r;
+  // Column 0 is copy 0's own state: [p_0, l_0 - p_0, ...].
+  const auto p0 = task.agent_position(0, 0);
+  const auto l0 = task.landmark_position(0, 0);
+  EXPECT_EQ(s(0, 0), static_cast<float>(p0[0]));
+  EXPECT_EQ(s(3, 0), static_cast<float>(l0[1] - p0[1]));
+  Eigen::MatrixXf wrong(7, 2);
+  EXPECT_THROW(task.observe(wrong), std::invalid_argument);
+  // A block of a larger matrix (how rollouts call it).
+  Eigen::MatrixXf big = Eigen::MatrixXf::Zero(8, 6);
+  task.observe(big.middleCols(2, 2));
+  EXPECT_EQ(big(0, 3), 0.5f);
+  EXPECT_EQ(big(0, 5), 0.0f);
+}
+
+TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {
+  CooperativeNavigation task(config_with(3), 1, 0, 0);
+  task.set_agent(0, 0, 0.0, 0.0);
+  task.set_agent(0, 1, 0.2, 0.0);   // collides with agent 0 (0.2 < 0.3)
+  task.set_agent(0, 2, 0.9, 0.5);
+  task.set_landmark(0, 0, 0.1, 0.0);   // 0.1 away: done
+  task.set_landmark(0, 1, 0.2, 0.5);   // 0.5 away
+  task.set_landmark(0, 2, 0.9, -0.5);  // 1.0 away
+  StepOutput out;
+  task.measure(out);
+  ASSERT_EQ(out.reward.size(), 3u);
+  // One collision, counted once for each of its two agents, never against oneself.
+  EXPECT_NEAR(out.reward[0], -0.1 - 1.0, 1e-12);
+  EXPECT_NEAR(out.reward[1], -0.5 - 1.0, 1e-12);
+  EXPECT_NEAR(out.reward[2], -1.0, 1e-12);
+  EXPECT_NEAR(out.utility[0], 0.2, 1e-12);
+  EXPECT_NEAR(out.utility[1], 0.2, 1e-12);
+  EXPECT_NEAR(out.utility[2], std::sqrt(0.7 * 0.7 + 0.5 * 0.5), 1e-12);  // closer to agent 1
+  EXPECT_NEAR(out.peak_margin[0], 1.0, 1e-12);
+  EXPECT_NEAR(out.peak_margin[1], 0.8, 1e-12);
+  EXPECT_NEAR(out.peak_margin[2], 0.1, 1e-12);
+  EXPECT_EQ(out.agent_done[0], 1);
+  EXPECT_EQ(out.agent_done[1], 0);
+  EXPECT_EQ(out.agent_done[2], 0);
+  EXPECT_EQ(out.episode_done[0], 0);
+  ASSERT_EQ(out.capture_count.size(), 1u);
+  EXPECT_EQ(out.capture_count[0], 0.0);
+
+  // Three agents piled together: each collides with the two others.
+  task.set_agent(0, 0, 0.0, 0.0);
+  task.set_agent(0, 1, 0.1, 0.0);
+  task.set_agent(0, 2, 0.0, 0.1);
+  task.set_landmark(0, 0, 0.0, 0.0);
+  task.set_landmark(0, 1, 0.1, 0.0);
+  task.set_landmark(0, 2, 0.0, 0.1);
+  task.measure(out);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(out.reward[i], -2.0, 1e-12) << "agent " << i;
+    EXPECT_EQ(out.agent_done[i], 1);
+  }
+  EXPECT_EQ(out.episode_done[0], 1);
+  EXPECT_NEAR(out.utility[0], 0.1, 1e-12);
+
+  // Outside the box: negative margin, from the larger coordinate.
+  task.set_agent(0, 2, -0.3, -1.25);
+  task.measure(out);
+  EXPECT_NEAR(out.peak_margin[2], -0.25, 1e-12);
+  EXPECT_EQ(out.agent_done[2], 0);
+  EXPECT_EQ(out.episode_done[0], 0);
+}
+
+TEST(EnvCoopNav, BoxComesFromConfig) {
+  TaskConfig c = config_with(2);
+  c.box = 2.0;
+  CooperativeNavigation task(c, 1, 0, 0);
+  task.set_agent(0, 0, 1.5, -0.5);
+  task.set_agent(0, 1, -1.0, 1.0);
+  StepOutput out;
+  task.measure(out);
+  EXPECT_NEAR(out.peak_margin[0], 0.5, 1e-12);
+  EXPECT_NEAR(out.peak_margin[1], 1.0, 1e-12);
+}
+
+TEST(EnvCoopNav, StepMeasuresTheStateAfterMoving) {
+  CooperativeNavigation task(config_with(2), 1, 0, 0);
+  task.set_agent(0, 0, 0.9, 0.0);
+  task.set_agent(0, 1, -0.9, 0.0);
+  task.set_landmark(0, 0, 0.5, 0.0);
+  task.set_landmark(0, 1, -0.5, 0.0);
+  const int actions[] = {1, 4};  // agent 0 pushes +x: v 0.5, moves 0.05
+  StepOutput out;
+  task.step(actions, out);
+  EXPECT_NEAR(task.agent_position(0, 0)[0], 0.95, 1e-12);
+  EXPECT_NEAR(task.agent_velocity(0, 0)[0], 0.5, 1e-12);
+  EXPECT_NEAR(out.peak_margin[0], 0.05, 1e-12);
+  EXPECT_NEAR(out.reward[0], -0.45, 1e-12);
+  EXPECT_NEAR(out.reward[1], -0.4, 1e-12);
+  EXPECT_NEAR(out.utility[0], 1.85, 1e-12);
+  EXPECT_EQ(task.landmark_position(0, 0)[0], 0.5);  // landmarks are static
+  // Walking into the goal: |0.95 - 0.5| shrinks below 0.15 after moving -x.
+  task.set_agent(0, 0, 0.62, 0.0);
+  const int left[] = {0, 4};
+  task.step(left, out);  // p = 0.57, 0.07 from goal
+  EXPECT_EQ(out.agent_done[0], 1);
+  EXPECT_EQ(out.agent_done[1], 0);
+}
+
+TEST(EnvCoopNav, ResetDrawsValidStarts) {
+  CooperativeNavigation task(config_with(5), 200, 42, 3);
+  for (int round = 0; round < 5; ++round) {
+    for (int b = 0; b < task.num_envs(); ++b) {
+      for (int i = 0; i < 5; ++i) {
+        const auto p = task.agent_position(b, i);
+        const auto l = task.landmark_position(b, i);
+        const auto v = task.agent_velocity(b, i);
+        EXPECT_GE(std::hypot(l[0] - p[0], l[1] - p[1]), 0.25);
+        for (double x : {p[0], p[1], l[0], l[1]}) {
+          EXPECT_GE(x, -1.0);
+          EXPECT_LT(x, 1.0);
+        }
+        EXPECT_EQ(v[0], 0.0);
+        EXPECT_EQ(v[1], 0.0);
+      }
+    }
+    task.reset();
+  }
+}
+
+TEST(EnvCoopNav, ResetSpreadsOverTheSquare) {
+  // Mean near 0 and variance near 1/3 of the uniform [-1, 1]: guards the int -> double mapping.
+  CooperativeNavigation task(config_with(3), 2000, 5, 0);
+  double sum = 0, sq = 0;
+  int count = 0;
+  for (int b = 0; b < task.num_envs(); ++b)
+    for (int i = 0; i < 3; ++i)
+      for (double x : task.agent_position(b, i)) {
+        sum += x;
+        sq += x * x;
+        ++count;
+      }
+  EXPECT_NEAR(sum / count, 0.0, 0.03);
+  EXPECT_NEAR(sq / count, 1.0 / 3.0, 0.02);
+}
+
+TEST(EnvCoopNav, SameSeedSameTrajectoryBitForBit) {
+  const int n = 4, envs = 6;
+  auto a = make_task(config_with(n), envs, 1234, 7);
+  auto b = make_task(config_with(n), envs, 1234, 7);
+  Eigen::MatrixXf sa(4 * n, envs), sb(4 * n, envs);
+  StepOutput oa, ob;
+  std::mt19937_64 act_rng(99);
+  for (int t = 0; t < 60; ++t) {
+    if (t % 20 == 0) {
+      a->reset();
+      b->reset();
+    }
+    a->observe(sa);
+    b->observe(sb);
+    ASSERT_TRUE(same_bits(sa, sb)) << "step " << t;
+    const auto actions = random_actions(act_rng, static_cast<std::size_t>(envs) * n);
+    a->step(actions.data(), oa);
+    b->step(actions.data(), ob);
+    ASSERT_EQ(oa.reward, ob.reward);
+    ASSERT_EQ(oa.utility, ob.utility);
+    ASSERT_EQ(oa.peak_margin, ob.peak_margin);
+    ASSERT_EQ(oa.agent_done, ob.agent_done);
+    ASSERT_EQ(oa.episode_done, ob.episode_done);
+  }
+}
+
+TEST(EnvCoopNav, DifferentSeedsStreamsAndCopiesDiffer) {
+  const int n = 3;
+  Eigen::MatrixXf base(12, 4), other(12, 4);
+  make_task(config_with(n), 4, 1, 0)->observe(base);
+  make_task(config_with(n), 4, 1, 1)->observe(other);
+  EXPECT_FALSE(same_bits(base, other)) << "streams must differ";
+  make_task(config_with(n), 4, 2, 0)->observe(other);
+  EXPECT_FALSE(same_bits(base, other)) << "seeds must differ";
+  for (int b = 1; b < 4; ++b) EXPECT_NE(base.col(0), base.col(b)) << "copy " << b;
+  // Consecutive resets draw new episodes.
+  auto t = make_task(config_with(n), 4, 1, 0);
+  t->reset();
+  t->observe(other);
+  EXPECT_FALSE(same_bits(base, other));
+}
+
+TEST(EnvCoopNav, CopyStreamDoesNotDependOnBatchSize) {
+  // Copy b is seeded by (seed, stream, b) alone, so B = 2 and B = 5 agree on copies 0 and 1.
+  Eigen::MatrixXf small(12, 2), large(12, 5);
+  make_task(config_with(3), 2, 77, 4)->observe(small);
+  make_task(config_with(3), 5, 77, 4)->observe(large);
+  EXPECT_TRUE(same_bits(small, Eigen::MatrixXf(large.leftCols(2))));
+}
+
+TEST(EnvCoopNav, GeneratorSnapshotReplaysReset) {
+  CooperativeNavigation task(config_with(3), 2, 11, 0);
+  const std::mt19937_64 saved = task.generator(1);
+  task.reset_env(1);
+  const auto first = task.landmark_position(1, 2);
+  task.generator(1) = saved;
+  task.reset_env(1);
+  EXPECT_EQ(task.landmark_position(1, 2), first);
+}
+
+TEST(EnvCoopNav, PortableUniformMapping) {
+  // The 53-bit mapping, and the standard-fixed generator it relies on.
+  std::mt19937_64 rng(0);
+  const std::uint64_t first = std::mt19937_64(0)();
+  const double u = uniform01(rng);
+  EXPECT_EQ(u, static_cast<double>(first >> 11) / 9007199254740992.0);
+  EXPECT_GE(u, 0.0);
+  EXPECT_LT(u, 1.0);
+  // The standard fixes mt19937_64's 10000th output for the default seed.
+  std::mt19937_64 def;
+  def.discard(9999);
+  EXPECT_EQ(def(), 9981545732273789042ULL);
+  EXPECT_NE(copy_seed(1, 0, 0), copy_seed(0, 1, 0));
+  EXPECT_NE(copy_seed(0, 1, 0), copy_seed(0, 0, 1));
+}
+
+TEST(EnvCoopNav, LongRandomRolloutsStayFinite) {
+  const int n = 5, envs = 64;
+  auto task = make_task(config_with(n), envs, 3, 1);
+  Eigen::MatrixXf s(4 * n, envs);
+  StepOutput out;
+  std::mt19937_64 act_rng(5);
+  for (int t = 0; t < 3000; ++t) {
+    if (t % 100 == 0) task->reset();
+    // Every so often everybody pushes the same way, piling agents into contact.
+    std::vector<int> actions = random_actions(act_rng, static_cast<std::size_t>(envs) * n);
+    if ((t / 10) % 3 == 0)
+      for (std::size_t k = 0; k < actions.size(); ++k) actions[k] = static_cast<int>((k % n) % 2);
+    task->step(actions.data(), out);
+    task->observe(s);
+    ASSERT_TRUE(s.allFinite()) << "step " << t;
+    for (std::size_t k = 0; k < out.reward.size(); ++k) {
+      ASSERT_TRUE(std::isfinite(out.reward[k]));
+      ASSERT_TRUE(std::isfinite(out.utility[k]));
+      ASSERT_TRUE(std::isfinite(out.peak_margin[k]));
+      ASSERT_GE(out.utility[k], 0.0);
+    }
+  }
+}
+
+TEST(EnvCoopNav, StepOutputResize) {
+  StepOutput out;
+  out.resize(4, 3);
+  EXPECT_EQ(out.reward.size(), 12u);
+  EXPECT_EQ(out.utility.size(), 12u);
+  EXPECT_EQ(out.peak_margin.size(), 12u);
+  EXPECT_EQ(out.agent_done.size(), 12u);
+  EXPECT_EQ(out.episode_done.size(), 4u);
+  EXPECT_EQ(out.capture_count.size(), 4u);
+}
