@@ -20,6 +20,10 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+# GCC 12 reports false "maybe-uninitialized" warnings inside Eigen's AVX-512 kernels.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(DEPAINT_NATIVE)
   add_compile_options(-march=native)
 endif()

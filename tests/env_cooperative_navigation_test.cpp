@@ -1,6 +1,9 @@
 // Cooperative navigation: hand-built states, reset rules, determinism, robustness.
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -15,6 +18,18 @@
 #include "env/task.hpp"
 
 using namespace depaint::env;
+
+// Count every heap allocation of this program, to check the hot path makes none.
+// (GCC flags free() after an inlined replaced new as a mismatch; here it is the pair.)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+static std::atomic<long long> g_allocations{0};
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -349,4 +364,24 @@ TEST(EnvCoopNav, StepOutputResize) {
   EXPECT_EQ(out.agent_done.size(), 12u);
   EXPECT_EQ(out.episode_done.size(), 4u);
   EXPECT_EQ(out.capture_count.size(), 4u);
+}
+
+TEST(EnvCoopNav, StepAndObserveDoNotAllocate) {
+  const int n = 5, envs = 8;
+  auto task = make_task(config_with(n), envs, 1, 0);
+  Eigen::MatrixXf s(4 * n, envs);
+  StepOutput out;
+  std::mt19937_64 act_rng(1);
+  const auto actions = random_actions(act_rng, static_cast<std::size_t>(envs) * n);
+  const long long start = g_allocations.load();
+  task->step(actions.data(), out);  // first call sizes `out`: proves the counter counts
+  const long long before = g_allocations.load();
+  EXPECT_GT(before - start, 0);
+  for (int t = 0; t < 100; ++t) {
+    task->step(actions.data(), out);
+    task->observe(s);
+  }
+  const long long after = g_allocations.load();
+  EXPECT_EQ(after - before, 0);
+  EXPECT_TRUE(s.allFinite());
 }

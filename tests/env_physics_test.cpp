@@ -1,5 +1,6 @@
 // Particle-world physics against hand-computed values (dt 0.1, damping 0.25,
 // contact force 100, margin 0.001, sensitivity 5).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -248,7 +249,7 @@ TEST(EnvPhysics, CopiesAreIndependent) {
   WorldData d;
   d.resize(m, 2);
   // Copy 0 overlaps, copy 1 is far apart: copy 1 must see only its own actions.
-  d.pos = {0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0, 0.0};
+  d.pos = {0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 2.0, 0.0};  // gap 1.7: exp underflows
   const int actions[] = {4, 4, 1, 4};
   step_world(m, d, actions);
   EXPECT_NE(d.vel[0], 0.0);
@@ -273,4 +274,17 @@ TEST(EnvPhysics, RejectsInconsistentModel) {
   m.size.pop_back();
   WorldData d;
   EXPECT_THROW(d.resize(m, 1), std::invalid_argument);
+}
+
+TEST(EnvPhysics, PenetrationMatchesPlainFormulaAcrossRange) {
+  // Wherever the plain formula does not overflow it must agree (the fast paths are exact).
+  const double k = 1e-3;
+  for (double gap = -0.5; gap < 1.0; gap += 0.00037) {
+    const double dist = 0.3 + gap;
+    const double x = -(dist - 0.3) / k;
+    if (x > 700) continue;  // plain exp would overflow
+    const double plain = k * std::log1p(std::exp(x));
+    EXPECT_NEAR(contact_penetration(dist, 0.3, k), plain, 1e-15 * std::max(plain, 1e-300))
+        << "gap " << gap;
+  }
 }

@@ -400,6 +400,17 @@ void expect_no_alloc(const std::vector<int>& sizes, Eigen::Index capacity) {
     const long after = g_mallocs.load();
     EXPECT_EQ(after - before, 0) << "columns " << n;
   }
+  // The policy-gradient head on the same workspace: log-softmax into a
+  // preallocated block, then the logits gradient.
+  Matrix<T> lp(net.output_dim(), capacity), dlogits(net.output_dim(), capacity);
+  std::vector<int> actions(capacity, 0);
+  std::vector<T> w(capacity, T(1));
+  net.forward(flat.data(), x, ws);
+  const long before = g_mallocs.load();
+  depaint::nn::log_softmax<T>(net.output(ws), lp);
+  depaint::nn::weighted_log_prob_grad<T>(lp, actions.data(), 1, w.data(), dlogits);
+  net.backward(flat.data(), x, dlogits, ws, grad.data());
+  EXPECT_EQ(g_mallocs.load() - before, 0);
 }
 
 TEST(Mlp, NoAllocationInForwardBackward) {

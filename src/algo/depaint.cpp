@@ -211,6 +211,15 @@ std::span<const float> Depaint::theta(int local_index) const {
   return {t.data(), static_cast<std::size_t>(t.size())};
 }
 double Depaint::lambda(int local_index) const { return agents_.at(local_index)->lambda; }
+std::span<const float> Depaint::tracking(int local_index) const {
+  const auto& x = agents_.at(local_index)->x;
+  return {x.data(), static_cast<std::size_t>(x.size())};
+}
+std::span<const float> Depaint::momentum_estimate(int local_index) const {
+  // After an update, uhat^t has moved to uhat_prev (the value the next round subtracts).
+  const auto& u = agents_.at(local_index)->uhat_prev;
+  return {u.data(), static_cast<std::size_t>(u.size())};
+}
 
 // Steps 1-4 at one agent: sample, fit critics, estimate u, v and their momentum
 // versions. `with_previous` adds the importance-weighted estimate at theta^(t-1).

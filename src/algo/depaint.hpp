@@ -61,6 +61,10 @@ class Depaint {
   // for the k-th local agent, and its multiplier.
   std::span<const float> theta(int local_index) const;
   double lambda(int local_index) const;
+  // Read-only views of the tracking variable x_i and the momentum estimate
+  // uhat_i (tests check the gradient-tracking invariant with them).
+  std::span<const float> tracking(int local_index) const;
+  std::span<const float> momentum_estimate(int local_index) const;
   const std::vector<int>& local_agents() const { return comm_.local_agents(); }
 
  private:

@@ -103,7 +103,12 @@ double contact_penetration(double dist, double dist_min, double margin) {
   if (x > 0) return margin * (x + std::log1p(std::exp(-x)));
   // e^x underflows to exactly 0 below about -745; skip the libm calls (same result).
   if (x < -750.0) return 0.0;
-  return margin * std::log1p(std::exp(x));
+  const double y = std::exp(x);
+  // Below x = -40, y < 5e-18 and log1p(y) = y (1 - y/2 + ...) is within 3e-18 relative
+  // of y, far under half an ulp: the correctly rounded log1p(y) is y itself. Skipping
+  // the call halves the cost of the common "near but not touching" pairs.
+  if (x < -40.0) return margin * y;
+  return margin * std::log1p(y);
 }
 
 void step_world(const WorldModel& m, WorldData& d, const int* actions) {

@@ -44,7 +44,7 @@ const Range kAny{};
 struct Spec {
   std::string key;    // full dotted key, its canonical place in the file
   std::string alias;  // last component, accepted by --set ("" when the key is already top level)
-  Kind kind;
+  Kind kind = Kind::kInt;
   std::string meaning;
   Range range = kAny;
   std::vector<std::string> choices;  // for strings; empty: any (see check_string)
@@ -57,24 +57,33 @@ struct Spec {
   void (*set_string)(RunConfig&, const std::string&) = nullptr;
 };
 
+Spec make_spec(std::string key, Kind kind, std::string meaning, Range r = kAny) {
+  Spec s;
+  s.key = std::move(key);
+  s.kind = kind;
+  s.meaning = std::move(meaning);
+  s.range = r;
+  return s;
+}
+
 Spec int_key(std::string key, Range r, int* (*ref)(RunConfig&), std::string meaning) {
-  Spec s{std::move(key), "", Kind::kInt, std::move(meaning), r};
+  Spec s = make_spec(std::move(key), Kind::kInt, std::move(meaning), r);
   s.int_ref = ref;
   return s;
 }
 Spec float_key(std::string key, Range r, double* (*ref)(RunConfig&), std::string meaning) {
-  Spec s{std::move(key), "", Kind::kFloat, std::move(meaning), r};
+  Spec s = make_spec(std::move(key), Kind::kFloat, std::move(meaning), r);
   s.float_ref = ref;
   return s;
 }
 Spec bool_key(std::string key, bool* (*ref)(RunConfig&), std::string meaning) {
-  Spec s{std::move(key), "", Kind::kBool, std::move(meaning)};
+  Spec s = make_spec(std::move(key), Kind::kBool, std::move(meaning));
   s.bool_ref = ref;
   return s;
 }
 Spec string_key(std::string key, std::vector<std::string> choices, std::string (*get)(const RunConfig&),
                 void (*set)(RunConfig&, const std::string&), std::string meaning) {
-  Spec s{std::move(key), "", Kind::kString, std::move(meaning)};
+  Spec s = make_spec(std::move(key), Kind::kString, std::move(meaning));
   s.choices = std::move(choices);
   s.get_string = get;
   s.set_string = set;
@@ -95,8 +104,8 @@ std::vector<Spec> build_specs() {
       "backend", {"in_process"}, [](const RunConfig& c) { return c.backend; },
       [](RunConfig& c, const std::string& s) { c.backend = s; }, "communication backend"));
   {
-    Spec s{"seed", "", Kind::kSeed, "master random seed (initial policy and every environment stream)",
-           at_least(0)};
+    Spec s = make_spec("seed", Kind::kSeed, "master random seed (initial policy and every environment stream)",
+                       at_least(0));
     s.seed_ref = [](RunConfig& c) { return &c.depaint.seed; };
     v.push_back(s);
   }

@@ -1,0 +1,271 @@
+#include "io/plot.hpp"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <stdexcept>
+
+#include "io/atomic_file.hpp"
+#include "io/metrics.hpp"
+
+namespace depaint::io {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Panel {
+  const char* column;
+  const char* title;
+};
+constexpr Panel kPanels[] = {
+    {"objective_return", "objective return (sum over agents)"},
+    {"utility_return", "utility return (sum over agents)"},
+    {"constraint_violation", "average-constraint violation"},
+    {"peak_violation_rate", "peak violation rate"},
+    {"consensus_error", "consensus error"},
+    {"lambda_mean", "mean lambda"},
+};
+constexpr Panel kOptionalPanels[] = {
+    {"predator_return", "predator return"},
+    {"prey_return", "prey return"},
+};
+// Fixed colours so a label keeps its colour whatever the panel.
+constexpr const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
+                                    "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
+
+using Columns = std::map<std::string, std::vector<double>>;
+
+struct Run {
+  std::string dir;
+  Columns columns;
+};
+struct Group {
+  std::string label;
+  std::vector<Run> runs;
+};
+
+// A gnuplot single-quoted string: the only escape is '' for '.
+std::string gp_quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+// A POSIX shell single-quoted word.
+std::string sh_quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+bool gnuplot_on_path() {
+  const char* path = std::getenv("PATH");
+  if (path == nullptr) return false;
+  std::string p = path;
+  std::size_t start = 0;
+  while (start <= p.size()) {
+    std::size_t end = p.find(':', start);
+    if (end == std::string::npos) end = p.size();
+    const std::string dir = end > start ? p.substr(start, end - start) : ".";
+    const std::string exe = dir + "/gnuplot";
+    if (::access(exe.c_str(), X_OK) == 0 && !fs::is_directory(exe)) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
+std::string number(double v) { return std::isfinite(v) ? format_double(v) : "NaN"; }
+
+// Trailing moving average (the first points average what exists so far).
+std::vector<double> smooth(const std::vector<double>& v, int window) {
+  if (window <= 1) return v;
+  std::vector<double> out(v.size());
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    const std::size_t first = k + 1 >= static_cast<std::size_t>(window) ? k + 1 - window : 0;
+    double sum = 0;
+    for (std::size_t j = first; j <= k; ++j) sum += v[j];
+    out[k] = sum / static_cast<double>(k - first + 1);
+  }
+  return out;
+}
+
+// Removes the scratch folder however plot_runs leaves.
+struct TempDir {
+  std::string path;
+  TempDir() {
+    std::string pattern = (fs::temp_directory_path() / "depaint-plot-XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error("plot: cannot create a temporary folder in " + fs::temp_directory_path().string() +
+                               ": " + std::strerror(errno));
+    path = pattern;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+}  // namespace
+
+void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options) {
+  if (run_dirs.empty()) throw std::runtime_error("plot: no result folders given");
+  if (options.width < 1 || options.height < 1) throw std::runtime_error("plot: width and height must be >= 1");
+  if (options.smooth < 1) throw std::runtime_error("plot: smoothing window must be >= 1");
+  if (out_png.empty()) throw std::runtime_error("plot: empty output path");
+
+  // Group the folders by label, in order of first appearance.
+  std::vector<Group> groups;
+  for (const std::string& arg : run_dirs) {
+    std::string label = "runs", dir = arg;
+    const auto eq = arg.find('=');
+    // A folder whose own name contains '=' still works when given as is.
+    if (eq != std::string::npos && eq > 0 && !fs::is_directory(arg)) {
+      label = arg.substr(0, eq);
+      dir = arg.substr(eq + 1);
+    }
+    if (!fs::is_directory(dir)) throw std::runtime_error("plot: " + dir + ": no such folder");
+    const std::string csv = (fs::path(dir) / "metrics.csv").string();
+    if (!fs::exists(csv)) throw std::runtime_error("plot: " + dir + ": no metrics.csv");
+    Run run{dir, read_metrics_csv(csv)};
+    for (const char* col : {"iteration", "env_steps"})
+      if (!run.columns.count(col)) throw std::runtime_error("plot: " + csv + ": column " + col + " missing");
+    for (const auto& p : kPanels)
+      if (!run.columns.count(p.column)) throw std::runtime_error("plot: " + csv + ": column " + p.column + " missing");
+    if (run.columns.at("iteration").empty()) throw std::runtime_error("plot: " + csv + ": no rows");
+    auto g = std::find_if(groups.begin(), groups.end(), [&](const Group& x) { return x.label == label; });
+    if (g == groups.end()) {
+      groups.push_back({label, {}});
+      g = groups.end() - 1;
+    }
+    g->runs.push_back(std::move(run));
+  }
+
+  std::vector<Panel> panels(std::begin(kPanels), std::end(kPanels));
+  for (const auto& p : kOptionalPanels) {
+    bool everywhere = true;
+    for (const auto& g : groups)
+      for (const auto& r : g.runs) everywhere = everywhere && r.columns.count(p.column) > 0;
+    if (everywhere) panels.push_back(p);
+  }
+
+  // Data: one block per group (gnuplot `index`), columns x then (mean, mean-std, mean+std) per panel.
+  std::string data;
+  for (std::size_t gi = 0; gi < groups.size(); ++gi) {
+    const auto& runs = groups[gi].runs;
+    // Rows are compared by iteration; only the prefix every run shares is averaged.
+    std::size_t len = runs[0].columns.at("iteration").size();
+    for (const auto& r : runs) len = std::min(len, r.columns.at("iteration").size());
+    const auto& ref_iter = runs[0].columns.at("iteration");
+    for (const auto& r : runs) {
+      const auto& it = r.columns.at("iteration");
+      std::size_t k = 0;
+      while (k < len && it[k] == ref_iter[k]) ++k;
+      len = k;
+    }
+    if (len == 0)
+      throw std::runtime_error("plot: the runs labelled \"" + groups[gi].label + "\" share no iteration (first: " +
+                               runs[0].dir + ")");
+
+    std::vector<std::vector<std::vector<double>>> series(panels.size());  // [panel][run][row]
+    for (std::size_t p = 0; p < panels.size(); ++p)
+      for (const auto& r : runs) {
+        const auto& col = r.columns.at(panels[p].column);
+        series[p].push_back(smooth(std::vector<double>(col.begin(), col.begin() + static_cast<std::ptrdiff_t>(len)),
+                                   options.smooth));
+      }
+    if (gi > 0) data += "\n\n";
+    data += "# group " + groups[gi].label + ": " + std::to_string(runs.size()) + " run(s)\n";
+    const double m = static_cast<double>(runs.size());
+    for (std::size_t k = 0; k < len; ++k) {
+      double x = 0;
+      for (const auto& r : runs) x += r.columns.at("env_steps")[k];
+      std::string line = number(x / m);
+      for (std::size_t p = 0; p < panels.size(); ++p) {
+        double mean = 0;
+        for (const auto& s : series[p]) mean += s[k];
+        mean /= m;
+        double var = 0;
+        for (const auto& s : series[p]) var += (s[k] - mean) * (s[k] - mean);
+        const double sd = runs.size() > 1 ? std::sqrt(var / (m - 1)) : 0.0;  // sample std
+        line += " " + number(mean) + " " + number(mean - sd) + " " + number(mean + sd);
+      }
+      data += line + "\n";
+    }
+  }
+
+  if (!gnuplot_on_path()) throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
+
+  TempDir tmp;
+  const std::string data_path = tmp.path + "/curves.dat";
+  const std::string script_path = tmp.path + "/curves.gp";
+  const std::string err_path = tmp.path + "/gnuplot.stderr";
+  // gnuplot writes next to the target so the final rename stays on one file system.
+  const std::string tmp_png = out_png + ".tmp." + std::to_string(::getpid()) + ".png";
+  write_file_atomic(data_path, data);
+
+  const std::size_t cols = panels.size() <= 6 ? 3 : 4;
+  const std::size_t rows = (panels.size() + cols - 1) / cols;
+  std::string gp;
+  // noenhanced: labels such as predator_return must not turn into subscripts.
+  gp += "set terminal pngcairo size " + std::to_string(options.width) + "," + std::to_string(options.height) +
+        " noenhanced font ',10'\n";
+  gp += "set output " + gp_quote(tmp_png) + "\n";
+  gp += "set datafile missing 'NaN'\n";
+  gp += "set grid\nset key top left\nset format x '%.2s%c'\n";
+  gp += "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols);
+  if (!options.title.empty()) gp += " title " + gp_quote(options.title);
+  gp += "\n";
+  for (std::size_t p = 0; p < panels.size(); ++p) {
+    gp += "set title " + gp_quote(panels[p].title) + "\n";
+    gp += "set xlabel 'environment steps'\n";
+    std::string plot;
+    for (std::size_t gi = 0; gi < groups.size(); ++gi) {
+      const std::string colour = gp_quote(kColours[gi % std::size(kColours)]);
+      const std::string base = gp_quote(data_path) + " index " + std::to_string(gi) + " using 1:";
+      const std::size_t mean_col = 2 + 3 * p;
+      if (groups[gi].runs.size() > 1)
+        plot += (plot.empty() ? "" : ", ") + base + std::to_string(mean_col + 1) + ":" + std::to_string(mean_col + 2) +
+                " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle";
+      std::string title = groups[gi].label;
+      if (groups[gi].runs.size() > 1) title += " (" + std::to_string(groups[gi].runs.size()) + " runs)";
+      plot += (plot.empty() ? "" : ", ") + base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
+              " title " + gp_quote(title);
+    }
+    gp += "plot " + plot + "\n";
+  }
+  gp += "unset multiplot\nset output\n";
+  write_file_atomic(script_path, gp);
+
+  const std::string command = "gnuplot " + sh_quote(script_path) + " 2> " + sh_quote(err_path) + " >/dev/null";
+  const int status = std::system(command.c_str());
+  std::error_code ec;
+  const bool ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0 && fs::exists(tmp_png, ec) &&
+                  fs::file_size(tmp_png, ec) > 0;
+  if (!ok) {
+    fs::remove(tmp_png, ec);
+    std::string err;
+    try {
+      err = read_file(err_path);
+    } catch (const std::exception&) {
+    }
+    if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127)
+      throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
+    throw std::runtime_error("plot: gnuplot failed writing " + out_png + (err.empty() ? std::string() : ":\n" + err));
+  }
+  if (std::rename(tmp_png.c_str(), out_png.c_str()) != 0) {
+    const int err = errno;
+    fs::remove(tmp_png, ec);
+    throw std::runtime_error("plot: cannot rename " + tmp_png + " to " + out_png + ": " + std::strerror(err));
+  }
+}
+
+}  // namespace depaint::io

@@ -18,8 +18,10 @@ void log_softmax(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& logits,
     // Shift by the max so exp() never overflows; the max term contributes
     // exp(0) = 1, so the log argument is >= 1 and never log(0).
     const T m = x.maxCoeff();
-    const T lse = m + std::log((x.array() - m).exp().sum());
-    log_probs.col(n).array() = x.array() - lse;
+    const T log_s = std::log((x.array() - m).exp().sum());
+    // (x - m) - log_s, not x - (m + log_s): m + log_s would round log_s
+    // away at ulp(m) when |m| is large (float at 1e4: ulp ~ 1e-3).
+    log_probs.col(n).array() = (x.array() - m) - log_s;
   }
 }
 

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Command 1 of the README: set up, build, and run the default training
+# (cooperative navigation, 3 agents, ring), ending with metrics and a plot.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+OUT=${OUT:-runs/quickstart}
+./build/depaint train --config configs/default.toml --out "$OUT" "$@"
+echo "metrics: $OUT/metrics.csv   plot: $OUT/curves.png   policy: $OUT/policy.bin"

@@ -1,0 +1,214 @@
+// DePAint's algebra and bookkeeping on short runs: determinism, the
+// gradient-tracking invariant, the consensus-preserving parameter update, the
+// message sizes of the spec, and the non-finite guard.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <numeric>
+#include <vector>
+
+#include "algo/depaint.hpp"
+#include "comm/in_process.hpp"
+#include "graph/mixing.hpp"
+
+namespace depaint::algo {
+namespace {
+
+struct TeamRun {
+  std::unique_ptr<comm::InProcessCommunicator> comm;
+  std::unique_ptr<Depaint> learner;
+  std::vector<IterationStats> stats;
+};
+
+DepaintOptions small_options() {
+  DepaintOptions o;
+  o.batch = 4;
+  o.horizon = 8;
+  o.seed = 7;
+  o.threads = 1;
+  return o;
+}
+
+TeamRun start(const DepaintOptions& o, int agents = 3, const std::string& topology = "ring",
+          double average_threshold = 10.0) {
+  env::TaskConfig task;
+  task.num_agents = agents;
+  task.average_threshold = average_threshold;
+  auto topo = graph::make_topology(topology, agents);
+  TeamRun run;
+  run.comm = std::make_unique<comm::InProcessCommunicator>(topo.graph, topo.weights, o.threads);
+  run.learner = std::make_unique<Depaint>(o, task, *run.comm);
+  run.stats.push_back(run.learner->initialise());
+  return run;
+}
+
+std::vector<float> copy(std::span<const float> s) { return {s.begin(), s.end()}; }
+
+TEST(Depaint, SameSeedSameBitsWhateverTheThreadCount) {
+  DepaintOptions a = small_options(), b = small_options();
+  b.threads = 2;
+  TeamRun r1 = start(a), r2 = start(b);
+  for (int t = 0; t < 4; ++t) {
+    r1.stats.push_back(r1.learner->iterate());
+    r2.stats.push_back(r2.learner->iterate());
+  }
+  for (int k = 0; k < 3; ++k) {
+    const auto t1 = r1.learner->theta(k), t2 = r2.learner->theta(k);
+    ASSERT_EQ(t1.size(), t2.size());
+    EXPECT_EQ(0, std::memcmp(t1.data(), t2.data(), t1.size() * sizeof(float))) << "agent " << k;
+    EXPECT_EQ(r1.learner->lambda(k), r2.learner->lambda(k));
+  }
+  for (std::size_t t = 0; t < r1.stats.size(); ++t) {
+    EXPECT_EQ(r1.stats[t].objective_return, r2.stats[t].objective_return);
+    EXPECT_EQ(r1.stats[t].consensus_error, r2.stats[t].consensus_error);
+  }
+}
+
+TEST(Depaint, DifferentSeedsDiffer) {
+  DepaintOptions a = small_options(), b = small_options();
+  b.seed = 8;
+  TeamRun r1 = start(a), r2 = start(b);
+  EXPECT_NE(r1.stats[0].objective_return, r2.stats[0].objective_return);
+}
+
+TEST(Depaint, AllAgentsStartFromTheSameTheta) {
+  DepaintOptions o = small_options();
+  o.eta1_init = 0.0;  // the first update then only mixes identical copies
+  TeamRun r = start(o);
+  EXPECT_EQ(r.stats[0].consensus_error, 0.0);
+  const auto t0 = copy(r.learner->theta(0));
+  for (int k = 1; k < 3; ++k) EXPECT_EQ(copy(r.learner->theta(k)), t0);
+}
+
+// Sum_i x_i^(t+1) = Sum_i uhat_i^t for a doubly stochastic W (eq. theta_tracking,
+// by induction from x^1 = W uhat^0): the tracking variables follow the team's
+// average gradient. Holds with and without momentum.
+void expect_tracking_invariant(double beta, const std::string& topology) {
+  DepaintOptions o = small_options();
+  o.beta = beta;
+  TeamRun r = start(o, 4, topology);
+  for (int t = 0; t < 5; ++t) {
+    r.learner->iterate();
+    const std::size_t d = r.learner->tracking(0).size();
+    double worst = 0, scale = 0;
+    for (std::size_t e = 0; e < d; ++e) {
+      double sx = 0, su = 0;
+      for (int k = 0; k < 4; ++k) {
+        sx += r.learner->tracking(k)[e];
+        su += r.learner->momentum_estimate(k)[e];
+      }
+      worst = std::max(worst, std::abs(sx - su));
+      scale = std::max(scale, std::abs(su));
+    }
+    ASSERT_GT(scale, 0.0);
+    EXPECT_LT(worst, 1e-4 * scale + 1e-6) << "iteration " << t + 1;
+  }
+}
+TEST(Depaint, TrackingFollowsTheAverageGradientWithMomentum) { expect_tracking_invariant(0.2, "ring"); }
+TEST(Depaint, TrackingFollowsTheAverageGradientWithoutMomentum) { expect_tracking_invariant(1.0, "bipartite"); }
+
+// Mean_i theta_i^(t+1) = mean_i theta_i^t + eta1 * mean_i x_i^(t+1) (eq. theta_update, no clip).
+TEST(Depaint, ParameterUpdateMovesTheTeamAverageAlongTheTrackedGradient) {
+  DepaintOptions o = small_options();
+  o.primal_clip = 0.0;
+  o.eta1 = 1e-2;
+  TeamRun r = start(o, 3, "dense");
+  std::vector<std::vector<float>> before;
+  for (int k = 0; k < 3; ++k) before.push_back(copy(r.learner->theta(k)));
+  r.learner->iterate();
+  const std::size_t d = before[0].size();
+  double worst = 0, moved = 0;
+  for (std::size_t e = 0; e < d; ++e) {
+    double mean_before = 0, mean_after = 0, mean_x = 0;
+    for (int k = 0; k < 3; ++k) {
+      mean_before += before[k][e] / 3.0;
+      mean_after += r.learner->theta(k)[e] / 3.0;
+      mean_x += r.learner->tracking(k)[e] / 3.0;
+    }
+    worst = std::max(worst, std::abs(mean_after - (mean_before + o.eta1 * mean_x)));
+    moved = std::max(moved, std::abs(mean_after - mean_before));
+  }
+  EXPECT_GT(moved, 1e-5);
+  EXPECT_LT(worst, 1e-5);
+}
+
+TEST(Depaint, LambdaGrowsWhileTheConstraintIsViolatedAndStaysAtZeroWhenSatisfied) {
+  DepaintOptions o = small_options();
+  o.peak_penalty = 0.0;  // only the average constraint decides
+  TeamRun violated = start(o, 3, "ring", 1000.0);   // J^C can never reach 1000
+  TeamRun satisfied = start(o, 3, "ring", -1000.0);  // always satisfied
+  std::vector<double> last(3, 0.0);
+  for (int t = 0; t < 4; ++t) {
+    violated.learner->iterate();
+    satisfied.learner->iterate();
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_GT(violated.learner->lambda(k), last[k]) << "agent " << k << " iteration " << t + 1;
+      last[k] = violated.learner->lambda(k);
+      EXPECT_EQ(satisfied.learner->lambda(k), 0.0);  // projection onto lambda >= 0
+    }
+  }
+}
+
+TEST(Depaint, PrivateDualKeepsEachMultiplierToItsOwnConstraint) {
+  DepaintOptions o = small_options();
+  o.private_dual = true;
+  o.peak_penalty = 0.0;
+  TeamRun r = start(o, 3, "ring", 1000.0);
+  r.learner->iterate();
+  // lambda^1 = max(0, 0 - eta2 * clip(vhat^0)) with vhat^0 = Jhat - 1000 < -100: the clip gives eta2 * 100.
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(r.learner->lambda(k), 2 * o.eta2 * o.dual_clip, 1e-12);
+}
+
+// Exactly the spec's payload: two rounds of (d + 1) floats to each neighbour,
+// or d floats when the dual stays private.
+TEST(Depaint, SendsTwoRoundsOfThetaSizedMessagesPerNeighbour) {
+  for (bool private_dual : {false, true}) {
+    DepaintOptions o = small_options();
+    o.private_dual = private_dual;
+    TeamRun r = start(o, 4, "ring");
+    const std::size_t d = r.learner->theta(0).size();
+    const std::size_t after_init = r.comm->floats_sent();
+    r.learner->iterate();
+    r.learner->iterate();
+    const std::size_t per_iteration = (r.comm->floats_sent() - after_init) / 2;
+    const std::size_t degree_sum = 4 * 2;  // ring of 4
+    EXPECT_EQ(per_iteration, 2 * degree_sum * (d + (private_dual ? 0 : 1)));
+    EXPECT_EQ(after_init, per_iteration);
+  }
+}
+
+TEST(Depaint, NonFiniteUpdateStopsWithANamedErrorAndKeepsTheLastGoodState) {
+  DepaintOptions o = small_options();
+  o.primal_clip = 0.0;
+  o.eta1 = 1e300;  // rounds to +inf in float: theta + eta1 * x is not finite
+  TeamRun r = start(o);
+  const auto before = copy(r.learner->theta(0));
+  try {
+    r.learner->iterate();
+    FAIL() << "expected a NonFiniteError";
+  } catch (const NonFiniteError& e) {
+    EXPECT_EQ(e.iteration, 1);
+    EXPECT_NE(std::string(e.what()).find("theta"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(copy(r.learner->theta(0)), before);
+}
+
+TEST(Depaint, EvaluationUsesEachAgentsOwnCopyAndRejectsAWrongTeamSize) {
+  DepaintOptions o = small_options();
+  TeamRun r = start(o);
+  std::vector<std::vector<float>> thetas;
+  for (int k = 0; k < 3; ++k) thetas.push_back(copy(r.learner->theta(k)));
+  env::TaskConfig task;
+  task.num_agents = 3;
+  const auto e1 = evaluate_team(task, o, thetas, 16, 5);
+  const auto e2 = evaluate_team(task, o, thetas, 16, 5);
+  EXPECT_EQ(e1.objective_return, e2.objective_return);
+  EXPECT_LT(e1.objective_return, 0.0);  // distances are positive: the reward is negative
+  thetas.pop_back();
+  EXPECT_THROW(evaluate_team(task, o, thetas, 16, 5), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace depaint::algo
