@@ -186,7 +186,7 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
       double value = 0.0;
       const auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), value);
       if (ec != std::errc() || ptr != digits.data() + digits.size()) {
-        fail(line_no, "'" + std::string(token) + "' is not a number");
+        fail(line_no, std::string("'").append(token).append("' is not a number"));
       }
       row.push_back(value);
       rest.remove_prefix(len);

@@ -16,11 +16,12 @@ Eigen::MatrixXd metropolis_hastings(const Graph& g);
 // Second largest eigenvalue modulus of a symmetric W (< 1 iff the graph is connected).
 double second_largest_eigenvalue_modulus(const Eigen::MatrixXd& w);
 
-// Throws std::invalid_argument whose message names the failed check:
-// "not square", "not symmetric", "not doubly stochastic" (row i sums to x),
-// "negative weight", "weight outside the graph's edges" (i, j),
-// "disconnected (second largest eigenvalue modulus = x >= 1)". `g` may be null
-// (then the support is taken from W itself). Tolerance 1e-9.
+// Throws std::invalid_argument whose message names the failed check, in this
+// order: "not square", "not finite", "not symmetric", "negative weight",
+// "not doubly stochastic" (row / column i sums to x), "rows but the graph has"
+// (size differs from g), "weight outside the graph's edges" (any W_ij != 0 off
+// g's edges), "disconnected (second largest eigenvalue modulus = x >= 1)".
+// `g` may be null (then the support is taken from W itself). Tolerance 1e-9.
 void validate_mixing(const Eigen::MatrixXd& w, const Graph* g);
 
 // Graph whose edges are the off-diagonal non-zeros of W.

@@ -35,8 +35,24 @@ std::vector<std::string> extra_names(const MetricsRow& row) {
 
 std::string join(const std::vector<std::string>& names) {
   std::string out;
-  for (const auto& n : names) out += (out.empty() ? "" : ",") + n;
+  for (const auto& n : names) {
+    if (!out.empty()) out += ',';
+    out += n;
+  }
   return out.empty() ? "(none)" : out;
+}
+
+std::string header_line(const std::vector<std::string>& extras) {
+  std::string out;
+  for (const char* c : kBaseColumns) {
+    if (!out.empty()) out += ',';
+    out += c;
+  }
+  for (const auto& n : extras) {
+    out += ',';
+    out += n;
+  }
+  return out + '\n';
 }
 
 }  // namespace
@@ -70,9 +86,7 @@ void MetricsWriter::append(const MetricsRow& row) {
       if (is_base_column(n) || !seen.insert(n).second)
         throw std::runtime_error(path_ + ": duplicate column name \"" + n + "\"");
     }
-    for (const char* c : kBaseColumns) text_ += (text_.empty() ? "" : ",") + std::string(c);
-    for (const auto& n : names) text_ += "," + n;
-    text_ += '\n';
+    text_ = header_line(names);
   } else if (names != extra_names(rows_.front())) {
     // A CSV has one header: a row with other columns cannot be represented.
     throw std::runtime_error(path_ + ": iteration " + std::to_string(row.iteration) + " has extra columns [" +
@@ -81,8 +95,8 @@ void MetricsWriter::append(const MetricsRow& row) {
   std::string line = std::to_string(row.iteration) + "," + std::to_string(row.env_steps);
   for (double v : {row.objective_return, row.utility_return, row.constraint_violation, row.peak_violation_rate,
                    row.consensus_error, row.lambda_mean, row.wall_seconds})
-    line += "," + format_double(v);
-  for (const auto& [name, v] : row.extra) line += "," + format_double(v);
+    (line += ',') += format_double(v);
+  for (const auto& [name, v] : row.extra) (line += ',') += format_double(v);
   text_ += line + '\n';
   rows_.push_back(row);
 }
@@ -90,9 +104,7 @@ void MetricsWriter::append(const MetricsRow& row) {
 void MetricsWriter::flush() {
   if (rows_.empty()) {
     // No row yet: the header alone, so the file exists and names its columns.
-    std::string header;
-    for (const char* c : kBaseColumns) header += (header.empty() ? "" : ",") + std::string(c);
-    write_file_atomic(path_, header + '\n');
+    write_file_atomic(path_, header_line({}));
     return;
   }
   write_file_atomic(path_, text_);

@@ -196,7 +196,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
         double var = 0;
         for (const auto& s : series[p]) var += (s[k] - mean) * (s[k] - mean);
         const double sd = runs.size() > 1 ? std::sqrt(var / (m - 1)) : 0.0;  // sample std
-        line += " " + number(mean) + " " + number(mean - sd) + " " + number(mean + sd);
+        for (double v : {mean, mean - sd, mean + sd}) (line += ' ') += number(v);
       }
       data += line + "\n";
     }
@@ -232,12 +232,13 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
       const std::string colour = gp_quote(kColours[gi % std::size(kColours)]);
       const std::string base = gp_quote(data_path) + " index " + std::to_string(gi) + " using 1:";
       const std::size_t mean_col = 2 + 3 * p;
+      if (!plot.empty()) plot += ", ";
       if (groups[gi].runs.size() > 1)
-        plot += (plot.empty() ? "" : ", ") + base + std::to_string(mean_col + 1) + ":" + std::to_string(mean_col + 2) +
-                " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle";
+        plot += base + std::to_string(mean_col + 1) + ":" + std::to_string(mean_col + 2) +
+                " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
       std::string title = groups[gi].label;
       if (groups[gi].runs.size() > 1) title += " (" + std::to_string(groups[gi].runs.size()) + " runs)";
-      plot += (plot.empty() ? "" : ", ") + base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
+      plot += base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
               " title " + gp_quote(title);
     }
     gp += "plot " + plot + "\n";
