@@ -66,10 +66,13 @@ TEST(Advantages, Td0TargetsAndDiscountedReturns) {
   const std::vector<std::uint8_t> terminal = {0, 0, 0, 1, 0, 0};
   const std::vector<double> values = {0.5, 1, 0.25, 2, 1, 7, 8, 9};
   std::vector<double> targets(6);
-  td0_targets(kShape, g, x, values, terminal, targets);
+  td0_targets(kShape, g, x, values, terminal, true, targets);
   EXPECT_DOUBLE_EQ(targets[0], 1 + 0.5 * 0.25);
   EXPECT_DOUBLE_EQ(targets[3], 5.0);  // terminal: no bootstrap
   EXPECT_DOUBLE_EQ(targets[4], 3 + 0.5 * 8);
+  td0_targets(kShape, g, x, values, terminal, false, targets);
+  EXPECT_DOUBLE_EQ(targets[0], 1 + 0.5 * 0.25);  // inside the horizon: unchanged
+  EXPECT_DOUBLE_EQ(targets[4], 3.0);             // the horizon is an end
   std::vector<double> returns(2);
   discounted_returns(kShape, g, x, alive, returns);
   EXPECT_DOUBLE_EQ(returns[0], 1 + 0.5 * 2 + 0.25 * 3);

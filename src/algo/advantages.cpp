@@ -48,11 +48,12 @@ void gae_advantages(BatchShape shape, double gamma, double lambda, std::span<con
 
 void td0_targets(BatchShape shape, double gamma, std::span<const double> x,
                  std::span<const double> values, std::span<const std::uint8_t> terminal,
-                 std::span<double> targets) {
+                 bool bootstrap_horizon, std::span<double> targets) {
   for (int h = 0; h < shape.horizon; ++h) {
+    const bool last = h == shape.horizon - 1;
     for (int b = 0; b < shape.batch; ++b) {
       const std::size_t k = at(shape, h, b);
-      const double continues = terminal[k] ? 0.0 : 1.0;
+      const double continues = terminal[k] || (last && !bootstrap_horizon) ? 0.0 : 1.0;
       targets[k] = x[k] + gamma * values[at(shape, h + 1, b)] * continues;
     }
   }

@@ -29,9 +29,12 @@ void gae_advantages(BatchShape shape, double gamma, double lambda, std::span<con
                     std::span<const std::uint8_t> terminal, std::span<double> advantages);
 
 // TD(0) regression targets y_h = x_h + gamma * V(s_{h+1}) * (1 - terminal_h).
+// At the last step h = H - 1 a trajectory that did not terminate bootstraps
+// from V(s_H) only if `bootstrap_horizon`: false makes the horizon an end, so
+// V estimates the finite-horizon return-to-go that REINFORCE subtracts it from.
 void td0_targets(BatchShape shape, double gamma, std::span<const double> x,
                  std::span<const double> values, std::span<const std::uint8_t> terminal,
-                 std::span<double> targets);
+                 bool bootstrap_horizon, std::span<double> targets);
 
 // Per-trajectory discounted sum  sum_{h alive} gamma^h x_h  (length B).
 void discounted_returns(BatchShape shape, double gamma, std::span<const double> x,

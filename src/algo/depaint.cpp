@@ -252,7 +252,10 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     };
     for (int epoch = 0; epoch < options_.critic_epochs; ++epoch) {
       read_values();
-      td0_targets(shape, gamma, x, a.values, batch.terminal, a.targets);
+      // REINFORCE subtracts V from a finite-horizon return-to-go, so its critic
+      // treats the horizon as the end; GAE bootstraps truncated trajectories.
+      td0_targets(shape, gamma, x, a.values, batch.terminal,
+                  options_.advantage == Advantage::kGae, a.targets);
       double alive = 0;
       for (std::size_t k = 0; k < samples; ++k) alive += batch.alive[k];
       a.critic_out_grad.setZero();

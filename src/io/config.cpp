@@ -345,8 +345,9 @@ void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::stri
       if (auto f = node.as_floating_point()) v = f->get();
       else if (auto i = node.as_integer()) v = static_cast<double>(i->get());  // `beta = 1` means 1.0
       else return fail(": expected a number, got " + describe(node));
-      if (!std::isfinite(v)) return fail(" = " + toml_float(v) + " is not finite");
-      if (!s.range.contains(v)) return fail(" = " + toml_float(v) + " is out of range " + s.range.text());
+      // Messages use the plain spelling (0, not 0.0): it matches what the user typed.
+      if (!std::isfinite(v)) return fail(" = " + format_double(v) + " is not finite");
+      if (!s.range.contains(v)) return fail(" = " + format_double(v) + " is out of range " + s.range.text());
       *s.float_ref(c) = v;
       return;
     }
@@ -428,8 +429,8 @@ void apply_override(const std::string& text, RunConfig& c) {
 // Checks that involve more than one key; run once everything is applied.
 void validate(const RunConfig& c) {
   if (c.depaint.omega_max < c.depaint.omega_min)
-    throw ConfigError("depaint.omega_max = " + toml_float(c.depaint.omega_max) + " must be >= depaint.omega_min = " +
-                      toml_float(c.depaint.omega_min));
+    throw ConfigError("depaint.omega_max = " + format_double(c.depaint.omega_max) +
+                      " must be >= depaint.omega_min = " + format_double(c.depaint.omega_min));
 }
 
 }  // namespace

@@ -126,11 +126,19 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
   std::vector<Group> groups;
   for (const std::string& arg : run_dirs) {
     std::string label = "runs", dir = arg;
-    const auto eq = arg.find('=');
-    // A folder whose own name contains '=' still works when given as is.
-    if (eq != std::string::npos && eq > 0 && !fs::is_directory(arg)) {
-      label = arg.substr(0, eq);
-      dir = arg.substr(eq + 1);
+    // LABEL=DIR, where either side may itself contain '=': prefer the split that
+    // names an existing folder, so neither "a=b/run" nor "lr=1e-3=run" is misread.
+    if (!fs::is_directory(arg)) {
+      std::size_t split = arg.find('=');
+      for (std::size_t eq = split; eq != std::string::npos; eq = arg.find('=', eq + 1))
+        if (eq > 0 && fs::is_directory(arg.substr(eq + 1))) {
+          split = eq;
+          break;
+        }
+      if (split != std::string::npos && split > 0) {
+        label = arg.substr(0, split);
+        dir = arg.substr(split + 1);
+      }
     }
     if (!fs::is_directory(dir)) throw std::runtime_error("plot: " + dir + ": no such folder");
     const std::string csv = (fs::path(dir) / "metrics.csv").string();
@@ -220,7 +228,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
         " noenhanced font ',10'\n";
   gp += "set output " + gp_quote(tmp_png) + "\n";
   gp += "set datafile missing 'NaN'\n";
-  gp += "set grid\nset key top left\nset format x '%.2s%c'\n";
+  gp += "set grid\nset key top left box opaque\nset format x '%.1s%c'\n";
   gp += "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols);
   if (!options.title.empty()) gp += " title " + gp_quote(options.title);
   gp += "\n";
@@ -238,10 +246,12 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
                 " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
       std::string title = groups[gi].label;
       if (groups[gi].runs.size() > 1) title += " (" + std::to_string(groups[gi].runs.size()) + " runs)";
+      // The legend appears once, in the first panel: the colours are the same in all.
       plot += base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
-              " title " + gp_quote(title);
+              (p == 0 ? " title " + gp_quote(title) : std::string(" notitle"));
     }
     gp += "plot " + plot + "\n";
+    if (p == 0) gp += "unset key\n";
   }
   gp += "unset multiplot\nset output\n";
   write_file_atomic(script_path, gp);

@@ -1,0 +1,369 @@
+#include "io/config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace {
+
+using depaint::io::ConfigError;
+using depaint::io::RunConfig;
+using depaint::io::parse_config;
+
+// Field-by-field equality: RunConfig has no operator== and adding one would touch other rooms.
+void expect_same(const RunConfig& a, const RunConfig& b) {
+  EXPECT_EQ(a.algorithm, b.algorithm);
+  EXPECT_EQ(a.topology, b.topology);
+  EXPECT_EQ(a.backend, b.backend);
+  EXPECT_EQ(a.eval_episodes, b.eval_episodes);
+  EXPECT_EQ(a.task.name, b.task.name);
+  EXPECT_EQ(a.task.num_agents, b.task.num_agents);
+  EXPECT_EQ(a.task.predators, b.task.predators);
+  EXPECT_EQ(a.task.prey, b.task.prey);
+  EXPECT_EQ(a.task.scripted_prey, b.task.scripted_prey);
+  // Doubles compared with ==: the round trip must be exact, not approximate.
+  EXPECT_EQ(a.task.box, b.task.box);
+  EXPECT_EQ(a.task.average_threshold, b.task.average_threshold);
+  EXPECT_EQ(a.task.peak_threshold, b.task.peak_threshold);
+  const auto &x = a.depaint, &y = b.depaint;
+  EXPECT_EQ(x.iterations, y.iterations);
+  EXPECT_EQ(x.batch, y.batch);
+  EXPECT_EQ(x.horizon, y.horizon);
+  EXPECT_EQ(x.gamma, y.gamma);
+  EXPECT_EQ(x.eta1, y.eta1);
+  EXPECT_EQ(x.eta2, y.eta2);
+  EXPECT_EQ(x.eta1_init, y.eta1_init);
+  EXPECT_EQ(x.critic_lr, y.critic_lr);
+  EXPECT_EQ(x.critic_epochs, y.critic_epochs);
+  EXPECT_EQ(x.beta, y.beta);
+  EXPECT_EQ(x.advantage, y.advantage);
+  EXPECT_EQ(x.gae_lambda, y.gae_lambda);
+  EXPECT_EQ(x.peak_penalty, y.peak_penalty);
+  EXPECT_EQ(x.omega_min, y.omega_min);
+  EXPECT_EQ(x.omega_max, y.omega_max);
+  EXPECT_EQ(x.primal_clip, y.primal_clip);
+  EXPECT_EQ(x.dual_clip, y.dual_clip);
+  EXPECT_EQ(x.private_dual, y.private_dual);
+  EXPECT_EQ(x.lambda_init, y.lambda_init);
+  EXPECT_EQ(x.seed, y.seed);
+  EXPECT_EQ(x.threads, y.threads);
+}
+
+// The message of the ConfigError thrown by `f` (fails the test if none is thrown).
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no ConfigError thrown";
+  return "";
+}
+
+std::string set_error(const std::string& override_text) {
+  return error_of([&] { parse_config("", "test.toml", {override_text}); });
+}
+
+std::string text_error(const std::string& toml) {
+  return error_of([&] { parse_config(toml, "test.toml", {}); });
+}
+
+#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE((haystack).find(needle), std::string::npos) << (haystack)
+
+TEST(Config, DefaultsAreThePapers) {
+  const RunConfig c = parse_config("", "empty", {});
+  EXPECT_EQ(c.algorithm, "depaint");
+  EXPECT_EQ(c.topology, "ring");
+  EXPECT_EQ(c.backend, "in_process");
+  EXPECT_EQ(c.task.name, "cooperative_navigation");
+  EXPECT_EQ(c.task.num_agents, 3);
+  EXPECT_EQ(c.task.average_threshold, 10.0);  // paper's c_i (reference code: 20)
+  EXPECT_EQ(c.task.peak_threshold, 0.0);
+  EXPECT_EQ(c.task.box, 1.0);
+  EXPECT_EQ(c.depaint.gamma, 0.99);
+  EXPECT_EQ(c.depaint.eta1, 3e-4);
+  EXPECT_EQ(c.depaint.eta2, 1e-3);
+  EXPECT_EQ(c.depaint.critic_lr, 1e-3);
+  EXPECT_EQ(c.depaint.beta, 0.2);
+  EXPECT_EQ(c.depaint.iterations, 2000);
+  EXPECT_EQ(c.depaint.horizon, 20);
+  EXPECT_EQ(c.depaint.batch, 10);
+  EXPECT_EQ(c.depaint.eta1_init, 3e-5);
+  EXPECT_EQ(c.depaint.gae_lambda, 0.95);
+  EXPECT_EQ(c.depaint.primal_clip, 10.0);
+  EXPECT_EQ(c.depaint.dual_clip, 100.0);
+  EXPECT_EQ(c.depaint.advantage, depaint::algo::Advantage::kReinforce);
+  EXPECT_FALSE(c.depaint.private_dual);
+  EXPECT_EQ(c.depaint.seed, 0u);
+  // And the same as a default-constructed struct, so the parser adds no defaults of its own.
+  expect_same(c, RunConfig{});
+  expect_same(depaint::io::load_config("", {}), RunConfig{});
+}
+
+TEST(Config, ShortAliasesInSet) {
+  const RunConfig c = parse_config(
+      "", "t", {"iterations=2000", "seed=3", "agents=5", "topology=dense", "beta=1", "private_dual=true"});
+  EXPECT_EQ(c.depaint.iterations, 2000);
+  EXPECT_EQ(c.depaint.seed, 3u);
+  EXPECT_EQ(c.task.num_agents, 5);
+  EXPECT_EQ(c.topology, "dense");
+  EXPECT_EQ(c.depaint.beta, 1.0);  // integer promoted for a float key
+  EXPECT_TRUE(c.depaint.private_dual);
+}
+
+TEST(Config, FullKeysAndQuotedStringsInSet) {
+  const RunConfig c = parse_config("", "t",
+                                   {"depaint.batch=7", "env.name=predator_prey", "depaint.advantage=\"gae\"",
+                                    " horizon = 25 ", "topology=file:graphs/my ring.txt", "eta1=1e-4"});
+  EXPECT_EQ(c.depaint.batch, 7);
+  EXPECT_EQ(c.task.name, "predator_prey");
+  EXPECT_EQ(c.depaint.advantage, depaint::algo::Advantage::kGae);
+  EXPECT_EQ(c.depaint.horizon, 25);
+  EXPECT_EQ(c.topology, "file:graphs/my ring.txt");
+  EXPECT_EQ(c.depaint.eta1, 1e-4);
+}
+
+TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
+  const auto ref = depaint::io::config_reference();
+  std::set<std::string> names;
+  RunConfig defaults;
+  for (const auto& k : ref) {
+    EXPECT_TRUE(names.insert(k.key).second) << k.key;
+    if (k.key.find('.') != std::string::npos) {
+      ASSERT_FALSE(k.alias.empty()) << k.key;
+      EXPECT_TRUE(names.insert(k.alias).second) << k.alias;
+      EXPECT_EQ(k.key.substr(k.key.rfind('.') + 1), k.alias);
+    }
+    EXPECT_FALSE(k.type.empty()) << k.key;
+    EXPECT_FALSE(k.meaning.empty()) << k.key;
+    // Setting a key to its documented default changes nothing.
+    expect_same(parse_config("", "t", {k.key + "=" + k.default_value}), defaults);
+  }
+  EXPECT_EQ(ref.size(), 33u);
+}
+
+TEST(Config, SetOverridesTheFile) {
+  const RunConfig c = parse_config("[depaint]\nbeta = 0.5\n", "f.toml", {"beta=0.7"});
+  EXPECT_EQ(c.depaint.beta, 0.7);
+}
+
+TEST(Config, FileSectionsAndDottedKeys) {
+  const RunConfig c = parse_config(
+      "seed = 11\niterations = 5\nthreads = 2\neval_episodes = 3\ntopology = \"bipartite\"\n"
+      "[env]\nname = \"predator_prey\"\npredators = 3\nprey = 2\nscripted_prey = true\n"
+      "[depaint]\nomega_min = 0.5\nomega_max = 2\n",
+      "f.toml", {});
+  EXPECT_EQ(c.depaint.seed, 11u);
+  EXPECT_EQ(c.depaint.iterations, 5);
+  EXPECT_EQ(c.depaint.threads, 2);
+  EXPECT_EQ(c.eval_episodes, 3);
+  EXPECT_EQ(c.topology, "bipartite");
+  EXPECT_EQ(c.task.name, "predator_prey");
+  EXPECT_EQ(c.task.predators, 3);
+  EXPECT_EQ(c.task.prey, 2);
+  EXPECT_TRUE(c.task.scripted_prey);
+  EXPECT_EQ(c.depaint.omega_min, 0.5);
+  EXPECT_EQ(c.depaint.omega_max, 2.0);
+  // TOML's own dotted-key syntax reaches the same place.
+  EXPECT_EQ(parse_config("depaint.horizon = 9\n", "f.toml", {}).depaint.horizon, 9);
+}
+
+TEST(Config, UnknownKeyIsNamedWithSuggestion) {
+  std::string e = set_error("betta=0.3");
+  EXPECT_CONTAINS(e, "betta");
+  EXPECT_CONTAINS(e, "depaint.beta");
+  e = text_error("[depaint]\nhorizn = 3\n");
+  EXPECT_CONTAINS(e, "depaint.horizn");
+  EXPECT_CONTAINS(e, "depaint.horizon");
+  EXPECT_CONTAINS(e, "test.toml:2");
+  // A leaf in the wrong section: only the canonical place is accepted in a file.
+  e = text_error("beta = 0.3\n");
+  EXPECT_CONTAINS(e, "unknown key beta");
+  EXPECT_CONTAINS(e, "did you mean depaint.beta");
+  e = text_error("[foo]\nx = 1\n");
+  EXPECT_CONTAINS(e, "foo");
+  e = set_error("zzzzzzzzzz=1");
+  EXPECT_CONTAINS(e, "unknown key zzzzzzzzzz");
+  EXPECT_EQ(e.find("did you mean"), std::string::npos);
+}
+
+TEST(Config, WrongTypes) {
+  std::string e = set_error("beta=x");
+  EXPECT_CONTAINS(e, "depaint.beta: expected a number, got string \"x\"");
+  e = set_error("batch=2.5");
+  EXPECT_CONTAINS(e, "depaint.batch: expected an integer, got float 2.5");
+  e = set_error("iterations=10.0");  // a float is never an integer
+  EXPECT_CONTAINS(e, "iterations: expected an integer");
+  e = set_error("private_dual=1");
+  EXPECT_CONTAINS(e, "depaint.private_dual: expected a boolean");
+  e = set_error("topology=3");
+  EXPECT_CONTAINS(e, "topology: expected a string, got integer 3");
+  e = text_error("[env]\nagents = \"five\"\n");
+  EXPECT_CONTAINS(e, "env.agents: expected an integer, got string \"five\"");
+  EXPECT_CONTAINS(e, "test.toml:2");
+  e = text_error("env = 3\n");
+  EXPECT_CONTAINS(e, "env: expected a table");
+}
+
+TEST(Config, OutOfRange) {
+  struct Case {
+    const char* set;
+    const char* message;
+  };
+  const Case cases[] = {
+      {"beta=0", "depaint.beta = 0 is out of range (0, 1]"},
+      {"beta=1.5", "depaint.beta = 1.5 is out of range (0, 1]"},
+      {"agents=1", "env.agents = 1 is out of range [2, inf)"},
+      {"horizon=0", "depaint.horizon = 0 is out of range [1, inf)"},
+      {"batch=0", "depaint.batch = 0 is out of range [1, inf)"},
+      {"batch=-1", "depaint.batch = -1 is out of range [1, inf)"},
+      {"eta1=-1e-3", "depaint.eta1 = -0.001 is out of range [0, inf)"},
+      {"eta2=-1", "depaint.eta2 = -1 is out of range [0, inf)"},
+      {"critic_lr=-0.5", "depaint.critic_lr = -0.5 is out of range [0, inf)"},
+      {"gamma=0", "depaint.gamma = 0 is out of range (0, 1]"},
+      {"gae_lambda=1.1", "depaint.gae_lambda = 1.1 is out of range [0, 1]"},
+      {"seed=-1", "seed = -1 is out of range [0, inf)"},
+      {"iterations=0", "iterations = 0 is out of range [1, inf)"},
+      {"threads=-2", "threads = -2 is out of range [0, inf)"},
+      {"eval_episodes=0", "eval_episodes = 0 is out of range [1, inf)"},
+      {"predators=0", "env.predators = 0 is out of range [1, inf)"},
+      {"prey=-1", "env.prey = -1 is out of range [0, inf)"},
+      {"box=0", "env.box = 0 is out of range (0, inf)"},
+      {"omega_min=0", "depaint.omega_min = 0 is out of range (0, inf)"},
+      {"critic_epochs=0", "depaint.critic_epochs = 0 is out of range [1, inf)"},
+      {"peak_penalty=-1", "depaint.peak_penalty = -1 is out of range [0, inf)"},
+      {"lambda_init=-0.1", "depaint.lambda_init = -0.1 is out of range [0, inf)"},
+      {"eta1_init=-1", "depaint.eta1_init = -1 is out of range [0, inf)"},
+  };
+  for (const auto& c : cases) EXPECT_CONTAINS(set_error(c.set), c.message);
+  EXPECT_CONTAINS(set_error("horizon=3000000000"), "too large");
+  EXPECT_CONTAINS(set_error("beta=nan"), "not finite");
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"omega_min=3", "omega_max=2"}); }),
+                  "depaint.omega_max = 2 must be >= depaint.omega_min = 3");
+  EXPECT_CONTAINS(text_error("[depaint]\nbeta = 1.5\n"), "test.toml:2: depaint.beta = 1.5 is out of range (0, 1]");
+}
+
+TEST(Config, BadChoices) {
+  EXPECT_CONTAINS(set_error("topology=star"), "topology: unknown topology \"star\"");
+  EXPECT_CONTAINS(set_error("topology=file:"), "file: needs a path");
+  EXPECT_CONTAINS(set_error("advantage=ppo"), "depaint.advantage: unknown value \"ppo\"; expected reinforce | gae");
+  EXPECT_CONTAINS(set_error("name=simple_spread"), "env.name: unknown value \"simple_spread\"");
+  EXPECT_CONTAINS(set_error("backend=mpi"), "backend: unknown value \"mpi\"");
+  EXPECT_CONTAINS(set_error("algorithm=ppo"), "algorithm: unknown value \"ppo\"");
+}
+
+TEST(Config, MalformedSet) {
+  EXPECT_CONTAINS(set_error("beta"), "--set beta: expected key=value");
+  EXPECT_CONTAINS(set_error("=3"), "expected key=value");
+  // An empty value is a string, so a number key rejects it by name.
+  EXPECT_CONTAINS(set_error("beta="), "depaint.beta: expected a number, got string \"\"");
+}
+
+TEST(Config, TomlSyntaxErrorNamesFileAndLine) {
+  const std::string e = text_error("seed = 1\n[depaint\nbeta = 0.3\n");
+  EXPECT_CONTAINS(e, "test.toml:2");
+  EXPECT_CONTAINS(e, "TOML syntax error");
+  // Duplicate keys are a TOML error too.
+  EXPECT_CONTAINS(text_error("seed = 1\nseed = 2\n"), "test.toml:2");
+}
+
+TEST(Config, MissingFileNamesThePath) {
+  const std::string e = error_of([] { depaint::io::load_config("/nonexistent/dir/run.toml", {}); });
+  EXPECT_CONTAINS(e, "/nonexistent/dir/run.toml");
+}
+
+TEST(Config, LoadFromFile) {
+  const auto path = std::filesystem::temp_directory_path() / "depaint_io_config_test.toml";
+  {
+    std::ofstream out(path);
+    out << "topology = \"dense\"\n[depaint]\nhorizon = 7\n";
+  }
+  const RunConfig c = depaint::io::load_config(path.string(), {"agents=4"});
+  EXPECT_EQ(c.topology, "dense");
+  EXPECT_EQ(c.depaint.horizon, 7);
+  EXPECT_EQ(c.task.num_agents, 4);
+  // Errors in a file name the file.
+  {
+    std::ofstream out(path);
+    out << "[depaint]\nbeta = 2\n";
+  }
+  EXPECT_CONTAINS(error_of([&] { depaint::io::load_config(path.string(), {}); }), path.string() + ":2");
+  std::filesystem::remove(path);
+}
+
+TEST(Config, RoundTripDefaults) {
+  const RunConfig defaults;
+  expect_same(parse_config(depaint::io::to_toml(defaults), "roundtrip", {}), defaults);
+}
+
+TEST(Config, RoundTripEveryFieldChanged) {
+  RunConfig c;
+  c.topology = "matrix:/tmp/w \"quoted\".txt";  // quoting and escaping survive
+  c.eval_episodes = 17;
+  c.task.name = "predator_prey";
+  c.task.num_agents = 6;
+  c.task.predators = 3;
+  c.task.prey = 2;
+  c.task.scripted_prey = true;
+  c.task.box = 1.0 / 3.0;  // needs all 17 digits
+  c.task.average_threshold = -2.5e-7;
+  c.task.peak_threshold = 0.1;
+  auto& d = c.depaint;
+  d.iterations = 123;
+  d.batch = 4;
+  d.horizon = 31;
+  d.gamma = 0.95;
+  d.eta1 = 1e-300;
+  d.eta2 = 2.0;  // integral value: must still be written as a TOML float
+  d.eta1_init = 0.1 + 0.2;
+  d.critic_lr = 5e-5;
+  d.critic_epochs = 3;
+  d.beta = 1.0;
+  d.advantage = depaint::algo::Advantage::kGae;
+  d.gae_lambda = 0.0;
+  d.peak_penalty = 0.0;
+  d.omega_min = 0.125;
+  d.omega_max = 8.0;
+  d.primal_clip = -1.0;
+  d.dual_clip = 0.0;
+  d.private_dual = true;
+  d.lambda_init = 0.7;
+  d.seed = 9007199254740993ULL;  // above 2^53: must stay an exact integer
+  d.threads = 2;
+  const std::string text = depaint::io::to_toml(c);
+  expect_same(parse_config(text, "roundtrip", {}), c);
+  // Every key is written.
+  for (const auto& k : depaint::io::config_reference()) {
+    const std::string leaf = k.key.substr(k.key.rfind('.') == std::string::npos ? 0 : k.key.rfind('.') + 1);
+    EXPECT_CONTAINS(text, "\n" + leaf + " = ");
+  }
+  // And writing twice gives the same bytes.
+  EXPECT_EQ(depaint::io::to_toml(parse_config(text, "roundtrip", {})), text);
+}
+
+TEST(Config, ReferenceListsDefaults) {
+  bool saw_beta = false, saw_seed = false;
+  for (const auto& k : depaint::io::config_reference()) {
+    if (k.key == "depaint.beta") {
+      saw_beta = true;
+      EXPECT_EQ(k.alias, "beta");
+      EXPECT_EQ(k.default_value, "0.2");
+      EXPECT_EQ(k.type, "float (0, 1]");
+    }
+    if (k.key == "seed") {
+      saw_seed = true;
+      EXPECT_EQ(k.default_value, "0");
+    }
+  }
+  EXPECT_TRUE(saw_beta);
+  EXPECT_TRUE(saw_seed);
+}
+
+}  // namespace
