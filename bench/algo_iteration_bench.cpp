@@ -1,0 +1,46 @@
+// One DePAint iteration (all agents: sample, critics, gradients, momentum,
+// two mixing rounds) at the paper's sizes, single thread and both cores.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "algo/depaint.hpp"
+#include "comm/in_process.hpp"
+#include "graph/mixing.hpp"
+
+namespace {
+
+using namespace depaint;
+
+void BM_DepaintIteration(benchmark::State& state) {
+  const int agents = static_cast<int>(state.range(0));
+  const int threads = static_cast<int>(state.range(1));
+  const bool momentum = state.range(2) != 0;
+  algo::DepaintOptions options;
+  options.batch = 10;
+  options.horizon = 20;
+  options.threads = threads;
+  options.beta = momentum ? 0.2 : 1.0;
+  env::TaskConfig task;
+  task.num_agents = agents;
+  auto topology = graph::make_topology("ring", agents);
+  comm::InProcessCommunicator comm(topology.graph, topology.weights, threads);
+  algo::Depaint learner(options, task, comm);
+  learner.initialise();
+  for (auto _ : state) benchmark::DoNotOptimize(learner.iterate());
+  state.counters["env_steps/s"] = benchmark::Counter(
+      static_cast<double>(agents) * options.batch * options.horizon, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+}  // namespace
+
+// args: agents, threads, momentum. UseRealTime: with 2 threads CPU time would overstate the cost.
+BENCHMARK(BM_DepaintIteration)
+    ->ArgNames({"agents", "threads", "momentum"})
+    ->Args({3, 1, 1})
+    ->Args({3, 2, 1})
+    ->Args({5, 1, 1})
+    ->Args({5, 2, 1})
+    ->Args({5, 1, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
