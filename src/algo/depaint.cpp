@@ -37,6 +37,7 @@ struct BatchFigures {
   double utility = 0;        // mean over trajectories of sum_h C_i (before the peak penalty)
   double discounted_c = 0;   // Jhat_i^C with the peak penalty (eq. lagrange_grad_lambda_est)
   double peak_violations = 0, alive_steps = 0;
+  double captures = 0;       // mean over trajectories of the captures (predator-prey)
 };
 
 // Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
@@ -67,6 +68,7 @@ BatchFigures batch_figures(const RolloutBuffer& batch, int agent,
       f.utility += constraint.has_average ? batch.utility[idx] : 0.0;
       f.discounted_c += discount * chat[k];
       f.alive_steps += 1;
+      f.captures += batch.capture_count[k];  // a property of the copy, not of the agent
       if (batch.peak_margin[idx] < constraint.peak_threshold) f.peak_violations += 1;
     }
     discount *= gamma;
@@ -75,6 +77,7 @@ BatchFigures batch_figures(const RolloutBuffer& batch, int agent,
   f.objective /= batch.batch;
   f.utility /= batch.batch;
   f.discounted_c /= batch.batch;
+  f.captures /= batch.batch;
   return f;
 }
 
@@ -416,7 +419,7 @@ void Depaint::exchange_and_update(double primal_lr) {
 
 IterationStats Depaint::gather_stats() {
   // Logging only: team sums of private figures. Never fed back into learning.
-  constexpr std::size_t kFields = 6;
+  constexpr std::size_t kFields = 7;
   std::vector<std::vector<double>> local(agents_.size(), std::vector<double>(kFields));
   std::vector<const double*> local_ptrs;
   for (std::size_t k = 0; k < agents_.size(); ++k) {
@@ -424,7 +427,7 @@ IterationStats Depaint::gather_stats() {
     const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
     local[k] = {a.figures.objective,       a.figures.utility,
                 std::max(0.0, threshold - a.figures.discounted_c),
-                a.figures.peak_violations, a.figures.alive_steps, a.lambda};
+                a.figures.peak_violations, a.figures.alive_steps, a.lambda, a.figures.captures};
     local_ptrs.push_back(local[k].data());
   }
   std::vector<double> all(static_cast<std::size_t>(num_agents_) * kFields);
@@ -434,7 +437,7 @@ IterationStats Depaint::gather_stats() {
   s.iteration = iteration_;
   std::map<std::string, double> by_type;
   std::vector<std::string> type_order;
-  double peak = 0, steps = 0;
+  double peak = 0, steps = 0, captures = 0;
   for (int i = 0; i < num_agents_; ++i) {
     const double* f = all.data() + static_cast<std::size_t>(i) * kFields;
     s.objective_return += f[0];
@@ -443,6 +446,7 @@ IterationStats Depaint::gather_stats() {
     peak += f[3];
     steps += f[4];
     s.lambda_mean += f[5] / num_agents_;
+    captures += f[6] / num_agents_;  // each agent's environment, averaged
     const std::string type = agents_.front()->task->agent_type(i);
     if (!by_type.count(type)) type_order.push_back(type);
     by_type[type] += f[0];
@@ -452,6 +456,7 @@ IterationStats Depaint::gather_stats() {
   s.env_steps = env_steps_;
   if (type_order.size() > 1)
     for (const auto& t : type_order) s.per_type.emplace_back(t + "_return", by_type[t]);
+  if (agents_.front()->task->has_captures()) s.per_type.emplace_back("capture_rate", captures);
 
   // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies.
   const std::size_t d = static_cast<std::size_t>(agents_.front()->theta.size());
@@ -563,6 +568,11 @@ EvaluationResult evaluate_team(const env::TaskConfig& task_config, const Depaint
   r.peak_violation_rate = steps > 0 ? peak / steps : 0.0;
   if (type_order.size() > 1)
     for (const auto& t : type_order) r.per_type.emplace_back(t + "_return", by_type[t]);
+  if (task->has_captures()) {
+    penalised_utility(batch, 0, task->constraint(0), options.peak_penalty, chat);
+    r.per_type.emplace_back("capture_rate",
+                            batch_figures(batch, 0, task->constraint(0), options.gamma, chat).captures);
+  }
   return r;
 }
 

@@ -32,7 +32,9 @@ struct IterationStats {
   long long env_steps = 0;  // cumulative, all agents' environments
   double objective_return = 0, utility_return = 0, constraint_violation = 0;
   double peak_violation_rate = 0, consensus_error = 0, lambda_mean = 0;
-  std::vector<std::pair<std::string, double>> per_type;  // "<type>_return" when a task has several types
+  // Extra columns: "<type>_return" when a task has several agent types, "capture_rate"
+  // (captures per episode) when it has captures.
+  std::vector<std::pair<std::string, double>> per_type;
 };
 
 // A non-finite value appeared; the update that produced it was not applied.

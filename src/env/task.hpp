@@ -26,8 +26,8 @@ struct StepOutput {
   std::vector<double> peak_margin;  // B x n: K_i, instantaneous utility; violated when K_i < k_i
   std::vector<std::uint8_t> agent_done;  // B x n: agent i reached its goal (termination)
   std::vector<std::uint8_t> episode_done;  // B: copy ended (all agents done); truncation at H is the caller's
-  // Shared quantities for per-type logging (predator-prey); empty when a task has none.
-  std::vector<double> capture_count;  // B: captures this step (0 for tasks without captures)
+  // Shared quantity for logging only (predator-prey).
+  std::vector<double> capture_count;  // B: predator-prey collisions this step (always sized B; 0 for tasks without captures)
   void resize(int num_envs, int num_agents);
 };
 
@@ -49,6 +49,9 @@ class BatchedTask {
   virtual const AgentConstraint& constraint(int agent) const = 0;
   // Short type label per agent ("agent", "predator", "prey") for per-type logs.
   virtual std::string agent_type(int agent) const = 0;
+  // True for tasks whose StepOutput::capture_count means something (predator-prey):
+  // the learners then log a `capture_rate` column (captures per episode).
+  virtual bool has_captures() const { return false; }
 
   // Redraw the start state of every copy from that copy's own random stream.
   virtual void reset() = 0;
