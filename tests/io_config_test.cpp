@@ -51,6 +51,7 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(x.dual_clip, y.dual_clip);
   EXPECT_EQ(x.private_dual, y.private_dual);
   EXPECT_EQ(x.lambda_init, y.lambda_init);
+  EXPECT_EQ(x.lambda_max, y.lambda_max);
   EXPECT_EQ(x.seed, y.seed);
   EXPECT_EQ(x.threads, y.threads);
 }
@@ -335,6 +336,7 @@ TEST(Config, RoundTripEveryFieldChanged) {
   d.dual_clip = 0.0;
   d.private_dual = true;
   d.lambda_init = 0.7;
+  d.lambda_max = 12.5;
   d.seed = 9007199254740993ULL;  // above 2^53: must stay an exact integer
   d.threads = 2;
   const std::string text = depaint::io::to_toml(c);

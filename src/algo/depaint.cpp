@@ -403,9 +403,11 @@ void Depaint::exchange_and_update(double primal_lr) {
     if (!a->mixed.allFinite()) throw NonFiniteError(a->id, iteration_, "policy parameters theta");
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
-    const double lambda_next =
-        share_dual ? std::max(0.0, static_cast<double>(a.mixed[d]))
-                   : std::max(0.0, a.lambda - options_.eta2 * clip(a.vhat, limit_y));  // private_dual
+    const double lambda_half = share_dual ? static_cast<double>(a.mixed[d])
+                                          : a.lambda - options_.eta2 * clip(a.vhat, limit_y);  // private_dual
+    // Projection onto Lambda (eq. lambda_update): [0, inf), or [0, lambda_max] when bounded.
+    double lambda_next = std::max(0.0, lambda_half);
+    if (options_.lambda_max > 0) lambda_next = std::min(lambda_next, options_.lambda_max);
     a.theta_prev.swap(a.theta);
     a.theta = a.mixed.head(d);
     a.lambda_prev = a.lambda;

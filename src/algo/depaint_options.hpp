@@ -29,6 +29,7 @@ struct DepaintOptions {
   double dual_clip = 100.0;    // clip of the tracked dual step y (<= 0: off)
   bool private_dual = false;   // lambda_i updated locally from vhat_i, never exchanged
   double lambda_init = 0.0;
+  double lambda_max = 0.0;     // projection set Lambda = [0, lambda_max]; 0 = [0, inf)
   std::uint64_t seed = 0;
   int threads = 0;             // worker threads over agents; 0 = all cores
 };

@@ -175,6 +175,8 @@ std::vector<Spec> build_specs() {
                        "update lambda_i locally, never exchange it"));
   v.push_back(float_key("depaint.lambda_init", at_least(0), [](RunConfig& c) { return &c.depaint.lambda_init; },
                         "initial Lagrange multiplier"));
+  v.push_back(float_key("depaint.lambda_max", at_least(0), [](RunConfig& c) { return &c.depaint.lambda_max; },
+                        "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"));
 
   // Alias = last component, only when no other key shares it (checked, so a new key cannot break --set).
   for (auto& s : v) {
