@@ -18,6 +18,8 @@ find_package(OpenMP REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+# Optional: with MPI, `depaint train --backend mpi` runs one agent per process (docs/mpi.md).
+find_package(MPI COMPONENTS CXX)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 # GCC 12 reports false "maybe-uninitialized" warnings inside Eigen's AVX-512 kernels.

@@ -1,7 +1,7 @@
 # One static library per room; dependencies point one way:
 # cli -> io -> algo -> {env, nn, graph, comm}; comm -> graph.
 add_library(depaint_env STATIC
-  env/particle_world.cpp env/cooperative_navigation.cpp env/make_task.cpp)
+  env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/make_task.cpp)
 target_include_directories(depaint_env PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_env PUBLIC Eigen3::Eigen)
 
@@ -9,7 +9,7 @@ add_library(depaint_graph STATIC graph/topology.cpp graph/mixing.cpp)
 target_include_directories(depaint_graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_graph PUBLIC Eigen3::Eigen)
 
-add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp)
+add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp nn/mixer.cpp nn/rmsprop.cpp)
 target_include_directories(depaint_nn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_nn PUBLIC Eigen3::Eigen)
 
@@ -17,7 +17,7 @@ add_library(depaint_comm STATIC comm/in_process.cpp)
 target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_comm PUBLIC depaint_graph OpenMP::OpenMP_CXX)
 
-add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp)
+add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp algo/batch_figures.cpp algo/cmix.cpp)
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm OpenMP::OpenMP_CXX)
 
@@ -25,6 +25,15 @@ add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io
 target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
-add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp)
+add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp
+  cli/train_mpi.cpp cli/checkpoint.cpp)
 target_link_libraries(depaint PRIVATE depaint_io CLI11::CLI11)
+# MPI backend (optional): its own library, so nothing else links MPI.
+if(MPI_FOUND)
+  add_library(depaint_comm_mpi STATIC comm/mpi.cpp)
+  target_include_directories(depaint_comm_mpi PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(depaint_comm_mpi PUBLIC depaint_comm MPI::MPI_CXX)
+  target_link_libraries(depaint PRIVATE depaint_comm_mpi)
+  target_compile_definitions(depaint PRIVATE DEPAINT_HAVE_MPI)
+endif()
 set_target_properties(depaint PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -88,13 +88,8 @@ TEST(EnvCoopNav, FactoryNamesAndErrors) {
   EXPECT_EQ(task->name(), "cooperative_navigation");
   EXPECT_EQ(task->state_dim(), 12);
   TaskConfig pp;
-  pp.name = "predator_prey";
-  try {
-    make_task(pp, 1, 0, 0);
-    FAIL() << "predator_prey should not be available yet";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_EQ(std::string(e.what()), "env.name: predator_prey is not implemented yet");
-  }
+  pp.name = "predator_prey";  // tested in env_predator_prey_test.cpp
+  EXPECT_EQ(make_task(pp, 1, 0, 0)->name(), "predator_prey");
   TaskConfig bad;
   bad.name = "simple_tag";
   try {

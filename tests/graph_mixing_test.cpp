@@ -243,6 +243,30 @@ TEST_F(MakeTopology, NamedSpecs) {
   }
 }
 
+// A team of one trains alone: W = [[1]] (mixing is the identity), SLEM defined as 0.
+TEST_F(MakeTopology, OneAgentIsTheIdentity) {
+  for (const char* name : {"ring", "dense", "bipartite"}) {
+    const auto t = depaint::graph::make_topology(name, 1);
+    EXPECT_EQ(t.graph.num_nodes, 1) << name;
+    EXPECT_TRUE(t.graph.edges.empty()) << name;
+    EXPECT_EQ(t.weights, mat(1, 1, {1.0})) << name;
+    EXPECT_EQ(depaint::graph::second_largest_eigenvalue_modulus(t.weights), 0.0) << name;
+  }
+  const auto t = depaint::graph::make_topology("matrix:" + write("one.txt", "1\n"), 1);
+  EXPECT_EQ(t.weights, mat(1, 1, {1.0}));
+  expect_throw_with<std::invalid_argument>(
+      [&] { depaint::graph::make_topology("matrix:" + write("half.txt", "0.5\n"), 1); },
+      {"not doubly stochastic"});
+}
+
+TEST_F(MakeTopology, TwoAgentsIsTheSingleEdgeWithHalfWeights) {
+  for (const char* name : {"ring", "dense", "bipartite"}) {
+    const auto t = depaint::graph::make_topology(name, 2);
+    EXPECT_EQ(t.graph.edges, (std::vector<std::pair<int, int>>{{0, 1}})) << name;
+    EXPECT_EQ(t.weights, mat(2, 2, {0.5, 0.5, 0.5, 0.5})) << name;
+  }
+}
+
 TEST_F(MakeTopology, EdgeListSpec) {
   const auto path = write("star.txt", "0 1\n0 2\n0 3\n");
   const auto t = depaint::graph::make_topology("file:" + path, 4);
@@ -282,6 +306,6 @@ TEST_F(MakeTopology, BadSpecs) {
                                              {"unknown topology '" + spec + "'", "ring", "dense", "bipartite",
                                               "file:PATH", "matrix:PATH"});
   }
-  expect_throw_with<std::invalid_argument>([] { depaint::graph::make_topology("ring", 1); },
-                                           {"need at least 2 agents", "got 1"});
+  expect_throw_with<std::invalid_argument>([] { depaint::graph::make_topology("ring", 0); },
+                                           {"need at least 1 agent", "got 0"});
 }

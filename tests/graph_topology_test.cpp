@@ -70,6 +70,17 @@ TEST(Topology, EveryNamedTopologyWithTwoAgentsIsTheSingleEdge) {
   }
 }
 
+TEST(Topology, EveryNamedTopologyWithOneAgentIsTheLoneNode) {
+  for (const char* name : {"ring", "dense", "bipartite"}) {
+    const Graph g = depaint::graph::named_topology(name, 1);
+    EXPECT_EQ(g.num_nodes, 1) << name;
+    EXPECT_TRUE(g.edges.empty()) << name;
+    ASSERT_EQ(g.neighbours.size(), 1u) << name;
+    EXPECT_EQ(g.degree(0), 0) << name;
+    EXPECT_FALSE(g.has_edge(0, 0)) << name;
+  }
+}
+
 TEST(Topology, RingDegreesAndEdges) {
   EXPECT_EQ(depaint::graph::ring(3).edges, (Edges{{0, 1}, {0, 2}, {1, 2}}));
   EXPECT_EQ(depaint::graph::ring(5).edges, (Edges{{0, 1}, {0, 4}, {1, 2}, {2, 3}, {3, 4}}));
@@ -118,11 +129,12 @@ TEST(Topology, BipartiteDegreesAndEdges) {
   }
 }
 
-TEST(Topology, FewerThanTwoAgentsIsRejected) {
-  for (int n : {1, 0, -3}) {
+// A team of one (a lone predator against scripted prey) is a graph: one node, no edges.
+TEST(Topology, FewerThanOneAgentIsRejected) {
+  for (int n : {0, -3}) {
     for (const char* name : {"ring", "dense", "bipartite"}) {
       expect_throw_with<std::invalid_argument>([&] { depaint::graph::named_topology(name, n); },
-                                               {"agents", "at least 2", std::to_string(n)});
+                                               {"agents", "at least 1", std::to_string(n)});
     }
   }
 }

@@ -256,7 +256,7 @@ TEST(Config, BadChoices) {
   EXPECT_CONTAINS(set_error("topology=file:"), "file: needs a path");
   EXPECT_CONTAINS(set_error("advantage=ppo"), "depaint.advantage: unknown value \"ppo\"; expected reinforce | gae");
   EXPECT_CONTAINS(set_error("name=simple_spread"), "env.name: unknown value \"simple_spread\"");
-  EXPECT_CONTAINS(set_error("backend=mpi"), "backend: unknown value \"mpi\"");
+  EXPECT_CONTAINS(set_error("backend=tcp"), "backend: unknown value \"tcp\"");
   EXPECT_CONTAINS(set_error("algorithm=ppo"), "algorithm: unknown value \"ppo\"");
 }
 

@@ -11,6 +11,8 @@
 #include <map>
 
 #include "algo/advantages.hpp"
+#include "algo/batch_figures.hpp"
+#include "env/state_bytes.hpp"
 #include "nn/categorical.hpp"
 
 namespace depaint::algo {
@@ -31,55 +33,7 @@ namespace {
 
 std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64, 1}; }
 
-// Figures of one agent's batch that the team metrics combine (logging only).
-struct BatchFigures {
-  double objective = 0;      // mean over trajectories of sum_h R_i
-  double utility = 0;        // mean over trajectories of sum_h C_i (before the peak penalty)
-  double discounted_c = 0;   // Jhat_i^C with the peak penalty (eq. lagrange_grad_lambda_est)
-  double peak_violations = 0, alive_steps = 0;
-  double captures = 0;       // mean over trajectories of the captures (predator-prey)
-};
-
-// Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
-void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                       double peak_penalty, std::vector<double>& chat) {
-  const int n = batch.num_agents;
-  for (std::size_t k = 0; k < chat.size(); ++k) {
-    const std::size_t idx = k * n + agent;
-    const double c = constraint.has_average ? batch.utility[idx] : 0.0;
-    const bool peak_broken = batch.peak_margin[idx] < constraint.peak_threshold;
-    chat[k] = batch.alive[k] ? c - (peak_broken ? peak_penalty : 0.0) : 0.0;
-  }
-}
-
-BatchFigures batch_figures(const RolloutBuffer& batch, int agent,
-                           const env::AgentConstraint& constraint, double gamma,
-                           std::span<const double> chat) {
-  BatchFigures f;
-  const int n = batch.num_agents;
-  const BatchShape shape{batch.horizon, batch.batch};
-  double discount = 1.0;
-  for (int h = 0; h < batch.horizon; ++h) {
-    for (int b = 0; b < batch.batch; ++b) {
-      const std::size_t k = batch.index(h, b);
-      if (!batch.alive[k]) continue;
-      const std::size_t idx = k * n + agent;
-      f.objective += batch.reward[idx];
-      f.utility += constraint.has_average ? batch.utility[idx] : 0.0;
-      f.discounted_c += discount * chat[k];
-      f.alive_steps += 1;
-      f.captures += batch.capture_count[k];  // a property of the copy, not of the agent
-      if (batch.peak_margin[idx] < constraint.peak_threshold) f.peak_violations += 1;
-    }
-    discount *= gamma;
-  }
-  (void)shape;
-  f.objective /= batch.batch;
-  f.utility /= batch.batch;
-  f.discounted_c /= batch.batch;
-  f.captures /= batch.batch;
-  return f;
-}
+// BatchFigures, penalised_utility, batch_figures: algo/batch_figures.hpp (shared with CMIX).
 
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
 
@@ -222,6 +176,78 @@ std::span<const float> Depaint::momentum_estimate(int local_index) const {
   // After an update, uhat^t has moved to uhat_prev (the value the next round subtracts).
   const auto& u = agents_.at(local_index)->uhat_prev;
   return {u.data(), static_cast<std::size_t>(u.size())};
+}
+
+// --- Checkpoints (kept apart from the algorithm: they only copy state). ---
+namespace {
+constexpr std::uint32_t kAgentStateVersion = 1;
+void put(env::ByteWriter& w, const VectorXf& v) { w.array(v.data(), static_cast<std::size_t>(v.size())); }
+void get(env::ByteReader& r, VectorXf& v) { r.array(v.data(), static_cast<std::size_t>(v.size())); }
+}  // namespace
+
+std::string Depaint::save_agent_state(int local_index) const {
+  const Agent& a = *agents_.at(local_index);
+  env::ByteWriter w;
+  w.pod(kAgentStateVersion);
+  w.pod<std::int32_t>(a.id);
+  w.pod<std::int32_t>(num_agents_);
+  w.pod<std::int64_t>(a.theta.size());
+  w.pod<std::int32_t>(iteration_);
+  w.pod<std::int64_t>(env_steps_);
+  for (const VectorXf* v : {&a.theta, &a.theta_prev, &a.x, &a.uhat_prev}) put(w, *v);
+  for (double v : {a.lambda, a.lambda_prev, a.y, a.vhat_prev}) w.pod(v);
+  put(w, a.critic_r);
+  put(w, a.critic_c);
+  for (const auto* adam : {a.adam_r.get(), a.adam_c.get()}) {
+    auto& m = const_cast<nn::Adam<float>*>(adam)->first_moment();  // accessors are non-const only
+    auto& v = const_cast<nn::Adam<float>*>(adam)->second_moment();
+    put(w, m);
+    put(w, v);
+    w.pod<std::int64_t>(adam->steps_taken());
+  }
+  w.rng(a.action_rng);
+  w.blob(a.task->save_state());
+  return w.take();
+}
+
+void Depaint::load_agent_state(int local_index, std::string_view bytes) {
+  Agent& a = *agents_.at(local_index);
+  env::ByteReader r(bytes, "checkpoint of agent " + std::to_string(a.id));
+  if (r.pod<std::uint32_t>() != kAgentStateVersion)
+    throw std::runtime_error("checkpoint of agent " + std::to_string(a.id) + ": unknown format version");
+  const auto id = r.pod<std::int32_t>();
+  const auto n = r.pod<std::int32_t>();
+  const auto d = r.pod<std::int64_t>();
+  if (id != a.id || n != num_agents_ || d != a.theta.size())
+    throw std::runtime_error("checkpoint is of agent " + std::to_string(id) + " of " + std::to_string(n) +
+                             " with " + std::to_string(d) + " parameters; expected agent " +
+                             std::to_string(a.id) + " of " + std::to_string(num_agents_) + " with " +
+                             std::to_string(a.theta.size()));
+  const int iteration = r.pod<std::int32_t>();
+  const long long env_steps = r.pod<std::int64_t>();
+  for (VectorXf* v : {&a.theta, &a.theta_prev, &a.x, &a.uhat_prev}) get(r, *v);
+  for (double* v : {&a.lambda, &a.lambda_prev, &a.y, &a.vhat_prev}) *v = r.pod<double>();
+  get(r, a.critic_r);
+  get(r, a.critic_c);
+  for (auto* adam : {a.adam_r.get(), a.adam_c.get()}) {
+    get(r, adam->first_moment());
+    get(r, adam->second_moment());
+    adam->set_steps_taken(static_cast<long>(r.pod<std::int64_t>()));
+  }
+  r.rng(a.action_rng);
+  a.task->load_state(r.blob());
+  r.expect_end();
+  if (local_index > 0 && (iteration != iteration_ || env_steps != env_steps_))
+    throw std::runtime_error("checkpoints of the local agents are from different iterations");
+  iteration_ = iteration;
+  env_steps_ = env_steps;
+}
+
+Depaint::AgentFigures Depaint::agent_figures(int local_index) const {
+  const Agent& a = *agents_.at(local_index);
+  const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
+  return {a.figures.objective, a.figures.utility, std::max(0.0, threshold - a.figures.discounted_c),
+          a.figures.peak_violations, a.figures.alive_steps, a.lambda};
 }
 
 // Steps 1-4 at one agent: sample, fit critics, estimate u, v and their momentum

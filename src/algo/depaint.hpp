@@ -12,6 +12,7 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -68,6 +69,22 @@ class Depaint {
   std::span<const float> tracking(int local_index) const;
   std::span<const float> momentum_estimate(int local_index) const;
   const std::vector<int>& local_agents() const { return comm_.local_agents(); }
+
+  // Checkpoints. The complete state of the k-th local agent (parameters, tracking
+  // and momentum vectors, multipliers, critics with their Adam state, the action
+  // stream, its environment copies) plus the iteration and env-step counters.
+  // Restoring every local agent from saves taken after iteration t, then calling
+  // iterate(), continues bit for bit as if the run had never stopped.
+  std::string save_agent_state(int local_index) const;
+  void load_agent_state(int local_index, std::string_view bytes);
+
+  // The k-th local agent's own figures of the last iteration (per-agent logs that
+  // need no gather): the same definitions as IterationStats, for this agent alone.
+  struct AgentFigures {
+    double objective_return = 0, utility_return = 0, constraint_violation = 0;
+    double peak_violations = 0, alive_steps = 0, lambda = 0;
+  };
+  AgentFigures agent_figures(int local_index) const;
 
  private:
   struct Agent;

@@ -13,6 +13,9 @@ struct TrainArgs {
   std::vector<std::string> overrides;  // key=value
   bool quiet = false;                  // no progress bar
   bool plot = true;                    // write DIR/curves.png at the end
+  std::string resume_dir;              // continue the run in this folder from its checkpoints (= out_dir)
+  bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
+  std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
 };
 int run_train(const TrainArgs& args);
 

@@ -20,6 +20,15 @@ int main(int argc, char** argv) {
   train_cmd->add_option("--set", train.overrides, "override a config key: key=value (repeatable)");
   train_cmd->add_flag("--quiet", train.quiet, "no progress bar");
   train_cmd->add_flag("!--no-plot", train.plot, "do not write curves.png");
+  std::string backend;
+  train_cmd->add_option("--backend", backend, "communication backend, overrides the config: in_process | mpi "
+                                              "(mpi: under `mpirun -n <agents>`, docs/mpi.md)");
+  train_cmd->add_option("--resume", train.resume_dir,
+                        "continue the run in DIR from the latest iteration every agent has a checkpoint of "
+                        "(outputs stay in DIR)");
+  train_cmd->add_flag("--private-metrics", train.private_metrics,
+                      "mpi: gather nothing for logging; each rank writes only its own metrics.rank<i>.csv");
+  train_cmd->add_option("--audit", train.audit_dir, "mpi, for tests: each rank lists every message it sends in DIR");
 
   cli::EvalArgs eval;
   auto* eval_cmd = app.add_subcommand("eval", "evaluate a saved policy");
@@ -46,6 +55,12 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : cli::kExitBadInput;
   }
   try {
+    if (!backend.empty()) train.overrides.push_back("backend=" + backend);  // last --set wins, so this does
+    if (!train.resume_dir.empty()) {
+      if (train_cmd->count("--out") > 0 && train.out_dir != train.resume_dir)
+        throw io::ConfigError("--resume DIR continues the run in DIR; drop --out or make it the same folder");
+      train.out_dir = train.resume_dir;
+    }
     if (*train_cmd) return cli::run_train(train);
     if (*eval_cmd) return cli::run_eval(eval);
     if (*plot_cmd) {

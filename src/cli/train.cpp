@@ -10,8 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "algo/depaint.hpp"
+#include "cli/checkpoint.hpp"
 #include "cli/commands.hpp"
 #include "cli/progress.hpp"
+#include "cli/train_shared.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
 #include "io/atomic_file.hpp"
@@ -39,6 +41,8 @@ io::PolicyFile policy_of(const algo::Depaint& learner, const std::string& config
   return file;
 }
 
+}  // namespace
+
 io::MetricsRow row_of(const algo::IterationStats& s, double wall) {
   io::MetricsRow row;
   row.iteration = s.iteration;
@@ -53,6 +57,8 @@ io::MetricsRow row_of(const algo::IterationStats& s, double wall) {
   row.extra = s.per_type;
   return row;
 }
+
+namespace {
 
 nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
   nlohmann::json j = {{"episodes", r.episodes},
@@ -70,8 +76,7 @@ int run_train(const TrainArgs& args) {
   const io::RunConfig config = io::load_config(args.config_path, args.overrides);
   if (config.algorithm != "depaint")
     throw io::ConfigError("algorithm: \"" + config.algorithm + "\" is not available in this build (only \"depaint\")");
-  if (config.backend != "in_process")
-    throw io::ConfigError("backend: \"" + config.backend + "\" is not available in this build (only \"in_process\")");
+  if (config.backend == "mpi") return run_train_mpi(args, config);
   const std::string resolved = io::to_toml(config);
   std::cout << "# resolved configuration\n" << resolved << std::flush;
 
@@ -92,7 +97,10 @@ int run_train(const TrainArgs& args) {
   io::MetricsWriter metrics((out / "metrics.csv").string());
   ProgressBar progress(config.depaint.iterations, !args.quiet);
   const auto start = std::chrono::steady_clock::now();
-  auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  double wall_offset = 0;  // a resumed run continues the clock of the rows it keeps
+  auto wall = [&] {
+    return wall_offset + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
   auto record = [&](const algo::IterationStats& s) {
     metrics.append(row_of(s, wall()));
     if (progress.update(s)) metrics.flush();  // what the screen reported is on disk
@@ -103,13 +111,40 @@ int run_train(const TrainArgs& args) {
   std::signal(SIGTERM, on_interrupt);
   int exit_code = 0;
   try {
-    record(learner.initialise());
-    for (int t = 1; t <= config.depaint.iterations; ++t) {
+    // Checkpoints (and the test-only fault hook) after an iteration; metrics
+    // first, so metrics.csv always covers every checkpoint on disk.
+    const std::uint64_t fingerprint = config_fingerprint(config);
+    auto after = [&](int t) {
+      if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
+        metrics.flush();
+        for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
+          save_checkpoint(args.out_dir, learner, static_cast<int>(k), fingerprint);
+      }
+      test_fault_hook(t, 0);
+    };
+    int first = 1;
+    if (!args.resume_dir.empty()) {
+      std::vector<std::vector<int>> have;
+      for (int agent : learner.local_agents()) have.push_back(checkpoint_iterations(args.out_dir, agent));
+      const int t0 = common_checkpoint(have, [](int v) { return v; });
+      if (t0 < 0) throw io::ConfigError("--resume " + args.out_dir + ": no iteration has a checkpoint of every agent");
+      for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
+        load_checkpoint(args.out_dir, learner, static_cast<int>(k), t0, fingerprint);
+      for (auto& row : metrics_rows_until((out / "metrics.csv").string(), t0)) metrics.append(row);
+      if (!metrics.rows().empty()) wall_offset = metrics.rows().back().wall_seconds;
+      std::cout << "# resumed from the checkpoints of iteration " << t0 << "\n";
+      first = t0 + 1;
+    } else {
+      record(learner.initialise());
+      after(0);
+    }
+    for (int t = first; t <= config.depaint.iterations; ++t) {
       if (g_interrupted) {
         exit_code = kExitInterrupted;
         break;
       }
       record(learner.iterate());
+      after(t);
     }
   } catch (const algo::NonFiniteError& e) {
     metrics.flush();
@@ -130,11 +165,14 @@ int run_train(const TrainArgs& args) {
     return exit_code;
   }
 
+  return finish_training(args, config, policy_of(learner, resolved), metrics.rows(), learner.iterations_done(), n);
+}
+
+int finish_training(const TrainArgs& args, const io::RunConfig& config, const io::PolicyFile& policy,
+                    const std::vector<io::MetricsRow>& rows, int iterations_done, int n) {
   // Final decentralized evaluation: every agent acts from its own copy.
-  const auto policy = policy_of(learner, resolved);
   const auto eval = algo::evaluate_team(config.task, config.depaint, policy.theta,
                                         config.eval_episodes, config.depaint.seed + 1000003);
-  const auto& rows = metrics.rows();
   auto mean_of = [&](auto field, std::size_t first, std::size_t last) {
     double sum = 0;
     for (std::size_t k = first; k < last; ++k) sum += field(rows[k]);
@@ -142,7 +180,7 @@ int run_train(const TrainArgs& args) {
   };
   const std::size_t window = std::min<std::size_t>(100, rows.size());
   nlohmann::json summary;
-  summary["iterations"] = learner.iterations_done();
+  summary["iterations"] = iterations_done;
   summary["env_steps"] = rows.back().env_steps;
   summary["wall_seconds"] = rows.back().wall_seconds;
   for (const auto& [name, field] :
@@ -160,7 +198,7 @@ int run_train(const TrainArgs& args) {
   io::write_file_atomic((out / "summary.json").string(), summary.dump(2) + "\n");
 
   std::cout << "# results (" << args.out_dir << ")\n"
-            << "iterations            " << learner.iterations_done() << "\n"
+            << "iterations            " << iterations_done << "\n"
             << "env_steps             " << rows.back().env_steps << "\n"
             << "wall_seconds          " << rows.back().wall_seconds << "\n"
             << "objective_return      first " << window << " it: " << summary["first_window"]["objective_return"].get<double>()

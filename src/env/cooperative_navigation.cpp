@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "env/random.hpp"
+#include "env/state_bytes.hpp"
 
 namespace depaint::env {
 
@@ -177,6 +178,32 @@ void CooperativeNavigation::set_landmark(int b, int i, double x, double y) {
   const std::size_t k = at(b, n_ + i);
   data_.pos[k] = x;
   data_.pos[k + 1] = y;
+}
+
+// Positions and velocities are redrawn by every reset, but saving them makes a
+// checkpoint exact even if a caller ever steps without resetting.
+std::string CooperativeNavigation::save_state() const {
+  ByteWriter w;
+  w.pod<std::int32_t>(n_);
+  w.pod<std::int32_t>(data_.num_envs);
+  for (const auto& g : rng_) w.rng(g);
+  w.array(data_.pos.data(), data_.pos.size());
+  w.array(data_.vel.data(), data_.vel.size());
+  return w.take();
+}
+
+void CooperativeNavigation::load_state(std::string_view bytes) {
+  ByteReader r(bytes, "cooperative_navigation state");
+  const auto n = r.pod<std::int32_t>();
+  const auto envs = r.pod<std::int32_t>();
+  if (n != n_ || envs != data_.num_envs)
+    throw std::runtime_error("cooperative_navigation state: saved for " + std::to_string(n) + " agents x " +
+                             std::to_string(envs) + " copies, this task has " + std::to_string(n_) + " x " +
+                             std::to_string(data_.num_envs));
+  for (auto& g : rng_) r.rng(g);
+  r.array(data_.pos.data(), data_.pos.size());
+  r.array(data_.vel.data(), data_.vel.size());
+  r.expect_end();
 }
 
 }  // namespace depaint::env

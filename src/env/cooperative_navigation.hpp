@@ -37,6 +37,8 @@ class CooperativeNavigation : public BatchedTask {
   void reset() override;
   void observe(Eigen::Ref<Eigen::MatrixXf> states) const override;
   void step(const int* actions, StepOutput& out) override;
+  std::string save_state() const override;
+  void load_state(std::string_view bytes) override;
 
   // --- Beyond BatchedTask: state access for tests and rollouts. ---
   // Redraw copy b only (continues b's random stream).

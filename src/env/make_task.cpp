@@ -2,6 +2,7 @@
 #include <stdexcept>
 
 #include "env/cooperative_navigation.hpp"
+#include "env/predator_prey.hpp"
 #include "env/task.hpp"
 
 namespace depaint::env {
@@ -22,7 +23,7 @@ std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs,
   if (config.name == "cooperative_navigation")
     return std::make_unique<CooperativeNavigation>(config, num_envs, seed, stream);
   if (config.name == "predator_prey")
-    throw std::invalid_argument("env.name: predator_prey is not implemented yet");
+    return std::make_unique<PredatorPrey>(config, num_envs, seed, stream);
   throw std::invalid_argument("env.name: unknown task '" + config.name +
                               "' (expected cooperative_navigation or predator_prey)");
 }

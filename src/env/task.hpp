@@ -9,7 +9,9 @@
 
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -61,6 +63,15 @@ class BatchedTask {
   // [0, kNumActions). Copies whose episode already ended are stepped anyway
   // (the caller masks them); this keeps the loop branch-free.
   virtual void step(const int* actions, StepOutput& out) = 0;
+
+  // Checkpoints: everything reset/step can change (random streams, world state)
+  // as bytes, and back. Tasks without support keep these defaults.
+  virtual std::string save_state() const {
+    throw std::logic_error(name() + ": checkpoints are not supported by this task");
+  }
+  virtual void load_state(std::string_view /*bytes*/) {
+    throw std::logic_error(name() + ": checkpoints are not supported by this task");
+  }
 };
 
 // Everything that fixes a task (MuJoCo's "model": what a step never changes).

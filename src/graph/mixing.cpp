@@ -213,8 +213,9 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
 }
 
 Topology make_topology(const std::string& spec, int n) {
-  if (n < 2) {
-    throw std::invalid_argument("agents: need at least 2 agents for a communication graph, got " +
+  // n = 1 is allowed: W = [[1]], whose second largest eigenvalue modulus is defined as 0.
+  if (n < 1) {
+    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " +
                                 std::to_string(n));
   }
   const auto agents = " (" + std::to_string(n) + " agents)";

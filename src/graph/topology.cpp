@@ -13,8 +13,9 @@ namespace depaint::graph {
 namespace {
 
 void require_agents(int n) {
-  if (n < 2) {
-    throw std::invalid_argument("agents: need at least 2 agents for a communication graph, got " +
+  // n = 1 is a team of one (e.g. a lone predator against scripted prey): a single node, W = [[1]].
+  if (n < 1) {
+    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " +
                                 std::to_string(n));
   }
 }
@@ -80,7 +81,8 @@ Graph ring(int n) {
   require_agents(n);
   std::vector<std::pair<int, int>> edges;
   // n = 2: the wrap-around edge 1--0 is the edge 0--1 again; keep it once.
-  const int count = n == 2 ? 1 : n;
+  // n = 1: no edge at all (0--0 would be a self loop).
+  const int count = n == 1 ? 0 : n == 2 ? 1 : n;
   for (int i = 0; i < count; ++i) edges.emplace_back(i, (i + 1) % n);
   return Graph::from_edges(n, std::move(edges));
 }

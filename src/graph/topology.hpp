@@ -20,7 +20,8 @@ struct Graph {
   bool has_edge(int a, int b) const;
 };
 
-// Named topologies for any n >= 2. With n = 2 every name gives the single edge.
+// Named topologies for any n >= 1. With n = 1 every name is the lone node (no edges),
+// with n = 2 the single edge.
 Graph ring(int n);       // i -- i+1 (mod n)
 Graph dense(int n);      // complete graph
 Graph bipartite(int n);  // complete bipartite between {0..n-3} and {n-2, n-1}

@@ -101,8 +101,13 @@ std::vector<Spec> build_specs() {
       [](RunConfig& c, const std::string& s) { c.topology = s; },
       "communication graph: ring | dense | bipartite | file:PATH (edge list) | matrix:PATH (mixing matrix)"));
   v.push_back(string_key(
-      "backend", {"in_process"}, [](const RunConfig& c) { return c.backend; },
-      [](RunConfig& c, const std::string& s) { c.backend = s; }, "communication backend"));
+      "backend", {"in_process", "mpi"}, [](const RunConfig& c) { return c.backend; },
+      [](RunConfig& c, const std::string& s) { c.backend = s; },
+      "communication backend (mpi: one agent per process under mpirun, docs/mpi.md)"));
+  v.push_back(float_key("comm_timeout_seconds", above(0), [](RunConfig& c) { return &c.comm_timeout_seconds; },
+                        "mpi: longest wait for a neighbour's message before the run aborts"));
+  v.push_back(int_key("checkpoint_every", at_least(0), [](RunConfig& c) { return &c.checkpoint_every; },
+                      "save every agent's full state every K iterations into OUT/checkpoints (0: off)"));
   {
     Spec s = make_spec("seed", Kind::kSeed, "master random seed (initial policy and every environment stream)",
                        at_least(0));
@@ -119,8 +124,9 @@ std::vector<Spec> build_specs() {
   v.push_back(string_key(
       "env.name", {"cooperative_navigation", "predator_prey"}, [](const RunConfig& c) { return c.task.name; },
       [](RunConfig& c, const std::string& s) { c.task.name = s; }, "task"));
-  v.push_back(int_key("env.agents", at_least(2), [](RunConfig& c) { return &c.task.num_agents; },
-                      "n: agents (and landmarks) of cooperative navigation"));
+  // >= 2 only matters for cooperative_navigation (checked in validate, once env.name is known).
+  v.push_back(int_key("env.agents", at_least(1), [](RunConfig& c) { return &c.task.num_agents; },
+                      "n: agents (and landmarks) of cooperative navigation (>= 2)"));
   v.push_back(int_key("env.predators", at_least(1), [](RunConfig& c) { return &c.task.predators; },
                       "predators (predator_prey)"));
   v.push_back(int_key("env.prey", at_least(0), [](RunConfig& c) { return &c.task.prey; },
@@ -433,6 +439,13 @@ void validate(const RunConfig& c) {
   if (c.depaint.omega_max < c.depaint.omega_min)
     throw ConfigError("depaint.omega_max = " + format_double(c.depaint.omega_max) +
                       " must be >= depaint.omega_min = " + format_double(c.depaint.omega_min));
+  // Team sizes per task; the other task's size keys are ignored.
+  if (c.task.name == "cooperative_navigation" && c.task.num_agents < 2)
+    throw ConfigError("env.agents = " + std::to_string(c.task.num_agents) +
+                      " is out of range [2, inf) for cooperative_navigation");
+  // predators >= 1 is the key's range; with prey >= 1 the team has >= 2 bodies unless scripted.
+  if (c.task.name == "predator_prey" && c.task.prey < 1)
+    throw ConfigError("env.prey = " + std::to_string(c.task.prey) + " must be >= 1 for predator_prey");
 }
 
 }  // namespace

@@ -14,10 +14,12 @@ namespace depaint::io {
 struct RunConfig {
   std::string algorithm = "depaint";   // "depaint" (later: "cmix")
   std::string topology = "ring";       // ring | dense | bipartite | file:PATH | matrix:PATH
-  std::string backend = "in_process";  // in_process (later: mpi)
+  std::string backend = "in_process";  // in_process | mpi
   env::TaskConfig task;
   algo::DepaintOptions depaint;
   int eval_episodes = 100;             // episodes of the final evaluation in train
+  double comm_timeout_seconds = 60;    // mpi: wait for a neighbour at most this long
+  int checkpoint_every = 0;            // K: checkpoint every K iterations (0: off)
 };
 
 // Thrown for every bad configuration; what() names the key (or file) and the problem.

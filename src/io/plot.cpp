@@ -37,6 +37,7 @@ constexpr Panel kPanels[] = {
 constexpr Panel kOptionalPanels[] = {
     {"predator_return", "predator return"},
     {"prey_return", "prey return"},
+    {"capture_rate", "captures per episode"},
 };
 // Fixed colours so a label keeps its colour whatever the panel.
 constexpr const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",

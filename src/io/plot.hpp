@@ -14,7 +14,7 @@ struct PlotOptions {
 
 // Panels: objective_return, utility_return, constraint_violation,
 // peak_violation_rate, consensus_error, lambda_mean (+ predator_return,
-// prey_return when present), x = env_steps. Each argument is DIR or LABEL=DIR;
+// prey_return, capture_rate when present), x = env_steps. Each argument is DIR or LABEL=DIR;
 // folders sharing a label (default label: "runs") form one curve: the mean
 // across them and a shaded band of +- one standard deviation. Throws naming
 // the folder on bad input (missing metrics.csv, missing column).

@@ -1,0 +1,164 @@
+#include "cli/checkpoint.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <iterator>
+#include <stdexcept>
+#include <thread>
+
+#include "io/atomic_file.hpp"
+
+namespace depaint::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+constexpr const char* kMagic = "DEPAINT-CHECKPOINT 1\n";
+
+std::string agent_dir(const std::string& out_dir, int agent) {
+  return (fs::path(out_dir) / "checkpoints" / ("agent" + std::to_string(agent))).string();
+}
+}  // namespace
+
+std::uint64_t config_fingerprint(const io::RunConfig& config) {
+  io::RunConfig c = config;
+  const io::RunConfig defaults;
+  c.backend = defaults.backend;
+  c.depaint.threads = defaults.depaint.threads;
+  c.depaint.iterations = defaults.depaint.iterations;
+  c.checkpoint_every = defaults.checkpoint_every;
+  c.comm_timeout_seconds = defaults.comm_timeout_seconds;
+  c.eval_episodes = defaults.eval_episodes;
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char ch : io::to_toml(c)) h = (h ^ ch) * 0x100000001b3ULL;
+  return h;
+}
+
+std::string checkpoint_path(const std::string& out_dir, int agent, int iteration) {
+  return (fs::path(agent_dir(out_dir, agent)) / ("iter" + std::to_string(iteration) + ".bin")).string();
+}
+
+void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, int local_index,
+                     std::uint64_t fingerprint) {
+  const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
+  fs::create_directories(agent_dir(out_dir, agent));
+  std::string bytes = kMagic;
+  bytes.append(reinterpret_cast<const char*>(&fingerprint), sizeof fingerprint);
+  bytes += learner.save_agent_state(local_index);
+  io::write_file_atomic(checkpoint_path(out_dir, agent, learner.iterations_done()), bytes);
+}
+
+void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int local_index, int iteration,
+                     std::uint64_t fingerprint) {
+  const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
+  const std::string path = checkpoint_path(out_dir, agent, iteration);
+  const std::string bytes = io::read_file(path);
+  const std::size_t magic = std::char_traits<char>::length(kMagic);
+  std::uint64_t stored = 0;
+  if (bytes.size() < magic + sizeof stored || bytes.compare(0, magic, kMagic) != 0)
+    throw std::runtime_error(path + ": not a DePAint checkpoint");
+  std::memcpy(&stored, bytes.data() + magic, sizeof stored);
+  if (stored != fingerprint)
+    throw std::runtime_error(path + ": made with a different configuration (only backend, threads, iterations, "
+                             "checkpoint_every, comm_timeout_seconds and eval_episodes may change on resume)");
+  try {
+    learner.load_agent_state(local_index, std::string_view(bytes).substr(magic + sizeof stored));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+}
+
+std::vector<int> checkpoint_iterations(const std::string& out_dir, int agent) {
+  std::vector<int> its;
+  const fs::path dir = agent_dir(out_dir, agent);
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return its;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    // Only finished files: iter<t>.bin exactly (a torn write is still iter<t>.bin.tmp.<pid>).
+    if (name.size() < 9 || name.compare(0, 4, "iter") != 0 || name.compare(name.size() - 4, 4, ".bin") != 0)
+      continue;
+    const std::string digits = name.substr(4, name.size() - 8);
+    if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    its.push_back(std::stoi(digits));
+  }
+  std::sort(its.begin(), its.end());
+  return its;
+}
+
+int common_checkpoint(const std::vector<std::vector<int>>& mine, const std::function<int(int)>& min_over_all) {
+  // Iterations every local agent has; then the latest of them <= bound, or -1.
+  std::vector<int> shared = mine.empty() ? std::vector<int>{} : mine.front();
+  for (std::size_t k = 1; k < mine.size(); ++k) {
+    std::vector<int> both;
+    std::set_intersection(shared.begin(), shared.end(), mine[k].begin(), mine[k].end(), std::back_inserter(both));
+    shared.swap(both);
+  }
+  auto best_below = [&](int bound) {
+    auto it = std::upper_bound(shared.begin(), shared.end(), bound);
+    return it == shared.begin() ? -1 : *std::prev(it);
+  };
+  int candidate = min_over_all(best_below(INT32_MAX - 1));
+  // Shrink until everyone holds the candidate (converges: values only decrease).
+  while (candidate >= 0) {
+    const int agreed = min_over_all(best_below(candidate));
+    if (agreed == candidate) return candidate;
+    candidate = agreed;
+  }
+  return -1;
+}
+
+std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last) {
+  std::vector<io::MetricsRow> rows;
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return rows;
+  const auto columns = io::read_metrics_csv(path);
+  // The map is sorted by name; the header gives the order of the extra columns.
+  const std::string text = io::read_file(path);
+  std::vector<std::string> order;
+  {
+    std::string header = text.substr(0, text.find('\n'));
+    std::size_t start = 0;
+    while (start <= header.size()) {
+      const std::size_t comma = std::min(header.find(',', start), header.size());
+      order.push_back(header.substr(start, comma - start));
+      start = comma + 1;
+    }
+  }
+  const auto& it = columns.at("iteration");
+  for (std::size_t k = 0; k < it.size(); ++k) {
+    if (it[k] > last) break;
+    io::MetricsRow r;
+    r.iteration = static_cast<int>(it[k]);
+    r.env_steps = static_cast<long long>(columns.at("env_steps")[k]);
+    r.objective_return = columns.at("objective_return")[k];
+    r.utility_return = columns.at("utility_return")[k];
+    r.constraint_violation = columns.at("constraint_violation")[k];
+    r.peak_violation_rate = columns.at("peak_violation_rate")[k];
+    r.consensus_error = columns.at("consensus_error")[k];
+    r.lambda_mean = columns.at("lambda_mean")[k];
+    r.wall_seconds = columns.at("wall_seconds")[k];
+    for (std::size_t c = 9; c < order.size(); ++c) r.extra.emplace_back(order[c], columns.at(order[c])[k]);
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+void test_fault_hook(int iteration, int rank) {
+  auto number = [](const char* name) {
+    const char* v = std::getenv(name);
+    return v != nullptr && *v != '\0' ? std::atoi(v) : -1;
+  };
+  const int only = number("DEPAINT_TEST_FAULT_RANK");
+  if (only >= 0 && only != rank) return;
+  if (number("DEPAINT_TEST_EXIT_AT_ITERATION") == iteration) _exit(1);  // a crash: no cleanup, no flush
+  if (number("DEPAINT_TEST_HANG_AT_ITERATION") == iteration)
+    for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+}
+
+}  // namespace depaint::cli

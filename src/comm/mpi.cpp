@@ -1,0 +1,191 @@
+#include "comm/mpi.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <thread>
+
+namespace depaint::comm {
+
+namespace {
+
+int as_int(std::size_t len, const char* what) {
+  if (len > static_cast<std::size_t>(INT32_MAX))
+    throw std::invalid_argument(std::string("mpi ") + what + ": message of " + std::to_string(len) +
+                                " values exceeds MPI's int count");
+  return static_cast<int>(len);
+}
+
+// Tags carry (iteration mod 2^14, round): a message from another iteration can
+// never be matched by mistake (it would show up as a timeout instead).
+int tag_of(int iteration, Round round) {
+  return (iteration % 16384) * 2 + (round == Round::kTracking ? 0 : 1);
+}
+
+}  // namespace
+
+MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights,
+                                 MPI_Comm world, MpiOptions options)
+    : options_(std::move(options)) {
+  MPI_Comm_rank(world, &rank_);
+  MPI_Comm_size(world, &size_);
+  if (size_ != graph.num_nodes)
+    throw std::invalid_argument("mpi: the job has " + std::to_string(size_) + " ranks but the graph has " +
+                                std::to_string(graph.num_nodes) + " agents");
+  if (weights.rows() != size_ || weights.cols() != size_)
+    throw std::invalid_argument("mpi: mixing matrix size differs from the graph's");
+  if (!(options_.timeout_seconds > 0)) throw std::invalid_argument("mpi: timeout must be positive");
+  local_ = {rank_};
+  nbrs_ = graph.neighbours[rank_];
+  std::sort(nbrs_.begin(), nbrs_.end());
+  for (int j = 0; j < size_; ++j)
+    if (j != rank_ && weights(rank_, j) != 0.0 && !graph.has_edge(rank_, j))
+      throw std::invalid_argument("mpi: mixing matrix has weight outside the graph's edges at W(" +
+                                  std::to_string(rank_) + "," + std::to_string(j) + ")");
+  sources_ = nbrs_;
+  sources_.insert(std::lower_bound(sources_.begin(), sources_.end(), rank_), rank_);
+  for (int j : sources_) weights_.push_back(weights(rank_, j));
+  inbox_.resize(nbrs_.size());
+
+  MPI_Comm_dup(world, &world_);
+  // The graph communicator is what the library knows of who talks to whom; no
+  // reordering, so rank i stays agent i.
+  const int deg = static_cast<int>(nbrs_.size());
+  MPI_Dist_graph_create_adjacent(world, deg, nbrs_.data(), MPI_UNWEIGHTED, deg, nbrs_.data(),
+                                 MPI_UNWEIGHTED, MPI_INFO_NULL, 0, &neighbours_);
+  if (!options_.audit_path.empty()) {
+    audit_ = std::fopen(options_.audit_path.c_str(), "w");
+    if (audit_ == nullptr) throw std::runtime_error("mpi: cannot write audit file " + options_.audit_path);
+    std::fprintf(audit_, "# rank %d: destination kind length (one line per message sent)\n", rank_);
+  }
+}
+
+MpiCommunicator::~MpiCommunicator() {
+  if (audit_ != nullptr) std::fclose(audit_);
+  if (neighbours_ != MPI_COMM_NULL) MPI_Comm_free(&neighbours_);
+  if (world_ != MPI_COMM_NULL) MPI_Comm_free(&world_);
+}
+
+void MpiCommunicator::audit(int dest, const char* kind, std::size_t len) {
+  if (audit_ != nullptr) std::fprintf(audit_, "%d %s %zu\n", dest, kind, len);
+}
+
+void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of,
+                               const std::string& what) {
+  using clock = std::chrono::steady_clock;
+  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
+  std::vector<int> done(requests.size());
+  auto pause = std::chrono::microseconds(20);
+  for (int polls = 0;; ++polls) {
+    int count = 0;
+    MPI_Testsome(static_cast<int>(requests.size()), requests.data(), &count, done.data(), MPI_STATUSES_IGNORE);
+    if (count == MPI_UNDEFINED) return;  // every request has completed
+    if (clock::now() > deadline) {
+      // Completed requests are MPI_REQUEST_NULL now; the first one left names the peer.
+      int peer = -1;
+      for (std::size_t k = 0; k < requests.size(); ++k)
+        if (requests[k] != MPI_REQUEST_NULL && peer_of[k] >= 0) {
+          peer = peer_of[k];
+          break;
+        }
+      if (peer >= 0)
+        std::fprintf(stderr, "error: rank %d: no message from neighbour %d for %g s (%s, iteration %d)\n", rank_,
+                     peer, options_.timeout_seconds, what.c_str(), iteration_);
+      else
+        std::fprintf(stderr, "error: rank %d: %s did not complete within %g s (iteration %d)\n", rank_,
+                     what.c_str(), options_.timeout_seconds, iteration_);
+      std::fflush(stderr);
+      if (audit_ != nullptr) std::fflush(audit_);
+      MPI_Abort(world_, 1);
+    }
+    // Spin briefly for low latency, then sleep so that waiting ranks leave the
+    // cores to the ones still computing (ranks often outnumber cores).
+    if (count == 0 && polls > 50) {
+      std::this_thread::sleep_for(pause);
+      pause = std::min(pause * 2, std::chrono::microseconds(1000));
+    }
+  }
+}
+
+void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
+                          std::size_t len) {
+  if (msgs.size() != 1 || outs.size() != 1)
+    throw std::invalid_argument("mpi mix: one local agent per rank, got " + std::to_string(msgs.size()) +
+                                " message buffers");
+  if (len > 0 && (msgs[0] == nullptr || outs[0] == nullptr))
+    throw std::invalid_argument("mpi mix: null buffer");
+  const bool tracking = round == Round::kTracking;
+  if (tracking != in_tracking_)
+    throw std::logic_error(std::string("mpi mix: expected the ") + (in_tracking_ ? "tracking" : "parameters") +
+                           " round, got " + round_name(round));
+  const int count = as_int(len, "mix");
+  const int tag = tag_of(iteration_, round);
+  const std::size_t deg = nbrs_.size();
+  std::vector<MPI_Request> requests(2 * deg, MPI_REQUEST_NULL);
+  std::vector<int> peer_of(2 * deg, -1);
+  for (std::size_t k = 0; k < deg; ++k) {
+    inbox_[k].resize(len);
+    MPI_Irecv(inbox_[k].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests[k]);
+    peer_of[k] = nbrs_[k];
+  }
+  for (std::size_t k = 0; k < deg; ++k) {
+    // The same vector goes to every neighbour, and nowhere else.
+    MPI_Isend(msgs[0], count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests[deg + k]);
+    audit(nbrs_[k], round_name(round), len);
+  }
+  wait_all(requests, peer_of, std::string("round ") + round_name(round));
+  floats_sent_ += len * deg;
+
+  std::vector<const float*> view;
+  view.reserve(sources_.size());
+  std::size_t next = 0;
+  for (int j : sources_) view.push_back(j == rank_ ? msgs[0] : inbox_[next++].data());
+  weighted_sum(weights_, view, outs[0], len);
+
+  in_tracking_ = !tracking;
+  if (!tracking) {
+    ++iteration_;
+    if (audit_ != nullptr) std::fflush(audit_);  // one flush per iteration: the audit survives a crash
+  }
+}
+
+void MpiCommunicator::gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) {
+  if (local.size() != 1) throw std::invalid_argument("mpi gather: one local agent per rank");
+  if (len == 0) return;
+  if (all == nullptr || local[0] == nullptr) throw std::invalid_argument("mpi gather: null buffer");
+  // Defined contents everywhere: zeros, this rank's own entry, and on rank 0 (when gathering) everyone's.
+  std::fill(all, all + len * static_cast<std::size_t>(size_), 0.0);
+  std::copy(local[0], local[0] + len, all + len * static_cast<std::size_t>(rank_));
+  if (options_.private_metrics) return;
+  const int count = as_int(len, "gather");
+  std::vector<double> received;
+  if (rank_ == 0) received.resize(len * static_cast<std::size_t>(size_));
+  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
+  MPI_Igather(local[0], count, MPI_DOUBLE, rank_ == 0 ? received.data() : nullptr, count, MPI_DOUBLE, 0, world_,
+              &request[0]);
+  if (rank_ != 0) {
+    audit(0, "logging", len);
+    logging_doubles_sent_ += len;
+  }
+  wait_all(request, {-1}, "logging gather to rank 0");
+  if (rank_ == 0) std::copy(received.begin(), received.end(), all);
+}
+
+void MpiCommunicator::gather_to_root(const float* mine, std::size_t len, float* all) {
+  const int count = as_int(len, "gather");
+  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
+  MPI_Igather(mine, count, MPI_FLOAT, rank_ == 0 ? all : nullptr, count, MPI_FLOAT, 0, world_, &request[0]);
+  if (rank_ != 0) audit(0, "final_policy", len);
+  wait_all(request, {-1}, "final policy gather to rank 0");
+  if (audit_ != nullptr) std::fflush(audit_);
+}
+
+int MpiCommunicator::min_over_ranks(int value) {
+  int result = value;
+  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
+  MPI_Iallreduce(&value, &result, 1, MPI_INT, MPI_MIN, world_, &request[0]);
+  audit(-1, "resume_agreement", 1);
+  wait_all(request, {-1}, "resume agreement");
+  return result;
+}
+
+}  // namespace depaint::comm

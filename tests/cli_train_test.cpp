@@ -1,0 +1,156 @@
+// The depaint binary end to end: reproducibility of metrics.csv, the files a
+// run leaves, eval of a saved policy, and clear errors with non-zero exits.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code;
+  std::string output;  // stdout and stderr
+};
+
+Result run(const std::string& args) {
+  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// metrics.csv without its wall_seconds column (the only one allowed to differ).
+std::string metrics_without_wall(const fs::path& p) {
+  std::istringstream in(slurp(p));
+  std::string line, out;
+  int wall_col = -1;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) cells.push_back(cell);
+    if (wall_col < 0)
+      for (std::size_t k = 0; k < cells.size(); ++k)
+        if (cells[k] == "wall_seconds") wall_col = static_cast<int>(k);
+    for (std::size_t k = 0; k < cells.size(); ++k)
+      if (static_cast<int>(k) != wall_col) out += cells[k] + ",";
+    out += "\n";
+  }
+  return out;
+}
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("depaint_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+            "_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string small(const std::string& out) const {
+    return "train --quiet --no-plot --out " + (dir_ / out).string() +
+           " --set iterations=6 --set batch=3 --set horizon=6 --set eval_episodes=4";
+  }
+  fs::path dir_;
+};
+
+TEST_F(CliTest, SameSeedAndConfigGiveTheSameMetricsBitForBit) {
+  const Result a = run(small("a") + " --set seed=3 --set threads=1");
+  const Result b = run(small("b") + " --set seed=3 --set threads=2");
+  ASSERT_EQ(a.exit_code, 0) << a.output;
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  const std::string ma = metrics_without_wall(dir_ / "a" / "metrics.csv");
+  EXPECT_EQ(ma, metrics_without_wall(dir_ / "b" / "metrics.csv"));
+  EXPECT_EQ(slurp(dir_ / "a" / "policy.bin"), slurp(dir_ / "b" / "policy.bin"));
+  // 7 rows (initialisation + 6 iterations) and a header.
+  EXPECT_EQ(std::count(ma.begin(), ma.end(), '\n'), 8);
+  const Result c = run(small("c") + " --set seed=4");
+  ASSERT_EQ(c.exit_code, 0) << c.output;
+  EXPECT_NE(ma, metrics_without_wall(dir_ / "c" / "metrics.csv"));
+}
+
+TEST_F(CliTest, RunLeavesResolvedConfigMetricsPolicyAndSummaryAndEvalReadsThePolicy) {
+  const Result r = run(small("run") + " --set agents=4 --set topology=dense --set beta=1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* f : {"config.toml", "metrics.csv", "policy.bin", "summary.json"})
+    EXPECT_TRUE(fs::exists(dir_ / "run" / f)) << f;
+  const std::string config = slurp(dir_ / "run" / "config.toml");
+  EXPECT_NE(config.find("agents = 4"), std::string::npos);
+  EXPECT_NE(config.find("topology = \"dense\""), std::string::npos);
+  EXPECT_NE(config.find("beta = 1.0"), std::string::npos);
+  // Nothing half-written is left behind.
+  for (const auto& e : fs::directory_iterator(dir_ / "run"))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+  const Result e = run("eval --policy " + (dir_ / "run" / "policy.bin").string() + " --episodes 5 --seed 1");
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  EXPECT_NE(e.output.find("objective_return"), std::string::npos) << e.output;
+  EXPECT_NE(e.output.find("4 agents"), std::string::npos) << e.output;
+  // The resolved config trains again as it is.
+  const Result again = run("train --quiet --no-plot --config " + (dir_ / "run" / "config.toml").string() +
+                           " --out " + (dir_ / "again").string() + " --set iterations=1");
+  EXPECT_EQ(again.exit_code, 0) << again.output;
+}
+
+struct BadInput {
+  std::string args, expected_message;
+};
+
+TEST_F(CliTest, BadInputGetsAClearErrorAndANonZeroExit) {
+  const fs::path bad_toml = dir_ / "bad.toml";
+  std::ofstream(bad_toml) << "iterations = 10\nbogus_key = 3\n";
+  const fs::path bad_graph = dir_ / "graph.txt";
+  std::ofstream(bad_graph) << "0 1\n1 x\n";
+  const fs::path not_a_dir = dir_ / "file";
+  std::ofstream(not_a_dir) << "x";
+  const fs::path garbage_policy = dir_ / "garbage.bin";
+  std::ofstream(garbage_policy) << "not a policy";
+  const std::vector<BadInput> cases = {
+      {small("x") + " --set beta=0", "beta"},
+      {small("x") + " --set beta=1.5", "beta"},
+      {small("x") + " --set agents=1", "agents"},
+      {small("x") + " --set horizon=0", "horizon"},
+      {small("x") + " --set batch=-2", "batch"},
+      {small("x") + " --set eta1=-0.1", "eta1"},
+      {small("x") + " --set eta2=-1", "eta2"},
+      {small("x") + " --set critic_lr=-1", "critic_lr"},
+      {small("x") + " --set nonsense=1", "nonsense"},
+      {small("x") + " --set iterations=many", "iterations"},
+      {small("x") + " --set topology=star", "star"},
+      {small("x") + " --set topology=file:" + bad_graph.string(), "line 2"},
+      {small("x") + " --set topology=file:/does/not/exist.txt", "/does/not/exist.txt"},
+      {"train --quiet --config " + bad_toml.string(), "bogus_key"},
+      {"train --quiet --config /does/not/exist.toml", "exist.toml"},
+      {"train --quiet --no-plot --set iterations=1 --out " + (not_a_dir / "sub").string(), not_a_dir.string()},
+      {"eval --policy /does/not/exist.bin", "exist.bin"},
+      {"eval --policy " + garbage_policy.string(), garbage_policy.string()},
+  };
+  for (const auto& c : cases) {
+    const Result r = run(c.args);
+    EXPECT_NE(r.exit_code, 0) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expected_message), std::string::npos)
+        << c.args << "\n  expected the message to name: " << c.expected_message << "\n  got: " << r.output;
+    EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;  // no crash
+  }
+}
+
+}  // namespace
