@@ -26,7 +26,7 @@ target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
 add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp
-  cli/train_mpi.cpp cli/checkpoint.cpp)
+  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp)
 target_link_libraries(depaint PRIVATE depaint_io CLI11::CLI11)
 # MPI backend (optional): its own library, so nothing else links MPI.
 if(MPI_FOUND)

@@ -17,3 +17,8 @@ foreach(src IN LISTS test_sources)
     DEPAINT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
+
+# MPI backend: mpirun-driven end-to-end tests (tests/mpi), only when MPI was found.
+if(MPI_FOUND)
+  add_subdirectory(mpi)
+endif()

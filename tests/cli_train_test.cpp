@@ -81,7 +81,11 @@ TEST_F(CliTest, SameSeedAndConfigGiveTheSameMetricsBitForBit) {
   ASSERT_EQ(b.exit_code, 0) << b.output;
   const std::string ma = metrics_without_wall(dir_ / "a" / "metrics.csv");
   EXPECT_EQ(ma, metrics_without_wall(dir_ / "b" / "metrics.csv"));
-  EXPECT_EQ(slurp(dir_ / "a" / "policy.bin"), slurp(dir_ / "b" / "policy.bin"));
+  // The parameters (after the two header lines; the embedded config differs in `threads`).
+  auto payload = [](const std::string& bin) { return bin.substr(bin.find('\n', bin.find('\n') + 1) + 1); };
+  const std::string pa = payload(slurp(dir_ / "a" / "policy.bin"));
+  EXPECT_GT(pa.size(), 100000u);
+  EXPECT_TRUE(pa == payload(slurp(dir_ / "b" / "policy.bin"))) << "policy parameters differ";
   // 7 rows (initialisation + 6 iterations) and a header.
   EXPECT_EQ(std::count(ma.begin(), ma.end(), '\n'), 8);
   const Result c = run(small("c") + " --set seed=4");

@@ -98,7 +98,7 @@ TEST(Config, DefaultsAreThePapers) {
   EXPECT_EQ(c.depaint.batch, 10);
   EXPECT_EQ(c.depaint.eta1_init, 3e-5);
   EXPECT_EQ(c.depaint.gae_lambda, 0.95);
-  EXPECT_EQ(c.depaint.primal_clip, 10.0);
+  EXPECT_EQ(c.depaint.primal_clip, 1.0);  // measured choice, not the reference code's 10 (docs/algorithm.md)
   EXPECT_EQ(c.depaint.dual_clip, 100.0);
   EXPECT_EQ(c.depaint.advantage, depaint::algo::Advantage::kReinforce);
   EXPECT_FALSE(c.depaint.private_dual);
@@ -147,7 +147,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     // Setting a key to its documented default changes nothing.
     expect_same(parse_config("", "t", {k.key + "=" + k.default_value}), defaults);
   }
-  EXPECT_EQ(ref.size(), 33u);
+  EXPECT_EQ(ref.size(), 35u + 24u);  // 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -368,4 +368,20 @@ TEST(Config, ReferenceListsDefaults) {
   EXPECT_TRUE(saw_seed);
 }
 
+TEST(Config, CmixSection) {
+  const RunConfig c = parse_config("algorithm = \"cmix\"\n[cmix]\nlr = 1e-3\nconstraints = \"team\"\n", "t",
+                                   {"updates_per_iteration=7", "peak_weight=2.5"});
+  EXPECT_EQ(c.algorithm, "cmix");
+  EXPECT_EQ(c.cmix.lr, 1e-3);
+  EXPECT_EQ(c.cmix.constraints, depaint::algo::CmixConstraints::kTeam);
+  EXPECT_EQ(c.cmix.updates_per_iteration, 7);
+  EXPECT_EQ(c.cmix.peak_weight, 2.5);
+  const RunConfig back = parse_config(depaint::io::to_toml(c), "roundtrip", {});
+  EXPECT_EQ(back.cmix.constraints, depaint::algo::CmixConstraints::kTeam);
+  EXPECT_EQ(back.cmix.peak_weight, 2.5);
+  EXPECT_EQ(back.cmix.updates_per_iteration, 7);
+  EXPECT_THROW(parse_config("[cmix]\nepsilon_end = 0.0\n", "t", {}), depaint::io::ConfigError);
+}
+
 }  // namespace
+

@@ -33,7 +33,7 @@ struct CmixOptions {
   double epsilon_fraction = 0.9;   // share of the iterations over which epsilon decays
   double td_alpha = 0.1;           // TD-loss weight where the TD error Qtot - y is >= 0
   double loss_beta = 1e-3;         // gap-loss weight
-  double peak_weight = 1.0;        // P: subtracted from every component per peak violation
+  double peak_weight = 10.0;       // P: subtracted from every component per peak violation
   double delta_tau = 0.999;        // running estimate of the achievable reward
   double delta_init = -1.0;
 };

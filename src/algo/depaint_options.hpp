@@ -25,7 +25,7 @@ struct DepaintOptions {
   double peak_penalty = 20.0;  // M in Chat = C - M * 1[K < k]
   double omega_min = 0.2;      // importance-weight clip (applied in log space)
   double omega_max = 5.0;
-  double primal_clip = 10.0;   // element-wise clip of the tracked primal step x (<= 0: off)
+  double primal_clip = 1.0;    // element-wise clip of the tracked primal step x (<= 0: off); see docs/algorithm.md
   double dual_clip = 100.0;    // clip of the tracked dual step y (<= 0: off)
   bool private_dual = false;   // lambda_i updated locally from vhat_i, never exchanged
   double lambda_init = 0.0;

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "algo/cmix.hpp"
 #include "algo/depaint.hpp"
 #include "cli/commands.hpp"
 #include "io/config.hpp"
@@ -19,7 +20,11 @@ int run_eval(const EvalArgs& args) {
   } catch (const io::ConfigError& e) {
     throw io::ConfigError(std::string("policy file ") + args.policy_path + ": " + e.what());
   }
-  const auto r = algo::evaluate_team(config.task, config.depaint, policy.theta, args.episodes, args.seed);
+  // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
+  const auto r = config.algorithm == "cmix"
+                     ? algo::evaluate_cmix(config.task, config.depaint, config.cmix, policy.theta, args.episodes,
+                                           args.seed)
+                     : algo::evaluate_team(config.task, config.depaint, policy.theta, args.episodes, args.seed);
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path},
                         {"episodes", r.episodes},

@@ -9,11 +9,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "algo/cmix.hpp"
 #include "algo/depaint.hpp"
 #include "cli/checkpoint.hpp"
 #include "cli/commands.hpp"
 #include "cli/progress.hpp"
 #include "cli/train_shared.hpp"
+#include "cli/train_cmix.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
 #include "io/atomic_file.hpp"
@@ -74,6 +76,7 @@ nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
 
 int run_train(const TrainArgs& args) {
   const io::RunConfig config = io::load_config(args.config_path, args.overrides);
+  if (config.algorithm == "cmix") return run_train_cmix(args, config);
   if (config.algorithm != "depaint")
     throw io::ConfigError("algorithm: \"" + config.algorithm + "\" is not available in this build (only \"depaint\")");
   if (config.backend == "mpi") return run_train_mpi(args, config);
@@ -170,9 +173,13 @@ int run_train(const TrainArgs& args) {
 
 int finish_training(const TrainArgs& args, const io::RunConfig& config, const io::PolicyFile& policy,
                     const std::vector<io::MetricsRow>& rows, int iterations_done, int n) {
+  const std::filesystem::path out(args.out_dir);
   // Final decentralized evaluation: every agent acts from its own copy.
-  const auto eval = algo::evaluate_team(config.task, config.depaint, policy.theta,
-                                        config.eval_episodes, config.depaint.seed + 1000003);
+  const auto eval = config.algorithm == "cmix"
+                        ? algo::evaluate_cmix(config.task, config.depaint, config.cmix, policy.theta,
+                                              config.eval_episodes, config.depaint.seed + 1000003)
+                        : algo::evaluate_team(config.task, config.depaint, policy.theta,
+                                              config.eval_episodes, config.depaint.seed + 1000003);
   auto mean_of = [&](auto field, std::size_t first, std::size_t last) {
     double sum = 0;
     for (std::size_t k = first; k < last; ++k) sum += field(rows[k]);
@@ -214,7 +221,8 @@ int finish_training(const TrainArgs& args, const io::RunConfig& config, const io
     const std::string png = (out / "curves.png").string();
     try {
       io::PlotOptions options;
-      options.title = "DePAint: " + config.task.name + ", " + std::to_string(n) + " agents, " + config.topology;
+      options.title = std::string(config.algorithm == "cmix" ? "CMIX: " : "DePAint: ") + config.task.name +
+                      ", " + std::to_string(n) + " agents, " + config.topology;
       options.smooth = std::max(1, config.depaint.iterations / 100);
       io::plot_runs({args.out_dir}, png, options);
       std::cout << "plot                  " << png << "\n";

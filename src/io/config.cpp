@@ -94,7 +94,7 @@ std::vector<Spec> build_specs() {
   std::vector<Spec> v;
   // Top level.
   v.push_back(string_key(
-      "algorithm", {"depaint"}, [](const RunConfig& c) { return c.algorithm; },
+      "algorithm", {"depaint", "cmix"}, [](const RunConfig& c) { return c.algorithm; },
       [](RunConfig& c, const std::string& s) { c.algorithm = s; }, "learning algorithm"));
   v.push_back(string_key(
       "topology", {}, [](const RunConfig& c) { return c.topology; },
@@ -183,6 +183,62 @@ std::vector<Spec> build_specs() {
                         "initial Lagrange multiplier"));
   v.push_back(float_key("depaint.lambda_max", at_least(0), [](RunConfig& c) { return &c.depaint.lambda_max; },
                         "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"));
+  // [cmix] (docs/cmix.md); leaf names differ from [depaint]'s so every alias stays unique.
+  v.push_back(int_key("cmix.episodes", at_least(1), [](RunConfig& c) { return &c.cmix.episodes; },
+                      "CMIX: parallel episodes per iteration (DePAint's B)"));
+  v.push_back(int_key("cmix.updates_per_iteration", at_least(0), [](RunConfig& c) { return &c.cmix.updates_per_iteration; },
+                      "CMIX: gradient updates after each iteration's episodes"));
+  v.push_back(int_key("cmix.minibatch", at_least(1), [](RunConfig& c) { return &c.cmix.minibatch; },
+                      "CMIX: transitions per gradient update"));
+  v.push_back(int_key("cmix.buffer_size", at_least(1), [](RunConfig& c) { return &c.cmix.buffer_size; },
+                      "CMIX: replay buffer capacity, transitions"));
+  v.push_back(int_key("cmix.hidden", at_least(1), [](RunConfig& c) { return &c.cmix.hidden; },
+                      "CMIX: hidden units (ReLU) of each agent Q network"));
+  v.push_back(int_key("cmix.mixer_embed", at_least(1), [](RunConfig& c) { return &c.cmix.mixer_embed; },
+                      "CMIX: mixer embedding E"));
+  v.push_back(int_key("cmix.hyper_hidden", at_least(1), [](RunConfig& c) { return &c.cmix.hyper_hidden; },
+                      "CMIX: hidden units of the hyper-networks"));
+  v.push_back(string_key(
+      "cmix.constraints", {"per_agent", "team"},
+      [](const RunConfig& c) { return std::string(c.cmix.constraints == algo::CmixConstraints::kTeam ? "team" : "per_agent"); },
+      [](RunConfig& c, const std::string& s) {
+        c.cmix.constraints = s == "team" ? algo::CmixConstraints::kTeam : algo::CmixConstraints::kPerAgent;
+      },
+      "CMIX: reward components: per_agent (K = 1 + n) or team (K = 2, summed utility)"));
+  v.push_back(string_key(
+      "cmix.optimizer", {"rmsprop", "adam"},
+      [](const RunConfig& c) { return std::string(c.cmix.optimizer == algo::CmixOptimizer::kAdam ? "adam" : "rmsprop"); },
+      [](RunConfig& c, const std::string& s) {
+        c.cmix.optimizer = s == "adam" ? algo::CmixOptimizer::kAdam : algo::CmixOptimizer::kRmsProp;
+      },
+      "CMIX: optimizer"));
+  v.push_back(float_key("cmix.lr", above(0), [](RunConfig& c) { return &c.cmix.lr; }, "CMIX: learning rate"));
+  v.push_back(float_key("cmix.rms_alpha", closed(0, 1), [](RunConfig& c) { return &c.cmix.rms_alpha; },
+                        "CMIX: RMSprop smoothing constant"));
+  v.push_back(float_key("cmix.rms_eps", above(0), [](RunConfig& c) { return &c.cmix.rms_eps; },
+                        "CMIX: RMSprop epsilon"));
+  v.push_back(float_key("cmix.grad_clip", kAny, [](RunConfig& c) { return &c.cmix.grad_clip; },
+                        "CMIX: clip of the gradient's global L2 norm (<= 0: off)"));
+  v.push_back(float_key("cmix.discount", half_open_above(0, 1), [](RunConfig& c) { return &c.cmix.discount; },
+                        "CMIX: discount of the TD targets"));
+  v.push_back(int_key("cmix.target_interval", at_least(1), [](RunConfig& c) { return &c.cmix.target_interval; },
+                      "CMIX: gradient updates between target-network copies"));
+  v.push_back(float_key("cmix.epsilon_start", half_open_above(0, 1), [](RunConfig& c) { return &c.cmix.epsilon_start; },
+                        "CMIX: initial exploration rate"));
+  v.push_back(float_key("cmix.epsilon_end", half_open_above(0, 1), [](RunConfig& c) { return &c.cmix.epsilon_end; },
+                        "CMIX: final exploration rate"));
+  v.push_back(float_key("cmix.epsilon_fraction", closed(0, 1), [](RunConfig& c) { return &c.cmix.epsilon_fraction; },
+                        "CMIX: share of the iterations over which epsilon decays (exponentially)"));
+  v.push_back(float_key("cmix.td_alpha", closed(0, 1), [](RunConfig& c) { return &c.cmix.td_alpha; },
+                        "CMIX: TD-loss weight where Qtot - y >= 0 (1 where it is negative)"));
+  v.push_back(float_key("cmix.loss_beta", at_least(0), [](RunConfig& c) { return &c.cmix.loss_beta; },
+                        "CMIX: weight of the gap loss"));
+  v.push_back(float_key("cmix.peak_weight", at_least(0), [](RunConfig& c) { return &c.cmix.peak_weight; },
+                        "CMIX: P, subtracted from every reward component per peak violation"));
+  v.push_back(float_key("cmix.delta_tau", closed(0, 1), [](RunConfig& c) { return &c.cmix.delta_tau; },
+                        "CMIX: smoothing of the running reward estimate delta"));
+  v.push_back(float_key("cmix.delta_init", kAny, [](RunConfig& c) { return &c.cmix.delta_init; },
+                        "CMIX: initial delta"));
 
   // Alias = last component, only when no other key shares it (checked, so a new key cannot break --set).
   for (auto& s : v) {
@@ -390,7 +446,7 @@ void apply_table(const toml::table& table, const std::string& prefix, const std:
       assign(*s, node, c, location(source, node));
       continue;
     }
-    const bool is_section = prefix.empty() && (key == "env" || key == "depaint");
+    const bool is_section = prefix.empty() && (key == "env" || key == "depaint" || key == "cmix");
     if (is_section) {
       auto sub = node.as_table();
       if (!sub) throw ConfigError(location(source, node) + key + ": expected a table ([" + key + "]), got " + describe(node));

@@ -6,17 +6,19 @@
 #include <string>
 #include <vector>
 
+#include "algo/cmix_options.hpp"
 #include "algo/depaint_options.hpp"
 #include "env/task.hpp"
 
 namespace depaint::io {
 
 struct RunConfig {
-  std::string algorithm = "depaint";   // "depaint" (later: "cmix")
+  std::string algorithm = "depaint";   // "depaint" | "cmix"
   std::string topology = "ring";       // ring | dense | bipartite | file:PATH | matrix:PATH
   std::string backend = "in_process";  // in_process | mpi
   env::TaskConfig task;
   algo::DepaintOptions depaint;
+  algo::CmixOptions cmix;              // algorithm = "cmix" (docs/cmix.md)
   int eval_episodes = 100;             // episodes of the final evaluation in train
   double comm_timeout_seconds = 60;    // mpi: wait for a neighbour at most this long
   int checkpoint_every = 0;            // K: checkpoint every K iterations (0: off)

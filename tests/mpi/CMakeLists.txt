@@ -1,0 +1,10 @@
+# MPI backend tests (only when MPI was found): each case runs mpirun from a script.
+# Root in CI needs the allow-run-as-root variables; --oversubscribe lets 5 ranks share 2 cores.
+foreach(case IN ITEMS "equal 3" "equal 5" audit fault mismatch resume_in_process)
+  string(REPLACE " " "_" name "mpi_${case}")
+  separate_arguments(case_args UNIX_COMMAND "${case}")
+  add_test(NAME ${name}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mpi_test.sh $<TARGET_FILE:depaint> ${MPIEXEC_EXECUTABLE} ${case_args})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 120 LABELS mpi
+    ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
+endforeach()

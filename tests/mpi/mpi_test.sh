@@ -1,0 +1,159 @@
+#!/usr/bin/env bash
+# MPI backend tests, run by CTest: mpi_test.sh DEPAINT MPIEXEC CASE [ARGS].
+# Cases: equal N (MPI == in-process, bit for bit), audit, fault, mismatch, resume_in_process.
+set -euo pipefail
+BIN=$1 MPIEXEC=$2 CASE=$3
+shift 3
+HERE=$(cd "$(dirname "$0")" && pwd)
+CONFIG=$HERE/short.toml
+WORK=$(mktemp -d "${TMPDIR:-/tmp}/depaint-mpi-$CASE.XXXXXX")
+trap 'rm -rf "$WORK"' EXIT
+cd "$WORK"
+MPIRUN=("$MPIEXEC" --oversubscribe)
+
+fail() { echo "FAIL: $*" >&2; exit 1; }
+train_ip() { "$BIN" train --config "$CONFIG" --quiet --no-plot "$@"; }
+train_mpi() { local n=$1; shift; "${MPIRUN[@]}" -n "$n" "$BIN" train --config "$CONFIG" --quiet --no-plot --backend mpi "$@"; }
+# Floats per agent's local copy: d = n * P (see docs/algorithm.md).
+d_of() { local n=$1; echo $((n * (4 * n * 128 + 128 + 128 * 64 + 64 + 64 * 5 + 5))); }
+# metrics.csv without wall_seconds (the only column allowed to differ).
+metrics_sans_wall() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_seconds") w = i }
+           { s = ""; for (i = 1; i <= NF; i++) if (i != w) s = s (s == "" ? "" : ",") $i; print s }' "$1"
+}
+same_metrics() { cmp <(metrics_sans_wall "$1") <(metrics_sans_wall "$2") || fail "metrics differ: $1 $2"; }
+# policy.bin: the parameters byte for byte; the header may differ only in the recorded backend.
+same_policy_payload() {
+  cmp <(tail -n +3 "$1") <(tail -n +3 "$2") || fail "policy parameters differ: $1 $2"
+  cmp <(head -n 2 "$1" | sed 's/backend = \\"[a-z_]*\\"/backend/') <(head -n 2 "$2" | sed 's/backend = \\"[a-z_]*\\"/backend/') \
+    || fail "policy headers differ beyond the backend: $1 $2"
+}
+neighbours_ring() { local n=$1 i=$2; printf '%s\n' $(((i + n - 1) % n)) $(((i + 1) % n)) | sort -un; }
+
+case $CASE in
+  equal)
+    n=$1
+    train_ip --set agents="$n" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
+    train_mpi "$n" --set agents="$n" --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
+    same_metrics ip/metrics.csv mpi/metrics.csv
+    same_policy_payload ip/policy.bin mpi/policy.bin
+    # Rank 0 alone writes the team outputs; the others write nothing here.
+    [[ $(ls mpi | sort | tr '\n' ' ') == "config.toml metrics.csv policy.bin summary.json " ]] || fail "unexpected files: $(ls mpi)"
+    # Floats sent per agent per iteration, measured: 2 rounds x degree (2: ring, and the triangle at n = 3) x (d + 1).
+    d=$(d_of "$n")
+    expect=$((2 * 2 * (d + 1)))
+    grep -q "($expect per iteration)" mpi.log || { grep "# rank" mpi.log; fail "floats per iteration != $expect"; }
+    echo "ok: $n ranks equal the in-process run; $expect floats per agent per iteration"
+    ;;
+
+  audit)
+    # Ring of 5, shared dual: every learning message is d+1 floats, to a ring neighbour, two rounds an iteration.
+    n=5 T=5
+    d=$(d_of $n)
+    train_mpi $n --set agents=$n --out run --audit audit > run.log 2>&1 || { cat run.log; fail "mpi run"; }
+    check_rank() {  # rank, expected length, neighbours..., allowed extra kinds in $EXTRA
+      local i=$1 len=$2
+      shift 2
+      local file=audit/rank$i.txt
+      [[ -f $file ]] || fail "no audit file $file"
+      # Nothing but the spec's rounds and the two logging/output kinds.
+      local bad
+      bad=$(grep -v '^#' "$file" | awk -v extra="$EXTRA" '$2 != "tracking" && $2 != "parameters" && index(" " extra " ", " " $2 " ") == 0' | head -3 || true)
+      [[ -z $bad ]] || fail "rank $i sent a message of a kind outside the spec: $bad"
+      # Learning messages: only to graph neighbours, only this length, T+1 of each round to each neighbour.
+      bad=$(grep -E ' (tracking|parameters) ' "$file" | awk -v len="$len" -v nb=" $* " '$3 != len || index(nb, " " $1 " ") == 0' | head -3 || true)
+      [[ -z $bad ]] || fail "rank $i: learning message to a non-neighbour or of the wrong length: $bad"
+      for j in "$@"; do
+        for round in tracking parameters; do
+          local c
+          c=$(grep -c "^$j $round $len\$" "$file" || true)
+          [[ $c -eq $((T + 1)) ]] || fail "rank $i sent $c $round messages to $j, expected $((T + 1))"
+        done
+      done
+      # Logging and output go to rank 0 only, and rank 0 sends none of them.
+      bad=$(grep -E ' (logging|final_policy) ' "$file" | awk -v i="$i" '$1 != 0 || i == 0' | head -3 || true)
+      [[ -z $bad ]] || fail "rank $i: logging/output message not to rank 0: $bad"
+    }
+    EXTRA="logging final_policy"
+    for i in $(seq 0 $((n - 1))); do check_rank "$i" $((d + 1)) $(neighbours_ring $n "$i"); done
+    grep -q ' logging ' audit/rank1.txt || fail "the logging gather was not audited"
+
+    # Private dual and --private-metrics, bipartite graph on 4: length d, no logging gather at all.
+    n=4
+    d=$(d_of $n)
+    train_mpi $n --set agents=$n --set topology=bipartite --set private_dual=true --private-metrics \
+      --out private --audit audit_private > private.log 2>&1 || { cat private.log; fail "private mpi run"; }
+    rm -rf audit && mv audit_private audit
+    EXTRA="final_policy"
+    check_rank 0 "$d" 2 3
+    check_rank 1 "$d" 2 3
+    check_rank 2 "$d" 0 1
+    check_rank 3 "$d" 0 1
+    for i in 0 1 2 3; do
+      [[ -f private/metrics.rank$i.csv ]] || fail "no private metrics of rank $i"
+      [[ $(wc -l < private/metrics.rank$i.csv) -eq $((T + 2)) ]] || fail "rank $i private metrics: wrong row count"
+    done
+    [[ ! -e private/metrics.csv ]] || fail "team metrics.csv written in private mode"
+    echo "ok: only the spec's payloads to graph neighbours (shared and private dual)"
+    ;;
+
+  fault)
+    # 3 ranks, checkpoints every 2 iterations, 5 s timeout.
+    SET=(--set iterations=8 --set checkpoint_every=2 --set comm_timeout_seconds=5)
+    train_mpi 3 "${SET[@]}" --out full > full.log 2>&1 || { cat full.log; fail "uninterrupted run"; }
+
+    # A rank dies after iteration 5: every process must stop, non-zero, well within the timeout.
+    start=$(date +%s)
+    # (Local ranks inherit mpirun's environment.)
+    if DEPAINT_TEST_EXIT_AT_ITERATION=5 DEPAINT_TEST_FAULT_RANK=1 train_mpi 3 "${SET[@]}" --out crashed \
+        > crashed.log 2>&1; then fail "a run whose rank died exited 0"; fi
+    crash_took=$(($(date +%s) - start))
+    [[ $crash_took -le 30 ]] || fail "survivors took $crash_took s to stop"
+    # Resume from the latest iteration every rank has (4): the final policy equals the uninterrupted one.
+    train_mpi 3 "${SET[@]}" --resume crashed > resumed.log 2>&1 || { cat resumed.log; fail "resume"; }
+    grep -q "resumed from the checkpoints of iteration 4" resumed.log || { cat resumed.log; fail "did not resume from 4"; }
+    cmp full/policy.bin crashed/policy.bin || fail "resumed policy differs from the uninterrupted run"
+    same_metrics full/metrics.csv crashed/metrics.csv
+
+    # A rank hangs: its neighbours report it by name within the timeout and abort the job.
+    start=$(date +%s)
+    if DEPAINT_TEST_HANG_AT_ITERATION=3 DEPAINT_TEST_FAULT_RANK=2 train_mpi 3 "${SET[@]}" --out hung \
+        > hung.log 2>&1; then fail "a run with a hung rank exited 0"; fi
+    took=$(($(date +%s) - start))
+    grep -qE "error: rank [01]: no message from neighbour 2 for 5 s \(round tracking, iteration 4\)" hung.log \
+      || { cat hung.log; fail "no timeout error naming the hung neighbour"; }
+    [[ $took -le 30 ]] || fail "hung run took $took s to stop"
+    echo "ok: a crash stopped the job in ${crash_took} s; resume is bit-identical; a hang was reported and aborted in ${took} s"
+    ;;
+
+  mismatch)
+    if train_mpi 2 --out bad > bad.log 2>&1; then fail "2 ranks for 3 agents exited 0"; fi
+    c=$(grep -c "error: backend mpi: the job has 2 ranks but the team has 3 agents" bad.log || true)
+    [[ $c -eq 1 ]] || { cat bad.log; fail "expected the error once (rank 0), got $c"; }
+    [[ ! -e bad ]] || fail "a mismatched job wrote outputs"
+    echo "ok: rank-count mismatch is one clear error"
+    ;;
+
+  resume_in_process)
+    SET=(--set iterations=7 --set checkpoint_every=3)
+    train_ip "${SET[@]}" --out full > full.log 2>&1 || { cat full.log; fail "uninterrupted run"; }
+    if DEPAINT_TEST_EXIT_AT_ITERATION=5 train_ip "${SET[@]}" --out crashed > crashed.log 2>&1; then
+      fail "crash hook did not fire"
+    fi
+    [[ -f crashed/checkpoints/agent2/iter3.bin && ! -e crashed/checkpoints/agent0/iter6.bin ]] || fail "checkpoints"
+    cp -r crashed crashed_for_mpi
+    train_ip "${SET[@]}" --resume crashed > resumed.log 2>&1 || { cat resumed.log; fail "resume"; }
+    grep -q "resumed from the checkpoints of iteration 3" resumed.log || fail "did not resume from 3"
+    cmp full/policy.bin crashed/policy.bin || fail "resumed policy differs from the uninterrupted run"
+    same_metrics full/metrics.csv crashed/metrics.csv
+    # The checkpoints are backend-neutral: MPI ranks resume what the in-process run saved.
+    train_mpi 3 "${SET[@]}" --resume crashed_for_mpi > resumed_mpi.log 2>&1 || { cat resumed_mpi.log; fail "mpi resume"; }
+    same_policy_payload full/policy.bin crashed_for_mpi/policy.bin
+    # A different configuration is refused.
+    if train_ip "${SET[@]}" --set gamma=0.9 --resume crashed > changed.log 2>&1; then fail "resumed with another config"; fi
+    grep -q "different configuration" changed.log || { cat changed.log; fail "unclear config-mismatch error"; }
+    echo "ok: in-process resume is bit-identical (and MPI resumes its checkpoints)"
+    ;;
+
+  *) fail "unknown case $CASE" ;;
+esac
