@@ -383,5 +383,18 @@ TEST(Config, CmixSection) {
   EXPECT_THROW(parse_config("[cmix]\nepsilon_end = 0.0\n", "t", {}), depaint::io::ConfigError);
 }
 
+// Team sizes are checked per task: env.agents only binds cooperative navigation.
+TEST(Config, TeamSizesPerTask) {
+  const RunConfig lone = parse_config("", "t", {"name=predator_prey", "agents=1", "predators=1", "prey=1",
+                                                "scripted_prey=true"});
+  EXPECT_EQ(lone.task.predators, 1);
+  EXPECT_TRUE(lone.task.scripted_prey);
+  EXPECT_CONTAINS(set_error("agents=1"), "env.agents = 1 is out of range [2, inf) for cooperative_navigation");
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=0"}); }),
+                  "env.prey = 0 must be >= 1 for predator_prey");
+  // prey = 0 is harmless for cooperative navigation, which ignores it.
+  EXPECT_EQ(parse_config("", "t", {"prey=0"}).task.prey, 0);
+}
+
 }  // namespace
 

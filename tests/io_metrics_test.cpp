@@ -1,6 +1,8 @@
 #include "io/metrics.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.hpp"
 #include <unistd.h>
 
 #include <cmath>
@@ -17,34 +19,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-
-#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
-
-// A fresh folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "depaint-io-test-XXXXXX").string();
-    path_ = ::mkdtemp(pattern.data());
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string operator/(const std::string& name) const { return (fs::path(path_) / name).string(); }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
-
-template <class F>
-std::string runtime_error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no std::runtime_error thrown";
-  return "";
-}
+using depaint::testing::TempDir;
+using depaint::testing::error_of;
 
 MetricsRow row(int it, double base) {
   MetricsRow r;
@@ -154,31 +130,31 @@ TEST(Metrics, ExtraColumnsMustNotChange) {
   r.extra = {{"predator_return", 1.0}};
   w.append(r);
   r.extra = {{"prey_return", 1.0}};
-  EXPECT_CONTAINS(runtime_error_of([&] { w.append(r); }), "extra columns");
+  EXPECT_CONTAINS(error_of([&] { w.append(r); }), "extra columns");
   r.extra = {};
-  EXPECT_CONTAINS(runtime_error_of([&] { w.append(r); }), "m.csv");
+  EXPECT_CONTAINS(error_of([&] { w.append(r); }), "m.csv");
   EXPECT_EQ(w.rows().size(), 1u);  // the bad rows were not kept
 
   MetricsWriter dup(dir / "d.csv");
   MetricsRow d = row(0, 1);
   d.extra = {{"lambda_mean", 1.0}};
-  EXPECT_CONTAINS(runtime_error_of([&] { dup.append(d); }), "duplicate column");
+  EXPECT_CONTAINS(error_of([&] { dup.append(d); }), "duplicate column");
 }
 
 TEST(Metrics, MalformedCsvNamesFileAndLine) {
   TempDir dir;
   const std::string p = dir / "bad.csv";
   write_file_atomic(p, "iteration,env_steps\n0,10\n1,x\n");
-  std::string e = runtime_error_of([&] { read_metrics_csv(p); });
+  std::string e = error_of([&] { read_metrics_csv(p); });
   EXPECT_CONTAINS(e, p + ":3");
   EXPECT_CONTAINS(e, "env_steps");
   write_file_atomic(p, "iteration,env_steps\n0,10,5\n");
-  EXPECT_CONTAINS(runtime_error_of([&] { read_metrics_csv(p); }), p + ":2: expected 2 fields, got 3");
+  EXPECT_CONTAINS(error_of([&] { read_metrics_csv(p); }), p + ":2: expected 2 fields, got 3");
   write_file_atomic(p, "");
-  EXPECT_CONTAINS(runtime_error_of([&] { read_metrics_csv(p); }), "empty file");
+  EXPECT_CONTAINS(error_of([&] { read_metrics_csv(p); }), "empty file");
   write_file_atomic(p, "a,a\n1,2\n");
-  EXPECT_CONTAINS(runtime_error_of([&] { read_metrics_csv(p); }), "duplicate column");
-  EXPECT_CONTAINS(runtime_error_of([&] { read_metrics_csv(dir / "missing.csv"); }), dir / "missing.csv");
+  EXPECT_CONTAINS(error_of([&] { read_metrics_csv(p); }), "duplicate column");
+  EXPECT_CONTAINS(error_of([&] { read_metrics_csv(dir / "missing.csv"); }), dir / "missing.csv");
 }
 
 TEST(AtomicFile, WriteReplacesAndLeavesNoTmp) {
@@ -204,9 +180,9 @@ TEST(AtomicFile, UnwritablePathsAreNamed) {
   const std::string regular = dir / "plain";
   write_file_atomic(regular, "x");
   const std::string under_file = regular + "/sub/out.txt";
-  EXPECT_CONTAINS(runtime_error_of([&] { write_file_atomic(under_file, "y"); }), under_file);
-  EXPECT_CONTAINS(runtime_error_of([&] { write_file_atomic("/proc/depaint-x", "y"); }), "/proc/depaint-x");
-  EXPECT_CONTAINS(runtime_error_of([&] { read_file(dir / "nope"); }), dir / "nope");
+  EXPECT_CONTAINS(error_of([&] { write_file_atomic(under_file, "y"); }), under_file);
+  EXPECT_CONTAINS(error_of([&] { write_file_atomic("/proc/depaint-x", "y"); }), "/proc/depaint-x");
+  EXPECT_CONTAINS(error_of([&] { read_file(dir / "nope"); }), dir / "nope");
   int files = 0;
   for ([[maybe_unused]] const auto& entry : fs::directory_iterator(dir.path())) ++files;
   EXPECT_EQ(files, 1);  // no tmp left behind by the failures
@@ -221,14 +197,14 @@ TEST(AtomicFile, EnsureWritableDir) {
   ensure_writable_dir(nested);        // existing folder: fine
   const std::string regular = dir / "plain";
   write_file_atomic(regular, "x");
-  EXPECT_CONTAINS(runtime_error_of([&] { ensure_writable_dir(regular + "/sub"); }), regular + "/sub");
-  EXPECT_CONTAINS(runtime_error_of([&] { ensure_writable_dir(regular); }), regular);
-  EXPECT_CONTAINS(runtime_error_of([&] { ensure_writable_dir("/proc/depaint-x"); }), "/proc/depaint-x");
+  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir(regular + "/sub"); }), regular + "/sub");
+  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir(regular); }), regular);
+  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir("/proc/depaint-x"); }), "/proc/depaint-x");
   if (::geteuid() != 0) {  // root writes anywhere; the mode test only means something for others
     const std::string ro = dir / "ro";
     fs::create_directory(ro);
     fs::permissions(ro, fs::perms::owner_read | fs::perms::owner_exec);
-    EXPECT_CONTAINS(runtime_error_of([&] { ensure_writable_dir(ro); }), ro);
+    EXPECT_CONTAINS(error_of([&] { ensure_writable_dir(ro); }), ro);
     fs::permissions(ro, fs::perms::owner_all);
   }
 }

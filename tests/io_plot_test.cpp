@@ -1,6 +1,8 @@
 #include "io/plot.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.hpp"
 #include <unistd.h>
 
 #include <cmath>
@@ -15,33 +17,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-
-#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
-
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "depaint-plot-test-XXXXXX").string();
-    path_ = ::mkdtemp(pattern.data());
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string operator/(const std::string& name) const { return (fs::path(path_) / name).string(); }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no std::runtime_error thrown";
-  return "";
-}
+using depaint::testing::TempDir;
+using depaint::testing::error_of;
 
 // A synthetic run folder: `rows` iterations of smooth curves shifted by `phase`.
 void make_run(const std::string& dir, int rows, double phase, bool predator_prey) {

@@ -1,6 +1,8 @@
 #include "io/policy_file.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.hpp"
 #include <unistd.h>
 
 #include <cmath>
@@ -16,32 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-
-#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE(std::string(haystack).find(needle), std::string::npos) << (haystack)
-
-class TempDir {
- public:
-  TempDir() {
-    std::string pattern = (fs::temp_directory_path() / "depaint-policy-test-XXXXXX").string();
-    path_ = ::mkdtemp(pattern.data());
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string operator/(const std::string& name) const { return (fs::path(path_) / name).string(); }
-
- private:
-  std::string path_;
-};
-
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::runtime_error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no std::runtime_error thrown";
-  return "";
-}
+using depaint::testing::TempDir;
+using depaint::testing::error_of;
 
 // 2 agents, a 4 -> 3 -> 5 member network: P = 4*3+3 + 3*5+5 = 35, n*P = 70 per agent.
 PolicyFile sample() {
