@@ -14,7 +14,7 @@ option(DEPAINT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DEPAINT_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenMP REQUIRED)
+find_package(Threads REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)

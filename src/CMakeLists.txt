@@ -15,19 +15,26 @@ target_link_libraries(depaint_nn PUBLIC Eigen3::Eigen)
 
 add_library(depaint_comm STATIC comm/in_process.cpp)
 target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_comm PUBLIC depaint_graph OpenMP::OpenMP_CXX)
+target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 
 add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp algo/batch_figures.cpp algo/cmix.cpp)
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm OpenMP::OpenMP_CXX)
+target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm Threads::Threads)
 
 add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp)
 target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
+# Rollout recording and Cairo pictures of them (depaint rollout / render).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+add_library(depaint_viz STATIC viz/rollout.cpp viz/render.cpp)
+target_include_directories(depaint_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(depaint_viz PUBLIC depaint_io PkgConfig::CAIRO)
+
 add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp
-  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp)
-target_link_libraries(depaint PRIVATE depaint_io CLI11::CLI11)
+  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp cli/rollout.cpp)
+target_link_libraries(depaint PRIVATE depaint_io depaint_viz CLI11::CLI11)
 # MPI backend (optional): its own library, so nothing else links MPI.
 if(MPI_FOUND)
   add_library(depaint_comm_mpi STATIC comm/mpi.cpp)

@@ -87,9 +87,11 @@ CmixModel<T>::CmixModel(int num_agents, int state_dim, const CmixOptions& o)
     : n_(num_agents), k_(cmix_num_components(o, num_agents)), state_dim_(state_dim),
       agent_(cmix_agent_layer_sizes(o, num_agents)),
       mixer_(num_agents, state_dim, cmix_num_components(o, num_agents), o.mixer_embed, o.hyper_hidden) {
-  if (state_dim != kCmixObsDim * num_agents)
-    throw std::invalid_argument("CMIX: the state must be the agents' 4-number observations stacked (state_dim " +
-                                std::to_string(state_dim) + " != 4 * " + std::to_string(num_agents) + ")");
+  // Learners come first in the state; scripted entities (predator-prey's scripted
+  // prey) may follow and are seen by the mixer only.
+  if (state_dim < kCmixObsDim * num_agents)
+    throw std::invalid_argument("CMIX: the state must start with the agents' 4-number observations (state_dim " +
+                                std::to_string(state_dim) + " < 4 * " + std::to_string(num_agents) + ")");
 }
 
 template <typename T>

@@ -2,13 +2,12 @@
 // "One iteration t at agent i", steps 1-6; equation names are the paper's labels.
 #include "algo/depaint.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <exception>
 #include <limits>
 #include <map>
+#include <thread>
 
 #include "algo/advantages.hpp"
 #include "algo/batch_figures.hpp"
@@ -157,7 +156,7 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
     a->mixed.resize(message_len);
     agents_.push_back(std::move(a));
   }
-  threads_ = options_.threads > 0 ? options_.threads : omp_get_max_threads();
+  threads_ = options_.threads > 0 ? options_.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads_ = std::max(1, std::min<int>(threads_, static_cast<int>(agents_.size())));
 }
 
@@ -510,17 +509,29 @@ IterationStats Depaint::gather_stats() {
 }
 
 namespace {
-// Run body(k) for every local agent on `threads` threads; rethrow the first error.
+// Run body(k) for every local agent on `threads` threads (agent k on thread
+// k % threads, fixed), then rethrow the first error. Plain threads that are
+// joined, not an OpenMP team: OpenMP's spinning workers cost more than the work
+// on a busy 2-core machine (measured: 2 threads 3x slower than 1 under load).
 template <typename Body>
 void for_each_agent(int count, int threads, Body body) {
   std::vector<std::exception_ptr> errors(count);
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (int k = 0; k < count; ++k) {
-    try {
-      body(k);
-    } catch (...) {
-      errors[k] = std::current_exception();
+  auto run_share = [&](int worker) {
+    for (int k = worker; k < count; k += threads) {
+      try {
+        body(k);
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
     }
+  };
+  if (threads <= 1) {
+    run_share(0);
+  } else {
+    std::vector<std::thread> workers;
+    for (int w = 1; w < threads; ++w) workers.emplace_back(run_share, w);
+    run_share(0);
+    for (auto& t : workers) t.join();
   }
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);

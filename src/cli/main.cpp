@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.hpp"
+#include "cli/rollout.hpp"
 #include "io/config.hpp"
 #include "io/plot.hpp"
 
@@ -49,6 +50,9 @@ int main(int argc, char** argv) {
 
   auto* keys_cmd = app.add_subcommand("config-keys", "list every config key with its default");
 
+  cli::VizArgs viz;  // rollout, render
+  cli::add_viz_commands(app, viz);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -63,6 +67,7 @@ int main(int argc, char** argv) {
     }
     if (*train_cmd) return cli::run_train(train);
     if (*eval_cmd) return cli::run_eval(eval);
+    if (cli::viz_command_selected(viz)) return cli::run_viz_command(viz);
     if (*plot_cmd) {
       io::plot_runs(plot_dirs, plot_out, plot_options);
       std::cout << plot_out << "\n";

@@ -6,7 +6,8 @@
 #include <stdexcept>
 #include <string>
 
-#include <omp.h>
+#include <thread>
+#include <vector>
 
 namespace depaint::comm {
 
@@ -74,7 +75,7 @@ InProcessCommunicator::InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd
                                 std::to_string(n) + " agents");
   }
   if (num_threads_ < 0) {
-    throw std::invalid_argument("communicator: num_threads must be >= 0 (0 = OpenMP default), got " +
+    throw std::invalid_argument("communicator: num_threads must be >= 0 (0 = all cores), got " +
                                 std::to_string(num_threads_));
   }
   // Messages only travel along edges; a weight elsewhere would be silently lost.
@@ -124,16 +125,29 @@ void InProcessCommunicator::mix(Round /*round*/, std::span<const float* const> m
       }
     }
   }
-  const int threads = num_threads_ > 0 ? num_threads_ : omp_get_max_threads();
+  const int threads = std::min(n, num_threads_ > 0 ? num_threads_
+                                                  : static_cast<int>(std::thread::hardware_concurrency()));
   const bool parallel = threads > 1 && len * static_cast<std::size_t>(n) >= kParallelThreshold;
   // Each output is computed by exactly one thread in a fixed order, so the
-  // thread count cannot change the bits.
-#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
-  for (int i = 0; i < n; ++i) {
-    const auto& src = sources_[i];
-    std::vector<const float*> view(src.size());
-    for (std::size_t s = 0; s < src.size(); ++s) view[s] = msgs[src[s]];
-    weighted_sum(source_weights_[i], view, outs[i], len);
+  // thread count cannot change the bits. Joined std::threads rather than an
+  // OpenMP team, whose spinning workers would steal the cores the agents'
+  // next phase needs.
+  auto mix_share = [&](int worker, int stride) {
+    std::vector<const float*> view;
+    for (int i = worker; i < n; i += stride) {
+      const auto& src = sources_[i];
+      view.resize(src.size());
+      for (std::size_t s = 0; s < src.size(); ++s) view[s] = msgs[src[s]];
+      weighted_sum(source_weights_[i], view, outs[i], len);
+    }
+  };
+  if (!parallel) {
+    mix_share(0, 1);
+  } else {
+    std::vector<std::thread> workers;
+    for (int w = 1; w < threads; ++w) workers.emplace_back(mix_share, w, threads);
+    mix_share(0, threads);
+    for (auto& t : workers) t.join();
   }
   std::size_t degree_sum = 0;
   for (int i = 0; i < n; ++i) degree_sum += static_cast<std::size_t>(graph_.degree(i));

@@ -1,7 +1,7 @@
 // All agents in one process: messages are read straight from the senders'
 // buffers. Counts what *would* cross the network, so bytes per iteration can
 // be compared with the MPI backend. mix() runs in parallel over receiving
-// agents (OpenMP, schedule(static), num_threads 0 = OpenMP default); each
+// agents (joined std::threads, num_threads 0 = all cores); each
 // output is one weighted_sum() in ascending sender order, so the result is
 // bit-identical for any thread count. Buffers must not overlap (checked).
 // The constructor rejects a W whose size differs from the graph's or that has

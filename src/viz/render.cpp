@@ -1,0 +1,469 @@
+#include "viz/render.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+
+#include <cairo.h>
+
+namespace depaint::viz {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// tab10 without its reds, pinks and black, so the highlight rings stay distinct.
+constexpr Rgb kPalette[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44}, {23, 190, 207},
+                            {140, 86, 75},  {188, 189, 34}, {148, 103, 189}, {127, 127, 127}};
+constexpr Rgb kPredators[] = {{214, 39, 40}, {240, 110, 60}, {165, 25, 75}, {250, 150, 120}};
+constexpr Rgb kPrey[] = {{44, 160, 44}, {110, 200, 80}, {20, 110, 60}, {160, 220, 140}};
+constexpr Rgb kOutside{236, 236, 236};
+constexpr Rgb kBoxEdge{120, 120, 120};
+
+void set_rgb(cairo_t* cr, const Rgb& c, double alpha = 1.0) {
+  cairo_set_source_rgba(cr, c[0] / 255.0, c[1] / 255.0, c[2] / 255.0, alpha);
+}
+
+Rgb mix_white(const Rgb& c, double t) {  // t = 0: c, 1: white
+  Rgb out{};
+  for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>(std::lround(c[k] + (255 - c[k]) * t));
+  return out;
+}
+
+Rgb darken(const Rgb& c, double f) {
+  Rgb out{};
+  for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>(std::lround(c[k] * f));
+  return out;
+}
+
+using Surface = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
+using Context = std::unique_ptr<cairo_t, decltype(&cairo_destroy)>;
+
+struct Canvas {
+  Surface surface;
+  Context cr;
+  explicit Canvas(int size)
+      : surface(cairo_image_surface_create(CAIRO_FORMAT_RGB24, size, size), &cairo_surface_destroy),
+        cr(nullptr, &cairo_destroy) {
+    if (cairo_surface_status(surface.get()) != CAIRO_STATUS_SUCCESS)
+      throw std::runtime_error("render: cannot create a " + std::to_string(size) + " px image");
+    cr.reset(cairo_create(surface.get()));
+  }
+  std::string png() const {
+    std::string bytes;
+    const auto status = cairo_surface_write_to_png_stream(
+        surface.get(),
+        [](void* closure, const unsigned char* data, unsigned int length) {
+          static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
+          return CAIRO_STATUS_SUCCESS;
+        },
+        &bytes);
+    if (status != CAIRO_STATUS_SUCCESS)
+      throw std::runtime_error(std::string("render: PNG encoding failed: ") + cairo_status_to_string(status));
+    return bytes;
+  }
+};
+
+const WorldState& state_at(const RolloutEpisode& ep, int frame) {
+  return frame == 0 ? ep.initial : ep.steps[static_cast<std::size_t>(frame) - 1].state;
+}
+
+const RolloutEpisode& episode_of(const Rollout& r, int episode) {
+  if (episode < 0 || episode >= static_cast<int>(r.episodes.size()))
+    throw RolloutError("--episode " + std::to_string(episode) + " is out of range: the rollout holds " +
+                       std::to_string(r.episodes.size()) + " episodes (0.." + std::to_string(r.episodes.size() - 1) +
+                       ")");
+  return r.episodes[static_cast<std::size_t>(episode)];
+}
+
+// Pairs of bodies closer than the sum of their sizes.
+std::vector<std::pair<int, int>> collisions(const RolloutHeader& h, const WorldState& s) {
+  std::vector<std::pair<int, int>> out;
+  for (std::size_t i = 0; i < s.pos.size(); ++i)
+    for (std::size_t j = i + 1; j < s.pos.size(); ++j) {
+      const double d = std::hypot(s.pos[i][0] - s.pos[j][0], s.pos[i][1] - s.pos[j][1]);
+      if (d < h.bodies[i].size + h.bodies[j].size) out.emplace_back(static_cast<int>(i), static_cast<int>(j));
+    }
+  return out;
+}
+
+// Learners whose peak constraint is violated in a frame: the recorded margin
+// after a step, the same geometry (box - max(|x|, |y|) < k_i) for the initial state.
+std::vector<bool> peak_violations(const RolloutHeader& h, const RolloutEpisode& ep, int frame) {
+  std::vector<bool> out(static_cast<std::size_t>(h.num_agents), false);
+  for (int i = 0; i < h.num_agents; ++i) {
+    double margin;
+    if (frame == 0) {
+      const Vec2& p = ep.initial.pos[static_cast<std::size_t>(i)];
+      margin = h.box - std::max(std::abs(p[0]), std::abs(p[1]));
+    } else {
+      margin = ep.steps[static_cast<std::size_t>(frame) - 1].peak_margin[static_cast<std::size_t>(i)];
+    }
+    out[static_cast<std::size_t>(i)] = margin < h.peak_thresholds[static_cast<std::size_t>(i)];
+  }
+  return out;
+}
+
+void circle(cairo_t* cr, const View& v, const Vec2& p, double radius_px) {
+  const auto c = v.to_pixel(p);
+  cairo_new_sub_path(cr);
+  cairo_arc(cr, c[0], c[1], radius_px, 0, 2 * kPi);
+}
+
+void draw_arena(cairo_t* cr, const Rollout& r, const View& v) {
+  set_rgb(cr, kOutside);
+  cairo_paint(cr);
+  const auto lo = v.to_pixel({-r.header.box, r.header.box});
+  const double side = v.to_pixels(2 * r.header.box);
+  cairo_rectangle(cr, lo[0], lo[1], side, side);
+  cairo_set_source_rgb(cr, 1, 1, 1);
+  cairo_fill_preserve(cr);
+  set_rgb(cr, kBoxEdge);
+  cairo_set_line_width(cr, std::max(1.0, v.size / 256.0));
+  cairo_stroke(cr);
+}
+
+void draw_landmarks(cairo_t* cr, const Rollout& r, const View& v, const WorldState& s) {
+  const RolloutHeader& h = r.header;
+  for (std::size_t l = 0; l < s.landmarks.size(); ++l) {
+    const Rgb c = body_colour(h, static_cast<int>(l) % std::max(1, h.num_agents));
+    if (h.goal_radius > 0) {  // where landmark l's agent counts as arrived
+      const double dash = std::max(2.0, v.size / 100.0);
+      cairo_set_dash(cr, &dash, 1, 0);
+      circle(cr, v, s.landmarks[l], v.to_pixels(h.goal_radius));
+      set_rgb(cr, mix_white(c, 0.3));
+      cairo_set_line_width(cr, std::max(1.0, v.size / 300.0));
+      cairo_stroke(cr);
+      cairo_set_dash(cr, nullptr, 0, 0);
+    }
+    circle(cr, v, s.landmarks[l], std::max(2.0, v.to_pixels(h.landmark_sizes[l])));
+    set_rgb(cr, mix_white(c, 0.45));
+    cairo_fill_preserve(cr);
+    set_rgb(cr, darken(c, 0.6));
+    cairo_set_line_width(cr, 1);
+    cairo_stroke(cr);
+  }
+}
+
+void draw_trails(cairo_t* cr, const Rollout& r, const View& v, const RolloutEpisode& ep, int last_frame) {
+  cairo_set_line_width(cr, std::max(1.0, v.size / 170.0));
+  cairo_set_line_join(cr, CAIRO_LINE_JOIN_ROUND);
+  cairo_set_line_cap(cr, CAIRO_LINE_CAP_ROUND);
+  for (std::size_t i = 0; i < ep.initial.pos.size(); ++i) {
+    for (int f = 0; f <= last_frame; ++f) {
+      const auto p = v.to_pixel(state_at(ep, f).pos[i]);
+      f == 0 ? cairo_move_to(cr, p[0], p[1]) : cairo_line_to(cr, p[0], p[1]);
+    }
+    set_rgb(cr, body_colour(r.header, static_cast<int>(i)), 0.55);
+    cairo_stroke(cr);
+  }
+}
+
+void draw_bodies(cairo_t* cr, const Rollout& r, const View& v, const WorldState& s) {
+  for (std::size_t i = 0; i < s.pos.size(); ++i) {
+    const Rgb c = body_colour(r.header, static_cast<int>(i));
+    circle(cr, v, s.pos[i], std::max(2.0, v.to_pixels(r.header.bodies[i].size)));
+    set_rgb(cr, c);
+    cairo_fill_preserve(cr);
+    set_rgb(cr, darken(c, 0.55));
+    cairo_set_line_width(cr, 1);
+    cairo_stroke(cr);
+  }
+}
+
+// Ring widths and radii, shared by both highlights so they never overlap.
+double ring_width(const View& v) { return std::max(2.0, v.size / 128.0); }
+double body_radius_px(const Rollout& r, const View& v, int i) {
+  return std::max(2.0, v.to_pixels(r.header.bodies[static_cast<std::size_t>(i)].size));
+}
+
+void draw_highlights(cairo_t* cr, const Rollout& r, const View& v, const RolloutEpisode& ep, int frame) {
+  const WorldState& s = state_at(ep, frame);
+  const double w = ring_width(v);
+  cairo_set_line_width(cr, w);
+  std::vector<bool> hit(s.pos.size(), false);
+  for (const auto& [i, j] : collisions(r.header, s)) hit[i] = hit[j] = true;
+  for (std::size_t i = 0; i < s.pos.size(); ++i) {
+    if (!hit[i]) continue;
+    circle(cr, v, s.pos[i], body_radius_px(r, v, static_cast<int>(i)) + 1 + w / 2);
+    set_rgb(cr, kCollisionColour);
+    cairo_stroke(cr);
+  }
+  const auto peak = peak_violations(r.header, ep, frame);
+  for (std::size_t i = 0; i < peak.size(); ++i) {
+    if (!peak[i]) continue;
+    circle(cr, v, s.pos[i], body_radius_px(r, v, static_cast<int>(i)) + 2 + 1.5 * w);
+    set_rgb(cr, kPeakViolationColour);
+    cairo_stroke(cr);
+  }
+}
+
+std::string fixed(double x, int digits = 2) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
+  return buf;
+}
+
+// Per-learner returns of the first `steps` steps, as "a0 -1.23  a1 ...".
+std::string per_agent_returns(const RolloutHeader& h, const RolloutEpisode& ep, std::size_t steps) {
+  std::string out;
+  for (int i = 0; i < h.num_agents; ++i) {
+    double sum = 0;
+    for (std::size_t t = 0; t < steps && t < ep.steps.size(); ++t) sum += ep.steps[t].reward[static_cast<std::size_t>(i)];
+    const std::string& type = h.bodies[static_cast<std::size_t>(i)].type;
+    out += (i ? "  " : "") + (type == "agent" ? std::string("a") : type.substr(0, 4)) + std::to_string(i) + " " +
+           fixed(sum);
+  }
+  return out;
+}
+
+void draw_caption(cairo_t* cr, const View& v, const std::vector<std::string>& lines) {
+  const double font = std::max(9.0, v.size / 36.0);
+  cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr, font);
+  double width = 0;
+  for (const auto& l : lines) {
+    cairo_text_extents_t e;
+    cairo_text_extents(cr, l.c_str(), &e);
+    width = std::max(width, e.x_advance);
+  }
+  const double pad = font * 0.4;
+  cairo_rectangle(cr, 0, 0, width + 2 * pad, lines.size() * font * 1.25 + pad);
+  cairo_set_source_rgba(cr, 1, 1, 1, 0.8);
+  cairo_fill(cr);
+  cairo_set_source_rgb(cr, 0.1, 0.1, 0.1);
+  for (std::size_t k = 0; k < lines.size(); ++k) {
+    cairo_move_to(cr, pad, pad + font * (1.0 + 1.25 * k));
+    cairo_show_text(cr, lines[k].c_str());
+  }
+}
+
+void put_u32(std::string& s, std::uint32_t v) {
+  for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((v >> (8 * k)) & 0xff));
+}
+void put_u16(std::string& s, std::uint16_t v) {
+  s.push_back(static_cast<char>(v >> 8));
+  s.push_back(static_cast<char>(v & 0xff));
+}
+std::uint32_t get_u32(std::string_view s, std::size_t at) {
+  std::uint32_t v = 0;
+  for (int k = 0; k < 4; ++k) v = (v << 8) | static_cast<unsigned char>(s[at + k]);
+  return v;
+}
+
+void put_chunk(std::string& out, const char* type, std::string_view data) {
+  put_u32(out, static_cast<std::uint32_t>(data.size()));
+  std::string body(type, 4);
+  body.append(data);
+  out += body;
+  put_u32(out, crc32(body));  // over type and data, not the length
+}
+
+constexpr std::string_view kPngSignature{"\x89PNG\r\n\x1a\n", 8};
+
+}  // namespace
+
+Rgb body_colour(const RolloutHeader& h, int body) {
+  const std::string& type = h.bodies.at(static_cast<std::size_t>(body)).type;
+  if (type == "predator" || type == "prey") {
+    int rank = 0;  // index among the bodies of the same type
+    for (int k = 0; k < body; ++k) rank += h.bodies[static_cast<std::size_t>(k)].type == type;
+    return type == "predator" ? kPredators[rank % 4] : kPrey[rank % 4];
+  }
+  return kPalette[body % 8];
+}
+
+std::array<double, 2> View::to_pixel(const Vec2& p) const {
+  const double scale = size / (2 * half_extent);
+  return {(p[0] + half_extent) * scale, (half_extent - p[1]) * scale};
+}
+
+View episode_view(const Rollout& r, int episode, int size) {
+  if (size < 16 || size > 4096) throw RolloutError("--size " + std::to_string(size) + " must be in [16, 4096] pixels");
+  const RolloutEpisode& ep = episode_of(r, episode);
+  double half = 1.1 * r.header.box;
+  double biggest = 0;
+  for (const auto& b : r.header.bodies) biggest = std::max(biggest, b.size);
+  const auto cover = [&](const WorldState& s) {
+    for (const auto& p : s.pos) half = std::max(half, std::max(std::abs(p[0]), std::abs(p[1])) + biggest + 0.05);
+    for (const auto& p : s.landmarks) half = std::max(half, std::max(std::abs(p[0]), std::abs(p[1])) + 0.1);
+  };
+  cover(ep.initial);
+  for (const auto& s : ep.steps) cover(s.state);
+  if (!std::isfinite(half)) throw RolloutError("rollout: non-finite positions in episode " + std::to_string(episode));
+  return {half, size};
+}
+
+std::string render_frame_png(const Rollout& r, int episode, int frame, int size) {
+  const RolloutEpisode& ep = episode_of(r, episode);
+  if (frame < 0 || frame > static_cast<int>(ep.steps.size()))
+    throw RolloutError("frame " + std::to_string(frame) + " is out of range (0.." + std::to_string(ep.steps.size()) + ")");
+  const View v = episode_view(r, episode, size);
+  Canvas canvas(size);
+  cairo_t* cr = canvas.cr.get();
+  const WorldState& s = state_at(ep, frame);
+  draw_arena(cr, r, v);
+  draw_landmarks(cr, r, v, s);
+  draw_trails(cr, r, v, ep, frame);
+  draw_bodies(cr, r, v, s);
+  draw_highlights(cr, r, v, ep, frame);
+
+  std::string status;
+  if (frame > 0 && ep.steps[static_cast<std::size_t>(frame) - 1].episode_done) status = "  (done)";
+  if (frame > 0 && ep.steps[static_cast<std::size_t>(frame) - 1].truncated) status = "  (horizon)";
+  std::vector<std::string> lines = {
+      "episode " + std::to_string(episode) + "   step " + std::to_string(frame) + "/" +
+          std::to_string(r.header.horizon) + status,
+      "team return " + fixed(team_return(ep, static_cast<std::size_t>(frame))),
+      per_agent_returns(r.header, ep, static_cast<std::size_t>(frame))};
+  draw_caption(cr, v, lines);
+  return canvas.png();
+}
+
+std::string render_summary_png(const Rollout& r, int episode, int size) {
+  const RolloutEpisode& ep = episode_of(r, episode);
+  const View v = episode_view(r, episode, size);
+  Canvas canvas(size);
+  cairo_t* cr = canvas.cr.get();
+  const int last = static_cast<int>(ep.steps.size());
+  const WorldState& end = state_at(ep, last);
+  draw_arena(cr, r, v);
+  draw_landmarks(cr, r, v, end);
+  draw_trails(cr, r, v, ep, last);
+
+  // Where things went wrong along the way: an x at each collision, a dot per peak violation.
+  int collision_steps = 0, peak_count = 0;
+  const double mark = std::max(2.0, v.size / 120.0);
+  cairo_set_line_width(cr, std::max(1.0, v.size / 300.0));
+  for (int f = 1; f <= last; ++f) {
+    const WorldState& s = state_at(ep, f);
+    const auto hits = collisions(r.header, s);
+    collision_steps += !hits.empty();
+    for (const auto& [i, j] : hits) {
+      const auto p = v.to_pixel({(s.pos[i][0] + s.pos[j][0]) / 2, (s.pos[i][1] + s.pos[j][1]) / 2});
+      cairo_move_to(cr, p[0] - mark, p[1] - mark);
+      cairo_line_to(cr, p[0] + mark, p[1] + mark);
+      cairo_move_to(cr, p[0] - mark, p[1] + mark);
+      cairo_line_to(cr, p[0] + mark, p[1] - mark);
+    }
+    set_rgb(cr, kCollisionColour);
+    cairo_stroke(cr);
+    const auto peak = peak_violations(r.header, ep, f);
+    for (std::size_t i = 0; i < peak.size(); ++i)
+      if (peak[i]) {
+        ++peak_count;
+        circle(cr, v, s.pos[i], mark * 0.8);
+      }
+    set_rgb(cr, kPeakViolationColour);
+    cairo_fill(cr);
+  }
+  // Start positions as rings, final positions as discs.
+  for (std::size_t i = 0; i < ep.initial.pos.size(); ++i) {
+    circle(cr, v, ep.initial.pos[i], body_radius_px(r, v, static_cast<int>(i)));
+    set_rgb(cr, body_colour(r.header, static_cast<int>(i)));
+    cairo_set_line_width(cr, std::max(1.0, v.size / 256.0));
+    cairo_stroke(cr);
+  }
+  draw_bodies(cr, r, v, end);
+
+  std::string status = last > 0 && ep.steps.back().episode_done ? "terminated" : "horizon reached";
+  draw_caption(cr, v,
+               {"episode " + std::to_string(episode) + "   " + std::to_string(last) + " steps, " + status,
+                "team return " + fixed(team_return(ep, ep.steps.size())),
+                per_agent_returns(r.header, ep, ep.steps.size()),
+                "collision steps " + std::to_string(collision_steps) + "   peak violations " +
+                    std::to_string(peak_count)});
+  return canvas.png();
+}
+
+std::string render_animation_apng(const Rollout& r, int episode, int size, int delay_ms) {
+  const RolloutEpisode& ep = episode_of(r, episode);
+  std::vector<std::string> frames;
+  std::vector<int> delays;
+  for (int f = 0; f <= static_cast<int>(ep.steps.size()); ++f) {
+    frames.push_back(render_frame_png(r, episode, f, size));
+    delays.push_back(delay_ms);
+  }
+  delays.back() += 1000;  // a pause on the final state before the loop restarts
+  return assemble_apng(frames, delays);
+}
+
+std::uint32_t crc32(std::string_view bytes) {
+  static const auto table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t n = 0; n < 256; ++n) {
+      std::uint32_t c = n;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+      t[n] = c;
+    }
+    return t;
+  }();
+  std::uint32_t c = 0xffffffffu;
+  for (unsigned char b : bytes) c = table[(c ^ b) & 0xff] ^ (c >> 8);
+  return c ^ 0xffffffffu;
+}
+
+std::string assemble_apng(const std::vector<std::string>& pngs, const std::vector<int>& delays_ms) {
+  if (pngs.empty() || pngs.size() != delays_ms.size())
+    throw std::invalid_argument("assemble_apng: need one delay per frame and at least one frame");
+  std::string ihdr;
+  std::vector<std::string> image_data;  // per frame: its IDAT payloads joined (one zlib stream)
+  for (const std::string& png : pngs) {
+    if (png.compare(0, kPngSignature.size(), kPngSignature) != 0)
+      throw std::invalid_argument("assemble_apng: a frame is not a PNG");
+    std::string frame_ihdr, data;
+    for (std::size_t at = kPngSignature.size(); at + 12 <= png.size();) {
+      const std::uint32_t len = get_u32(png, at);
+      if (at + 12 + len > png.size()) throw std::invalid_argument("assemble_apng: truncated PNG chunk");
+      const std::string type = png.substr(at + 4, 4);
+      if (type == "IHDR") frame_ihdr = png.substr(at + 8, len);
+      if (type == "IDAT") data += png.substr(at + 8, len);
+      at += 12 + len;
+    }
+    if (ihdr.empty()) ihdr = frame_ihdr;
+    if (frame_ihdr != ihdr) throw std::invalid_argument("assemble_apng: frames differ in size or pixel format");
+    image_data.push_back(std::move(data));
+  }
+  const std::uint32_t width = get_u32(ihdr, 0), height = get_u32(ihdr, 4);
+
+  std::string out(kPngSignature);
+  put_chunk(out, "IHDR", ihdr);
+  std::string actl;
+  put_u32(actl, static_cast<std::uint32_t>(pngs.size()));  // num_frames
+  put_u32(actl, 0);                                        // num_plays: loop forever
+  put_chunk(out, "acTL", actl);
+  std::uint32_t sequence = 0;  // shared by fcTL and fdAT, in file order
+  for (std::size_t f = 0; f < pngs.size(); ++f) {
+    std::string fctl;
+    put_u32(fctl, sequence++);
+    put_u32(fctl, width);
+    put_u32(fctl, height);
+    put_u32(fctl, 0);  // x offset
+    put_u32(fctl, 0);  // y offset
+    put_u16(fctl, static_cast<std::uint16_t>(std::clamp(delays_ms[f], 0, 65535)));
+    put_u16(fctl, 1000);  // delay in milliseconds
+    fctl.push_back(0);    // dispose_op: none (every frame is full-size and opaque)
+    fctl.push_back(0);    // blend_op: source
+    put_chunk(out, "fcTL", fctl);
+    if (f == 0) {
+      put_chunk(out, "IDAT", image_data[f]);  // frame 0 doubles as the still image
+    } else {
+      std::string fdat;
+      put_u32(fdat, sequence++);
+      fdat += image_data[f];
+      put_chunk(out, "fdAT", fdat);
+    }
+  }
+  put_chunk(out, "IEND", "");
+  return out;
+}
+
+std::string animation_path(const std::string& summary_path) {
+  std::string stem = summary_path;
+  if (stem.size() >= 4 && stem.compare(stem.size() - 4, 4, ".png") == 0) stem.resize(stem.size() - 4);
+  return stem + "_anim.png";
+}
+
+}  // namespace depaint::viz

@@ -1,0 +1,440 @@
+#include "viz/rollout.hpp"
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "algo/depaint.hpp"
+#include "algo/rollout.hpp"
+#include "comm/in_process.hpp"
+#include "env/cooperative_navigation.hpp"
+#include "env/predator_prey.hpp"
+#include "graph/mixing.hpp"
+#include "graph/topology.hpp"
+#include "io/atomic_file.hpp"
+#include "nn/categorical.hpp"
+#include "nn/mlp.hpp"
+
+namespace depaint::viz {
+
+namespace {
+
+using nlohmann::json;
+
+// The world behind a task: bodies are the moving entities, landmarks the rest
+// (cooperative navigation only). Only the concrete classes expose it.
+struct WorldView {
+  const env::WorldModel* model = nullptr;
+  const env::WorldData* data = nullptr;
+  int bodies = 0, landmarks = 0;
+};
+
+WorldView world_view(const env::BatchedTask& task) {
+  if (const auto* cn = dynamic_cast<const env::CooperativeNavigation*>(&task))
+    return {&cn->world_model(), &cn->world_data(), cn->num_agents(), cn->num_agents()};
+  if (const auto* pp = dynamic_cast<const env::PredatorPrey*>(&task))
+    return {&pp->world_model(), &pp->world_data(), pp->num_predators() + pp->num_prey(), 0};
+  throw RolloutError("rollout: task " + task.name() + " does not expose its world state");
+}
+
+WorldState snapshot(const WorldView& w, int b) {
+  WorldState s;
+  const auto at = [&](int e) { return (static_cast<std::size_t>(b) * w.model->num_entities + e) * 2; };
+  for (int e = 0; e < w.bodies; ++e) {
+    s.pos.push_back({w.data->pos[at(e)], w.data->pos[at(e) + 1]});
+    s.vel.push_back({w.data->vel[at(e)], w.data->vel[at(e) + 1]});
+  }
+  for (int l = 0; l < w.landmarks; ++l) s.landmarks.push_back({w.data->pos[at(w.bodies + l)], w.data->pos[at(w.bodies + l) + 1]});
+  return s;
+}
+
+// JSON has no inf/nan (coop-nav's utility is +inf for a lone agent): write them as strings.
+json num(double v) {
+  if (std::isfinite(v)) return v;
+  return std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf");
+}
+
+json vec2s(const std::vector<Vec2>& v) {
+  json a = json::array();
+  for (const auto& p : v) a.push_back({num(p[0]), num(p[1])});
+  return a;
+}
+
+template <class T>
+json nums(const std::vector<T>& v) {
+  json a = json::array();
+  for (const auto& x : v) a.push_back(num(static_cast<double>(x)));
+  return a;
+}
+
+json state_json(json j, const WorldState& s) {
+  j["pos"] = vec2s(s.pos);
+  j["vel"] = vec2s(s.vel);
+  j["landmarks"] = vec2s(s.landmarks);
+  return j;
+}
+
+// --- Reading: every access checks the type and names the line and key. ---
+struct Line {
+  const std::string& source;
+  int number;
+  const json& j;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw RolloutError(source + ":" + std::to_string(number) + ": " + what);
+  }
+  const json& field(const char* key) const {
+    if (!j.contains(key)) fail("missing key '" + std::string(key) + "'");
+    return j.at(key);
+  }
+  double as_double(const json& v, const std::string& key) const {
+    if (v.is_number()) return v.get<double>();
+    if (v.is_string()) {
+      const auto s = v.get<std::string>();
+      if (s == "inf") return std::numeric_limits<double>::infinity();
+      if (s == "-inf") return -std::numeric_limits<double>::infinity();
+      if (s == "nan") return std::numeric_limits<double>::quiet_NaN();
+    }
+    fail("key '" + key + "' must be a number");
+  }
+  double number_of(const char* key) const { return as_double(field(key), key); }
+  long long integer(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_number_integer()) fail("key '" + std::string(key) + "' must be an integer");
+    return v.get<long long>();
+  }
+  bool boolean(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_boolean()) fail("key '" + std::string(key) + "' must be true or false");
+    return v.get<bool>();
+  }
+  std::string string(const char* key) const {
+    const json& v = field(key);
+    if (!v.is_string()) fail("key '" + std::string(key) + "' must be a string");
+    return v.get<std::string>();
+  }
+  const json& array(const char* key, std::size_t size) const {
+    const json& v = field(key);
+    if (!v.is_array()) fail("key '" + std::string(key) + "' must be an array");
+    if (size != std::numeric_limits<std::size_t>::max() && v.size() != size)
+      fail("key '" + std::string(key) + "' has " + std::to_string(v.size()) + " entries, expected " +
+           std::to_string(size));
+    return v;
+  }
+  std::vector<double> doubles(const char* key, std::size_t size) const {
+    std::vector<double> out;
+    for (const auto& v : array(key, size)) out.push_back(as_double(v, key));
+    return out;
+  }
+  std::vector<Vec2> points(const char* key, std::size_t size) const {
+    std::vector<Vec2> out;
+    for (const auto& v : array(key, size)) {
+      if (!v.is_array() || v.size() != 2) fail("key '" + std::string(key) + "' must hold [x, y] pairs");
+      out.push_back({as_double(v[0], key), as_double(v[1], key)});
+    }
+    return out;
+  }
+  WorldState state(const RolloutHeader& h) const {
+    WorldState s;
+    s.pos = points("pos", h.bodies.size());
+    s.vel = points("vel", h.bodies.size());
+    s.landmarks = points("landmarks", h.landmark_sizes.size());
+    return s;
+  }
+};
+
+RolloutHeader parse_header(const Line& l) {
+  if (l.string("kind") != "header") l.fail("the first line must be the header ({\"kind\":\"header\",...})");
+  if (l.string("format") != "depaint-rollout") l.fail("key 'format' must be \"depaint-rollout\"");
+  RolloutHeader h;
+  h.version = static_cast<int>(l.integer("version"));
+  if (h.version != 1) l.fail("unsupported version " + std::to_string(h.version) + " (expected 1)");
+  h.task = l.string("task");
+  h.num_agents = static_cast<int>(l.integer("num_agents"));
+  if (h.num_agents < 1) l.fail("key 'num_agents' must be >= 1");
+  for (const auto& b : l.array("bodies", std::numeric_limits<std::size_t>::max())) {
+    const Line bl{l.source, l.number, b};
+    if (!b.is_object()) l.fail("key 'bodies' must hold objects");
+    h.bodies.push_back({bl.string("type"), bl.number_of("size"), bl.boolean("learner")});
+  }
+  if (h.bodies.size() < static_cast<std::size_t>(h.num_agents)) l.fail("key 'bodies' has fewer entries than num_agents");
+  h.landmark_sizes = l.doubles("landmark_sizes", std::numeric_limits<std::size_t>::max());
+  h.goal_radius = l.number_of("goal_radius");
+  h.box = l.number_of("box");
+  h.peak_thresholds = l.doubles("peak_thresholds", static_cast<std::size_t>(h.num_agents));
+  h.horizon = static_cast<int>(l.integer("horizon"));
+  h.episodes = static_cast<int>(l.integer("episodes"));
+  if (h.horizon < 1 || h.episodes < 1) l.fail("keys 'horizon' and 'episodes' must be >= 1");
+  const json& seed = l.field("seed");
+  if (!seed.is_number_unsigned() && !(seed.is_number_integer() && seed.get<long long>() >= 0))
+    l.fail("key 'seed' must be a non-negative integer");
+  h.seed = seed.get<std::uint64_t>();
+  h.dt = l.number_of("dt");
+  h.policy = l.string("policy");
+  h.config_toml = l.string("config");
+  return h;
+}
+
+}  // namespace
+
+Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
+                       int episodes, std::uint64_t seed, const std::string& policy_label) {
+  if (episodes < 1) throw RolloutError("--episodes must be at least 1");
+  // Stream and generator as in algo::evaluate_team, so eval scores these very episodes.
+  auto task = env::make_task(config.task, episodes, seed, 0x5eed);
+  const int n = task->num_agents();
+  if (static_cast<int>(thetas.size()) != n)
+    throw RolloutError("the policy holds " + std::to_string(thetas.size()) + " agents but the task has " +
+                       std::to_string(n));
+  const nn::Mlp<float> net(algo::policy_layer_sizes(task->state_dim()));
+  const Eigen::Index p = net.num_params();
+  std::vector<const float*> members(n);
+  for (int j = 0; j < n; ++j) {
+    if (static_cast<Eigen::Index>(thetas[j].size()) != p * n)
+      throw RolloutError("agent " + std::to_string(j) + "'s policy copy has " + std::to_string(thetas[j].size()) +
+                         " parameters, expected " + std::to_string(p * n));
+    members[j] = thetas[j].data() + j * p;  // decentralized execution: own block of own copy
+  }
+  const WorldView world = world_view(*task);
+  const int horizon = config.depaint.horizon;
+
+  Rollout r;
+  RolloutHeader& h = r.header;
+  h.task = task->name();
+  h.num_agents = n;
+  for (int e = 0; e < world.bodies; ++e)
+    h.bodies.push_back({e < n ? task->agent_type(e) : std::string("prey"), world.model->size[e], e < n});
+  for (int l = 0; l < world.landmarks; ++l) h.landmark_sizes.push_back(world.model->size[world.bodies + l]);
+  h.goal_radius = world.landmarks > 0 ? env::CooperativeNavigation::kGoalRadius : 0.0;
+  h.box = config.task.box;
+  for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task->constraint(i).peak_threshold);
+  h.horizon = horizon;
+  h.episodes = episodes;
+  h.seed = seed;
+  h.dt = world.model->constants.dt;
+  h.policy = policy_label;
+  h.config_toml = io::to_toml(config);
+
+  std::mt19937_64 rng(algo::mix_seed(seed, 0xe7a1));
+  std::vector<nn::MlpWorkspace<float>> ws(n);
+  for (auto& w : ws) net.prepare(w, episodes);
+  Eigen::MatrixXf states(task->state_dim(), episodes);
+  std::vector<Eigen::MatrixXf> log_probs(n, Eigen::MatrixXf(env::kNumActions, episodes));
+  std::vector<int> actions(static_cast<std::size_t>(episodes) * n);
+  std::vector<std::uint8_t> ended(episodes, 0);
+  env::StepOutput out;
+  out.resize(episodes, n);
+
+  task->reset();  // as collect_batch does
+  r.episodes.resize(episodes);
+  for (int b = 0; b < episodes; ++b) r.episodes[b].initial = snapshot(world, b);
+  for (int t = 0; t < horizon; ++t) {
+    task->observe(states);
+    // Same draw order as collect_batch: member by member, then copy by copy.
+    for (int j = 0; j < n; ++j) {
+      net.forward(members[j], states, ws[j]);
+      nn::log_softmax<float>(net.output(ws[j]), log_probs[j]);
+      for (int b = 0; b < episodes; ++b)
+        actions[static_cast<std::size_t>(b) * n + j] = algo::sample_action(log_probs[j], b, rng);
+    }
+    task->step(actions.data(), out);
+    for (int b = 0; b < episodes; ++b) {
+      if (ended[b]) continue;  // the episode is over: later steps are not part of it
+      RolloutStep s;
+      for (int i = 0; i < n; ++i) {
+        const std::size_t k = static_cast<std::size_t>(b) * n + i;
+        s.action.push_back(actions[k]);
+        std::array<double, env::kNumActions> pr{};
+        for (int a = 0; a < env::kNumActions; ++a) pr[a] = std::exp(static_cast<double>(log_probs[i](a, b)));
+        s.prob.push_back(pr);
+        s.reward.push_back(out.reward[k]);
+        s.utility.push_back(out.utility[k]);
+        s.peak_margin.push_back(out.peak_margin[k]);
+        s.agent_done.push_back(out.agent_done[k]);
+      }
+      s.episode_done = out.episode_done[b] != 0;
+      s.truncated = !s.episode_done && t == horizon - 1;
+      s.capture_count = out.capture_count[b];
+      s.state = snapshot(world, b);
+      r.episodes[b].steps.push_back(std::move(s));
+      if (out.episode_done[b]) ended[b] = 1;
+    }
+  }
+  return r;
+}
+
+std::vector<std::vector<float>> untrained_team(const io::RunConfig& config) {
+  // Build the learner itself rather than repeat its initialisation: theta^0 is
+  // whatever DePAint starts from for this seed. A tiny batch keeps it cheap.
+  algo::DepaintOptions options = config.depaint;
+  options.batch = 1;
+  options.horizon = 1;
+  options.threads = 1;
+  const int n = env::make_task(config.task, 1, options.seed, 0)->num_agents();
+  const graph::Graph g = graph::dense(n);
+  comm::InProcessCommunicator comm(g, graph::metropolis_hastings(g), 1);
+  const algo::Depaint learner(options, config.task, comm);
+  std::vector<std::vector<float>> team;
+  for (int k = 0; k < n; ++k) {
+    const auto theta = learner.theta(k);
+    team.emplace_back(theta.begin(), theta.end());
+  }
+  return team;
+}
+
+std::string to_jsonl(const Rollout& r) {
+  const RolloutHeader& h = r.header;
+  std::string text;
+  json bodies = json::array();
+  for (const auto& b : h.bodies) bodies.push_back({{"type", b.type}, {"size", b.size}, {"learner", b.learner}});
+  const json header = {{"kind", "header"},
+                       {"format", "depaint-rollout"},
+                       {"version", h.version},
+                       {"task", h.task},
+                       {"num_agents", h.num_agents},
+                       {"bodies", bodies},
+                       {"landmark_sizes", nums(h.landmark_sizes)},
+                       {"goal_radius", h.goal_radius},
+                       {"box", h.box},
+                       {"peak_thresholds", nums(h.peak_thresholds)},
+                       {"horizon", h.horizon},
+                       {"episodes", h.episodes},
+                       {"seed", h.seed},
+                       {"dt", h.dt},
+                       {"policy", h.policy},
+                       {"config", h.config_toml}};
+  text += header.dump() + "\n";
+  for (std::size_t e = 0; e < r.episodes.size(); ++e) {
+    const RolloutEpisode& ep = r.episodes[e];
+    text += state_json({{"kind", "episode"}, {"episode", e}, {"steps", ep.steps.size()}}, ep.initial).dump() + "\n";
+    for (std::size_t t = 0; t < ep.steps.size(); ++t) {
+      const RolloutStep& s = ep.steps[t];
+      json prob = json::array();
+      for (const auto& pr : s.prob) prob.push_back(nums(std::vector<double>(pr.begin(), pr.end())));
+      json j = {{"kind", "step"},
+                {"episode", e},
+                {"t", t},
+                {"action", s.action},
+                {"prob", prob},
+                {"reward", nums(s.reward)},
+                {"utility", nums(s.utility)},
+                {"peak_margin", nums(s.peak_margin)},
+                {"agent_done", s.agent_done},
+                {"episode_done", s.episode_done},
+                {"truncated", s.truncated},
+                {"capture_count", num(s.capture_count)}};
+      text += state_json(std::move(j), s.state).dump() + "\n";
+    }
+  }
+  return text;
+}
+
+Rollout parse_jsonl(const std::string& text, const std::string& source) {
+  Rollout r;
+  std::istringstream in(text);
+  std::string raw;
+  int number = 0;
+  bool have_header = false;
+  std::size_t expected_steps = 0;
+  while (std::getline(in, raw)) {
+    ++number;
+    if (raw.empty()) continue;
+    json j;
+    try {
+      j = json::parse(raw);
+    } catch (const json::parse_error& e) {
+      throw RolloutError(source + ":" + std::to_string(number) + ": not valid JSON (" + e.what() + ")");
+    }
+    const Line l{source, number, j};
+    if (!j.is_object()) l.fail("each line must be a JSON object");
+    if (!have_header) {
+      r.header = parse_header(l);
+      have_header = true;
+      continue;
+    }
+    const RolloutHeader& h = r.header;
+    const std::string kind = l.string("kind");
+    const std::size_t n = static_cast<std::size_t>(h.num_agents);
+    if (kind == "episode") {
+      if (!r.episodes.empty() && r.episodes.back().steps.size() != expected_steps)
+        l.fail("episode " + std::to_string(r.episodes.size() - 1) + " has " +
+               std::to_string(r.episodes.back().steps.size()) + " steps, its line said " +
+               std::to_string(expected_steps));
+      if (l.integer("episode") != static_cast<long long>(r.episodes.size()))
+        l.fail("key 'episode' must be " + std::to_string(r.episodes.size()) + " (episodes in order)");
+      const long long steps = l.integer("steps");
+      if (steps < 1 || steps > h.horizon) l.fail("key 'steps' must be in [1, horizon]");
+      expected_steps = static_cast<std::size_t>(steps);
+      r.episodes.push_back({l.state(h), {}});
+    } else if (kind == "step") {
+      if (r.episodes.empty()) l.fail("a step before any episode line");
+      RolloutEpisode& ep = r.episodes.back();
+      if (l.integer("episode") != static_cast<long long>(r.episodes.size() - 1) ||
+          l.integer("t") != static_cast<long long>(ep.steps.size()))
+        l.fail("keys 'episode' and 't' must be " + std::to_string(r.episodes.size() - 1) + " and " +
+               std::to_string(ep.steps.size()) + " (steps in order)");
+      if (ep.steps.size() >= expected_steps) l.fail("more steps than the episode line said");
+      RolloutStep s;
+      for (const auto& a : l.array("action", n)) {
+        if (!a.is_number_integer() || a.get<int>() < 0 || a.get<int>() >= env::kNumActions)
+          l.fail("key 'action' must hold integers in [0, " + std::to_string(env::kNumActions) + ")");
+        s.action.push_back(a.get<int>());
+      }
+      for (const auto& pr : l.array("prob", n)) {
+        if (!pr.is_array() || pr.size() != env::kNumActions)
+          l.fail("key 'prob' must hold " + std::to_string(env::kNumActions) + " probabilities per agent");
+        std::array<double, env::kNumActions> p{};
+        for (int a = 0; a < env::kNumActions; ++a) p[a] = l.as_double(pr[a], "prob");
+        s.prob.push_back(p);
+      }
+      s.reward = l.doubles("reward", n);
+      s.utility = l.doubles("utility", n);
+      s.peak_margin = l.doubles("peak_margin", n);
+      for (const auto& d : l.array("agent_done", n)) {
+        if (!d.is_number_integer() || (d.get<int>() != 0 && d.get<int>() != 1))
+          l.fail("key 'agent_done' must hold 0 or 1");
+        s.agent_done.push_back(static_cast<std::uint8_t>(d.get<int>()));
+      }
+      s.episode_done = l.boolean("episode_done");
+      s.truncated = l.boolean("truncated");
+      s.capture_count = l.number_of("capture_count");
+      s.state = l.state(h);
+      ep.steps.push_back(std::move(s));
+    } else {
+      l.fail("unknown kind '" + kind + "' (expected episode or step)");
+    }
+  }
+  if (!have_header) throw RolloutError(source + ": empty rollout file (no header line)");
+  if (r.episodes.size() != static_cast<std::size_t>(r.header.episodes))
+    throw RolloutError(source + ": holds " + std::to_string(r.episodes.size()) + " episodes, the header says " +
+                       std::to_string(r.header.episodes) + " (truncated?)");
+  if (r.episodes.back().steps.size() != expected_steps)
+    throw RolloutError(source + ": the last episode has " + std::to_string(r.episodes.back().steps.size()) +
+                       " steps, its line said " + std::to_string(expected_steps) + " (truncated?)");
+  return r;
+}
+
+void write_rollout(const std::string& path, const Rollout& rollout) { io::write_file_atomic(path, to_jsonl(rollout)); }
+
+Rollout read_rollout(const std::string& path) {
+  std::string text;
+  try {
+    text = io::read_file(path);
+  } catch (const std::exception& e) {
+    throw RolloutError(std::string("rollout file: ") + e.what());
+  }
+  return parse_jsonl(text, path);
+}
+
+double team_return(const RolloutEpisode& episode, std::size_t steps) {
+  double sum = 0;
+  for (std::size_t t = 0; t < steps && t < episode.steps.size(); ++t)
+    for (double r : episode.steps[t].reward) sum += r;
+  return sum;
+}
+
+}  // namespace depaint::viz
