@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   cli::TrainArgs train;
-  auto* train_cmd = app.add_subcommand("train", "train a team with DePAint");
+  auto* train_cmd = app.add_subcommand("train", "train a team (algorithm = depaint or cmix)");
   train_cmd->add_option("--config", train.config_path, "TOML config (default: built-in paper defaults)")
       ->check(CLI::ExistingFile);
   train_cmd->add_option("--out", train.out_dir, "output folder")->capture_default_str();

@@ -23,7 +23,7 @@ namespace depaint::viz {
 
 namespace {
 
-using nlohmann::json;
+using json = nlohmann::ordered_json;  // keys in the documented order
 
 // The world behind a task: bodies are the moving entities, landmarks the rest
 // (cooperative navigation only). Only the concrete classes expose it.
