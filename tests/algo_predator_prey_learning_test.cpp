@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <memory>
-#include <numeric>
 #include <string>
 #include <vector>
 
@@ -55,25 +54,33 @@ TEST(DepaintPredatorPrey, TeamOfOneTrainsOnASingleNodeGraph) {
   EXPECT_EQ(stats.back().env_steps, 6LL * o.batch * o.horizon);
 }
 
-// Measured (this file's settings, seeds 1-3): capture_rate, mean of the first
-// vs the last 50 of 300 iterations. The margin asserted is well below every
-// measured gain, and the direction held for all three seeds.
-TEST(DepaintPredatorPrey, ScriptedPreyCaptureRateImproves) {
+// Against scripted prey the predators learn what DePAint gives them a signal
+// for at this budget: staying in the box (peak constraint). Measured with these
+// settings (paper defaults, 3 predators vs 2 scripted prey, ring = triangle),
+// peak violation rate, mean of iterations 0-49 vs 251-300:
+//   seed 0: 0.144 -> 0.081   seed 1: 0.134 -> 0.066   seed 2: 0.135 -> 0.085
+// The asserted drop (0.03) is below every measured one (0.050-0.068).
+// capture_rate is NOT asserted to rise: the prey are faster than the predators,
+// captures under the initial policy are ~0.004 per episode, and over these 300
+// iterations (and over 2000) it showed no consistent trend across seeds
+// (0.0047 -> 0.0027, 0.0040 -> 0.0040, 0.0033 -> 0.0080); see docs/predator_prey.md.
+TEST(DepaintPredatorPrey, ScriptedPreyPredatorsLearnToStayInTheBox) {
   DepaintOptions o;
-  o.seed = 1;
+  o.seed = 0;
   o.threads = 1;
-  o.eta1 = 3e-3;  // 10x the paper's rate so a few hundred iterations show the trend
   const int iterations = 300, window = 50;
-  const auto topo = graph::make_topology("ring", 2);
+  const double kMargin = 0.03;
+  const auto topo = graph::make_topology("ring", 3);
   comm::InProcessCommunicator comm(topo.graph, topo.weights, o.threads);
-  Depaint learner(o, scripted_task(2, 1), comm);
-  std::vector<double> rate{column(learner.initialise(), "capture_rate")};
-  for (int t = 1; t <= iterations; ++t) rate.push_back(column(learner.iterate(), "capture_rate"));
-  const double first = std::accumulate(rate.begin(), rate.begin() + window, 0.0) / window;
-  const double last = std::accumulate(rate.end() - window, rate.end(), 0.0) / window;
-  RecordProperty("first", std::to_string(first));
-  RecordProperty("last", std::to_string(last));
-  EXPECT_GT(last, first + kMargin) << "first " << first << " last " << last;
+  Depaint learner(o, scripted_task(3, 2), comm);
+  std::vector<IterationStats> stats{learner.initialise()};
+  for (int t = 1; t <= iterations; ++t) stats.push_back(learner.iterate());
+  double first = 0, last = 0;
+  for (int k = 0; k < window; ++k) first += stats[k].peak_violation_rate / window;
+  for (int k = iterations + 1 - window; k <= iterations; ++k) last += stats[k].peak_violation_rate / window;
+  EXPECT_LT(last, first - kMargin) << "peak violation rate first " << first << " last " << last;
+  // Captures are logged every iteration (and are counts, so never negative).
+  for (const auto& s : stats) EXPECT_GE(column(s, "capture_rate"), 0.0);
 }
 
 }  // namespace

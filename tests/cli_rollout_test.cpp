@@ -1,0 +1,156 @@
+// depaint rollout / render end to end: a trained and an untrained team are
+// recorded and drawn, the same seed gives the same file, and bad input gets a
+// clear error naming the file or key with a non-zero exit.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code;
+  std::string output;  // stdout and stderr
+};
+
+Result run(const std::string& args) {
+  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::uint32_t be32(const std::string& s, std::size_t at) {
+  std::uint32_t v = 0;
+  for (int k = 0; k < 4; ++k) v = (v << 8) | static_cast<unsigned char>(s[at + k]);
+  return v;
+}
+
+class CliRollout : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = fs::temp_directory_path() / ("depaint_cli_rollout_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    // One tiny 3-agent training run shared by the tests.
+    const Result r = run("train --quiet --no-plot --out " + (dir_ / "run").string() +
+                         " --set iterations=2 --set batch=2 --set horizon=5 --set eval_episodes=2");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+  static std::string policy() { return (dir_ / "run" / "policy.bin").string(); }
+  static fs::path dir_;
+};
+fs::path CliRollout::dir_;
+
+TEST_F(CliRollout, RecordsATrainedTeamAndRendersTheSummaryAndTheAnimation) {
+  const fs::path out = dir_ / "trained.jsonl";
+  const Result r = run("rollout --policy " + policy() + " --episodes 2 --seed 3 --set horizon=8 --out " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string text = slurp(out);
+  std::istringstream lines(text);
+  std::string header;
+  std::getline(lines, header);
+  EXPECT_EQ(header.rfind("{\"kind\":\"header\",\"format\":\"depaint-rollout\",\"version\":1", 0), 0u) << header;
+  EXPECT_NE(header.find("\"num_agents\":3"), std::string::npos);
+  EXPECT_NE(header.find("\"horizon\":8"), std::string::npos);
+  EXPECT_NE(header.find("\"policy\":\"" + policy() + "\""), std::string::npos);
+  // Two episode lines, up to 8 step lines each.
+  std::size_t episode_lines = 0, step_lines = 0;
+  for (std::string line; std::getline(lines, line);) {
+    episode_lines += line.rfind("{\"kind\":\"episode\"", 0) == 0;
+    step_lines += line.rfind("{\"kind\":\"step\"", 0) == 0;
+  }
+  EXPECT_EQ(episode_lines, 2u);
+  EXPECT_GE(step_lines, 2u);
+  EXPECT_LE(step_lines, 16u);
+
+  const fs::path png = dir_ / "trained.png";
+  const Result d = run("render " + out.string() + " --out " + png.string() + " --episode 1 --size 120");
+  ASSERT_EQ(d.exit_code, 0) << d.output;
+  const std::string summary = slurp(png), anim = slurp(dir_ / "trained_anim.png");
+  ASSERT_GT(summary.size(), 24u);
+  EXPECT_EQ(summary.substr(1, 3), "PNG");
+  EXPECT_EQ(be32(summary, 16), 120u);  // IHDR width
+  EXPECT_EQ(be32(summary, 20), 120u);  // IHDR height
+  EXPECT_NE(anim.find("acTL"), std::string::npos);
+  EXPECT_NE(anim.find("fdAT"), std::string::npos);
+  for (const auto& e : fs::directory_iterator(dir_))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+TEST_F(CliRollout, SameSeedGivesTheSameFileAndRandomNeedsNoPolicy) {
+  const fs::path a = dir_ / "a.jsonl", b = dir_ / "b.jsonl", c = dir_ / "c.jsonl";
+  for (const auto& p : {a, b})
+    ASSERT_EQ(run("rollout --random --set agents=3 --set horizon=6 --episodes 2 --out " + p.string()).exit_code, 0);
+  EXPECT_EQ(slurp(a), slurp(b));
+  EXPECT_NE(slurp(a).find("\"policy\":\"random\""), std::string::npos);
+  ASSERT_EQ(run("rollout --random --set agents=3 --set horizon=6 --episodes 2 --seed 4 --out " + c.string()).exit_code, 0);
+  EXPECT_NE(slurp(a), slurp(c));
+  const Result pp = run("rollout --random --config " + std::string(DEPAINT_SOURCE_DIR) +
+                        "/configs/predator_prey_2v1.toml --set horizon=4 --out " + (dir_ / "pp.jsonl").string());
+  ASSERT_EQ(pp.exit_code, 0) << pp.output;
+  EXPECT_NE(slurp(dir_ / "pp.jsonl").find("\"type\":\"predator\""), std::string::npos);
+  EXPECT_EQ(run("render " + (dir_ / "pp.jsonl").string() + " --out " + (dir_ / "pp.png").string() + " --size 64")
+                .exit_code,
+            0);
+  EXPECT_TRUE(fs::exists(dir_ / "pp_anim.png"));
+}
+
+struct BadInput {
+  std::string args, expected_message;
+};
+
+TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
+  const fs::path garbage = dir_ / "garbage.jsonl";
+  std::ofstream(garbage) << "{\"kind\":\"header\"\n";
+  const fs::path not_policy = dir_ / "garbage.bin";
+  std::ofstream(not_policy) << "not a policy";
+  const fs::path small = dir_ / "small.jsonl";
+  ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=3 --out " + small.string()).exit_code, 0);
+  const std::string out = " --out " + (dir_ / "x").string();
+  const std::vector<BadInput> cases = {
+      {"render " + (dir_ / "missing.jsonl").string() + out, "missing.jsonl"},
+      {"render " + garbage.string() + out, garbage.string() + ":1"},
+      {"render " + small.string() + out + " --episode 3", "--episode"},
+      {"render " + small.string() + out + " --size 2", "--size"},
+      {"rollout --policy " + policy() + " --set agents=5" + out, "env.agents"},
+      {"rollout --policy " + policy() + " --set agents=5" + out, policy()},
+      {"rollout --policy " + policy() + " --set env.name=predator_prey" + out, "env.name"},
+      {"rollout --policy " + policy() + " --set bogus=1" + out, "bogus"},
+      {"rollout --policy " + (dir_ / "nope.bin").string() + out, "nope.bin"},
+      {"rollout --policy " + not_policy.string() + out, not_policy.string()},
+      {"rollout --random" + out, "--random"},
+      {"rollout --random --policy " + policy() + out, "--random"},
+      {"rollout" + out, "--policy"},
+  };
+  for (const auto& c : cases) {
+    const Result r = run(c.args);
+    EXPECT_NE(r.exit_code, 0) << c.args;
+    EXPECT_NE(r.output.find(c.expected_message), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find("error"), std::string::npos) << c.args << "\n" << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "x"));
+}
+
+}  // namespace
