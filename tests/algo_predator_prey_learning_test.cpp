@@ -47,11 +47,19 @@ TEST(DepaintPredatorPrey, TeamOfOneTrainsOnASingleNodeGraph) {
   EXPECT_NE(before, after);  // the lone agent's own gradient moves it
   for (const auto& s : stats) {
     EXPECT_EQ(s.consensus_error, 0.0);
-    EXPECT_EQ(s.constraint_violation, 0.0);  // no teammate: no average constraint
     EXPECT_TRUE(std::isfinite(column(s, "capture_rate")));
     EXPECT_EQ(s.per_type.size(), 1u);  // one type: no per-type returns, only capture_rate
   }
   EXPECT_EQ(stats.back().env_steps, 6LL * o.batch * o.horizon);
+
+  // No teammate means no average constraint (c = 0, C = 0): without the peak
+  // penalty there is nothing left to violate.
+  DepaintOptions m0 = o;
+  m0.peak_penalty = 0.0;
+  comm::InProcessCommunicator comm0(topo.graph, topo.weights, m0.threads);
+  Depaint plain(m0, scripted_task(1, 1), comm0);
+  EXPECT_EQ(plain.initialise().constraint_violation, 0.0);
+  for (int t = 0; t < 3; ++t) EXPECT_EQ(plain.iterate().constraint_violation, 0.0);
 }
 
 // Against scripted prey the predators learn what DePAint gives them a signal
