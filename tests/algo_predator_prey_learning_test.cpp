@@ -65,13 +65,16 @@ TEST(DepaintPredatorPrey, TeamOfOneTrainsOnASingleNodeGraph) {
 // Against scripted prey the predators learn what DePAint gives them a signal
 // for at this budget: staying in the box (peak constraint). Measured with these
 // settings (paper defaults, 3 predators vs 2 scripted prey, ring = triangle),
-// peak violation rate, mean of iterations 0-49 vs 251-300:
-//   seed 0: 0.144 -> 0.081   seed 1: 0.134 -> 0.066   seed 2: 0.135 -> 0.085
-// The asserted drop (0.03) is below every measured one (0.050-0.068).
+// peak violation rate, mean of iterations 0-49 vs 251-300, with the scripted
+// prey kept in the box (`depaint train`, configs/predator_prey_scripted_3v2.toml):
+//   seed 0: 0.143 -> 0.073   seed 1: 0.131 -> 0.064   seed 2: 0.135 -> 0.076
+// (before the prey were confined: 0.144 -> 0.081, 0.134 -> 0.066, 0.135 -> 0.085).
+// The asserted drop (0.03) is below every measured one (0.050-0.070).
 // capture_rate is NOT asserted to rise: the prey are faster than the predators,
-// captures under the initial policy are ~0.004 per episode, and over these 300
-// iterations (and over 2000) it showed no consistent trend across seeds
-// (0.0047 -> 0.0027, 0.0040 -> 0.0040, 0.0033 -> 0.0080); see docs/predator_prey.md.
+// captures under the initial policy are ~0.008 per episode even in the box, and
+// over these 300 iterations (and over 2000, for 3 vs 2 and 2 vs 1) it showed no
+// consistent trend across seeds (0.0067 -> 0.0080, 0.0073 -> 0.0033,
+// 0.0060 -> 0.0093); see docs/predator_prey.md.
 TEST(DepaintPredatorPrey, ScriptedPreyPredatorsLearnToStayInTheBox) {
   DepaintOptions o;
   o.seed = 0;

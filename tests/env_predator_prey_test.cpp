@@ -305,6 +305,73 @@ TEST(EnvPredatorPrey, ScriptedPreyFleeTheNearestPredator) {
   EXPECT_EQ(out.capture_count[0], 1.0);
 }
 
+TEST(EnvPredatorPrey, ScriptedPreyStayInsideTheBox) {
+  PredatorPrey task(pp_config(1, 1, true), 1, 0, 0);
+  const double m = PredatorPrey::kPreyWallMargin;
+  // Away from the walls the flee direction is unchanged: away from the predator.
+  task.set_body(0, 0, 0.0, 0.0);
+  task.set_body(0, 1, 1.0 - m - 0.05, 0.0);
+  auto f = task.flee_force(0, 0);
+  EXPECT_NEAR(f[0], 4.0, 1e-15);
+  EXPECT_NEAR(f[1], 0.0, 1e-15);
+  // Within the margin of the +x wall, fleeing out along (0.6, 0.8): only the
+  // along-wall component is kept, at full force.
+  task.set_body(0, 0, 1.0 - 0.6, -0.8);
+  task.set_body(0, 1, 1.0, 0.0);
+  f = task.flee_force(0, 0);
+  EXPECT_EQ(f[0], 0.0);
+  EXPECT_NEAR(f[1], 4.0, 1e-15);
+  // The inward component is kept as it is (a predator outside the box on the +x side).
+  task.set_body(0, 0, 1.5, 0.0);
+  task.set_body(0, 1, 1.0 - m / 2, 0.2);
+  f = task.flee_force(0, 0);
+  const double n = std::hypot(0.5 + m / 2, 0.2);
+  EXPECT_NEAR(f[0], -4.0 * (0.5 + m / 2) / n, 1e-12);
+  EXPECT_NEAR(f[1], 4.0 * 0.2 / n, 1e-12);
+  // Fleeing straight into the -y wall: no force. Into the (-1, -1) corner: no force.
+  task.set_body(0, 0, 0.3, -0.5);
+  task.set_body(0, 1, 0.3, -1.0 + m / 2);
+  f = task.flee_force(0, 0);
+  EXPECT_EQ(f[0], 0.0);
+  EXPECT_EQ(f[1], 0.0);
+  task.set_body(0, 0, -0.5, -0.5);
+  task.set_body(0, 1, -1.0 + m / 2, -1.0 + m / 2);
+  f = task.flee_force(0, 0);
+  EXPECT_EQ(f[0], 0.0);
+  EXPECT_EQ(f[1], 0.0);
+
+  // At full speed towards the wall, the prey ends on the wall with no outward velocity.
+  task.set_body(0, 0, 0.0, 0.0);
+  task.set_body(0, 1, 1.0 - 0.05, 0.0, 1.3, 0.0);
+  StepOutput out;
+  const int none[] = {4};
+  task.step(none, out);
+  EXPECT_EQ(task.body_position(0, 1)[0], 1.0);
+  EXPECT_EQ(task.body_velocity(0, 1)[0], 0.0);
+  // A predator chasing it into the corner cannot push it out either.
+  for (int t = 0; t < 50; ++t) {
+    const auto p = task.body_position(0, 0), q = task.body_position(0, 1);
+    const int a = std::abs(q[0] - p[0]) > std::abs(q[1] - p[1]) ? (q[0] > p[0] ? 1 : 0) : (q[1] > p[1] ? 3 : 2);
+    task.step(&a, out);
+    ASSERT_LE(std::abs(task.body_position(0, 1)[0]), 1.0);
+    ASSERT_LE(std::abs(task.body_position(0, 1)[1]), 1.0);
+  }
+
+  // Random rollouts: every scripted prey stays in [-1, 1]^2 (learners may leave).
+  PredatorPrey big(pp_config(3, 2, true), 4, 7, 0);
+  std::mt19937_64 rng(5);
+  std::vector<int> acts(12);
+  for (int t = 0; t < 500; ++t) {
+    for (int& a : acts) a = static_cast<int>(rng() % 5);
+    big.step(acts.data(), out);
+    for (int b = 0; b < 4; ++b)
+      for (int e = 3; e < 5; ++e) {
+        ASSERT_LE(std::abs(big.body_position(b, e)[0]), 1.0);
+        ASSERT_LE(std::abs(big.body_position(b, e)[1]), 1.0);
+      }
+  }
+}
+
 TEST(EnvPredatorPrey, ScriptedStepRejectsBadActionsWithoutMoving) {
   PredatorPrey task(pp_config(2, 1, true), 2, 4, 0);
   const std::vector<double> before = task.world_data().pos;

@@ -116,7 +116,24 @@ std::array<double, 2> PredatorPrey::flee_force(int b, int prey_index) const {
   const double dx = q[0] - p[0], dy = q[1] - p[1];
   const double d = std::sqrt(dx * dx + dy * dy);
   if (d == 0.0) return {0.0, 0.0};  // no direction to flee along
-  return {kPreyAccel * dx / d, kPreyAccel * dy / d};
+  std::array<double, 2> g{dx / d, dy / d};
+  // Stay in the box: within kPreyWallMargin of a wall, drop the component that
+  // points out through it and flee at full force along what is left (along the
+  // wall). Fleeing straight into a wall, or into a corner, leaves no force.
+  bool dropped = false;
+  for (int k = 0; k < 2; ++k) {
+    if ((q[k] >= box_ - kPreyWallMargin && g[k] > 0.0) || (q[k] <= -box_ + kPreyWallMargin && g[k] < 0.0)) {
+      g[k] = 0.0;
+      dropped = true;
+    }
+  }
+  if (dropped) {
+    const double n = std::sqrt(g[0] * g[0] + g[1] * g[1]);
+    if (n == 0.0) return {0.0, 0.0};
+    g[0] /= n;
+    g[1] /= n;
+  }
+  return {kPreyAccel * g[0], kPreyAccel * g[1]};
 }
 
 void PredatorPrey::step(const int* actions, StepOutput& out) {
@@ -145,6 +162,22 @@ void PredatorPrey::step(const int* actions, StepOutput& out) {
       }
     }
     step_world_forces(model_, data_, forces_.data());
+    // A scripted prey that still crosses a wall (momentum, contact) is put back
+    // on it with its outward velocity zeroed.
+    for (int b = 0; b < data_.num_envs; ++b) {
+      for (int q = n; q < ne; ++q) {
+        const std::size_t k0 = at(b, q);
+        for (std::size_t k = k0; k < k0 + 2; ++k) {
+          if (data_.pos[k] > box_) {
+            data_.pos[k] = box_;
+            data_.vel[k] = std::min(data_.vel[k], 0.0);
+          } else if (data_.pos[k] < -box_) {
+            data_.pos[k] = -box_;
+            data_.vel[k] = std::max(data_.vel[k], 0.0);
+          }
+        }
+      }
+    }
   }
   measure(out);
 }

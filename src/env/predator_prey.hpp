@@ -26,6 +26,9 @@ class PredatorPrey : public BatchedTask {
   static constexpr double kPreySize = 0.05;
   static constexpr double kPreyAccel = 4.0;
   static constexpr double kPreyMaxSpeed = 1.3;
+  // Scripted prey stay inside [-box, box]^2: within this distance of a wall
+  // they stop fleeing out through it (see flee_force and step).
+  static constexpr double kPreyWallMargin = 0.1;
 
   // Uses config.predators, prey, scripted_prey, box, average_threshold,
   // peak_threshold. Throws std::invalid_argument for predators < 1, prey < 1 or
@@ -57,7 +60,11 @@ class PredatorPrey : public BatchedTask {
   // reports after moving). Resizes `out` if needed.
   void measure(StepOutput& out) const;
   // Force a scripted prey `prey_index` (0-based among the prey) would apply in
-  // copy b now: accel along the unit vector away from the nearest predator.
+  // copy b now: accel along the unit vector away from the nearest predator,
+  // except that within kPreyWallMargin of a wall the outward component is
+  // dropped and the rest rescaled to accel (zero if nothing is left). After
+  // the physics step a scripted prey beyond a wall is clamped onto it and its
+  // outward velocity zeroed. Learning prey are not confined.
   std::array<double, 2> flee_force(int b, int prey_index) const;
 
   const WorldModel& world_model() const { return model_; }
