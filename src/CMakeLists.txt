@@ -32,9 +32,14 @@ add_library(depaint_viz STATIC viz/rollout.cpp viz/render.cpp)
 target_include_directories(depaint_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_viz PUBLIC depaint_io PkgConfig::CAIRO)
 
+# Experiment sweeps and reports (depaint sweep / report).
+add_library(depaint_exp STATIC exp/sweep.cpp exp/report.cpp)
+target_include_directories(depaint_exp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(depaint_exp PUBLIC depaint_io)
+
 add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp
-  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp cli/rollout.cpp)
-target_link_libraries(depaint PRIVATE depaint_io depaint_viz CLI11::CLI11)
+  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp cli/rollout.cpp cli/sweep.cpp)
+target_link_libraries(depaint PRIVATE depaint_io depaint_viz depaint_exp CLI11::CLI11)
 # MPI backend (optional): its own library, so nothing else links MPI.
 if(MPI_FOUND)
   add_library(depaint_comm_mpi STATIC comm/mpi.cpp)

@@ -5,6 +5,7 @@
 
 #include "cli/commands.hpp"
 #include "cli/rollout.hpp"
+#include "cli/sweep.hpp"
 #include "io/config.hpp"
 #include "io/plot.hpp"
 
@@ -52,6 +53,8 @@ int main(int argc, char** argv) {
 
   cli::VizArgs viz;  // rollout, render
   cli::add_viz_commands(app, viz);
+  cli::SweepArgs sweep;  // sweep, report
+  cli::add_sweep_commands(app, sweep);
 
   try {
     app.parse(argc, argv);
@@ -68,6 +71,7 @@ int main(int argc, char** argv) {
     if (*train_cmd) return cli::run_train(train);
     if (*eval_cmd) return cli::run_eval(eval);
     if (cli::viz_command_selected(viz)) return cli::run_viz_command(viz);
+    if (cli::sweep_command_selected(sweep)) return cli::run_sweep_command(sweep);
     if (*plot_cmd) {
       io::plot_runs(plot_dirs, plot_out, plot_options);
       std::cout << plot_out << "\n";

@@ -1,0 +1,554 @@
+#include "exp/report.hpp"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "io/atomic_file.hpp"
+#include "io/config.hpp"
+#include "io/metrics.hpp"
+
+extern char** environ;
+
+namespace depaint::exp {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Columns = std::map<std::string, std::vector<double>>;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Continued fraction of the regularized incomplete beta function (modified Lentz).
+double beta_fraction(double a, double b, double x) {
+  constexpr double tiny = 1e-300, eps = 1e-15;
+  auto guard = [&](double v) { return std::fabs(v) < tiny ? tiny : v; };
+  double c = 1, d = 1 / guard(1 - (a + b) * x / (a + 1)), h = d;
+  for (int m = 1; m <= 500; ++m) {
+    const double m2 = 2.0 * m;
+    double aa = m * (b - m) * x / ((a - 1 + m2) * (a + m2));
+    d = 1 / guard(1 + aa * d);
+    c = guard(1 + aa / c);
+    h *= d * c;
+    aa = -(a + m) * (a + b + m) * x / ((a + m2) * (a + 1 + m2));
+    d = 1 / guard(1 + aa * d);
+    c = guard(1 + aa / c);
+    const double step = d * c;
+    h *= step;
+    if (std::fabs(step - 1) < eps) break;
+  }
+  return h;
+}
+
+double incomplete_beta(double a, double b, double x) {
+  if (x <= 0) return 0;
+  if (x >= 1) return 1;
+  const double front = std::exp(std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) +
+                                b * std::log1p(-x));
+  // The fraction converges fast only below the mean; use the symmetry above it.
+  if (x < (a + 1) / (a + b + 2)) return front * beta_fraction(a, b, x) / a;
+  return 1 - front * beta_fraction(b, a, 1 - x) / b;
+}
+
+double student_t_cdf(double t, int df) {
+  const double v = df;
+  const double tail = 0.5 * incomplete_beta(v / 2, 0.5, v / (v + t * t));
+  return t >= 0 ? 1 - tail : tail;
+}
+
+double mean_of(const std::vector<double>& v, std::size_t first, std::size_t last) {
+  double s = 0;
+  for (std::size_t k = first; k < last; ++k) s += v[k];
+  return last > first ? s / static_cast<double>(last - first) : kNaN;
+}
+
+const std::vector<double>& column(const Columns& c, const std::string& name, const std::string& where) {
+  auto it = c.find(name);
+  if (it == c.end()) throw std::runtime_error(where + ": column " + name + " missing");
+  if (it->second.empty()) throw std::runtime_error(where + ": no rows");
+  return it->second;
+}
+
+// Trailing moving average; the first points average what exists so far.
+std::vector<double> smooth(const std::vector<double>& v, std::size_t window) {
+  std::vector<double> out(v.size());
+  double sum = 0;
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    sum += v[k];
+    if (k >= window) sum -= v[k - window];
+    out[k] = sum / static_cast<double>(std::min(k + 1, window));
+  }
+  return out;
+}
+
+std::string gp_quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+std::string num(double v) { return std::isfinite(v) ? io::format_double(v) : "NaN"; }
+
+// "mean ± half" with 4 significant digits; "n/a" where undefined.
+std::string cell(const Interval& i) {
+  if (i.n == 0 || !std::isfinite(i.mean)) return "n/a";
+  char buf[64];
+  if (std::isfinite(i.half_width))
+    std::snprintf(buf, sizeof buf, "%.4g ± %.2g", i.mean, i.half_width);
+  else
+    std::snprintf(buf, sizeof buf, "%.4g", i.mean);
+  return buf;
+}
+
+// Run gnuplot on a script; throws with its stderr on failure.
+void run_gnuplot(const std::string& script, const std::string& err_path) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string prog = "gnuplot", arg = script;
+  char* argv[] = {prog.data(), arg.data(), nullptr};
+  pid_t pid = 0;
+  const int rc = posix_spawnp(&pid, "gnuplot", &fa, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc == ENOENT) throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
+  if (rc != 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(rc));
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) throw std::runtime_error("waiting for gnuplot failed");
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::string err;
+    try {
+      err = io::read_file(err_path);
+    } catch (const std::exception&) {
+    }
+    throw std::runtime_error("gnuplot failed" + (err.empty() ? std::string() : ":\n" + err));
+  }
+}
+
+struct Metric {
+  const char* column;
+  const char* title;
+};
+constexpr Metric kFigureMetrics[] = {
+    {"objective_return", "objective return (sum over agents)"},
+    {"utility_return", "utility return (sum over agents)"},
+    {"constraint_violation", "average-constraint violation"},
+    {"peak_violation_rate", "peak violation rate"},
+};
+// Drawn only for the panels whose runs all log them (predator-prey: its team objective is zero-sum).
+constexpr Metric kOptionalMetrics[] = {
+    {"predator_return", "predator return"},
+    {"capture_rate", "captures per episode"},
+};
+constexpr const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
+                                    "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
+
+struct LoadedRun {
+  std::uint64_t seed;
+  std::string dir;
+  Columns columns;
+  RunNumbers numbers;
+};
+struct Row {  // one grid point
+  std::string label, panel, curve;
+  std::vector<std::pair<std::string, std::string>> coords;
+  std::vector<LoadedRun> runs;
+  int planned = 0;
+};
+struct Sweep {
+  std::string name, title, dir;
+  std::vector<std::string> axes;
+  bool common_budget = false;
+  std::vector<Row> rows;
+};
+
+std::string join(const std::vector<std::string>& parts, const std::string& sep) {
+  std::string out;
+  for (const auto& p : parts) out += (out.empty() ? "" : sep) + p;
+  return out;
+}
+
+Sweep load_sweep_dir(const fs::path& dir, std::vector<std::string>& missing) {
+  const fs::path manifest_path = dir / "sweep.json";
+  nlohmann::json m;
+  try {
+    m = nlohmann::json::parse(io::read_file(manifest_path.string()));
+  } catch (const nlohmann::json::exception& e) {
+    throw io::ConfigError(manifest_path.string() + ": not valid JSON: " + e.what());
+  }
+  Sweep s;
+  try {
+    s.name = m.at("name").get<std::string>();
+    s.dir = dir.string();
+    s.title = m.at("report").at("title").get<std::string>();
+    s.common_budget = m.at("report").at("common_budget").get<bool>();
+    for (const auto& a : m.at("axes")) s.axes.push_back(a.at("name").get<std::string>());
+    const auto panels = m.at("report").at("panels").get<std::vector<std::string>>();
+    const auto curves = m.at("report").at("curves").get<std::vector<std::string>>();
+    for (const auto& p : m.at("points")) {
+      Row row;
+      row.label = p.at("label").get<std::string>();
+      for (const auto& axis : s.axes) row.coords.emplace_back(axis, p.at("coords").at(axis).get<std::string>());
+      std::vector<std::string> pp, cc;
+      for (const auto& a : panels) pp.push_back(p.at("coords").at(a).get<std::string>());
+      for (const auto& a : curves) cc.push_back(p.at("coords").at(a).get<std::string>());
+      row.panel = pp.empty() ? s.title : join(pp, " ");
+      row.curve = cc.empty() ? row.label : join(cc, " ");
+      s.rows.push_back(std::move(row));
+    }
+    for (const auto& r : m.at("runs")) {
+      const std::string label = r.at("label").get<std::string>();
+      auto row = std::find_if(s.rows.begin(), s.rows.end(), [&](const Row& x) { return x.label == label; });
+      if (row == s.rows.end()) throw io::ConfigError(manifest_path.string() + ": run of unknown point " + label);
+      ++row->planned;
+      const fs::path run_dir = dir / r.at("dir").get<std::string>();
+      if (!fs::exists(run_dir / "summary.json")) {
+        missing.push_back(run_dir.string());
+        continue;
+      }
+      LoadedRun run{r.at("seed").get<std::uint64_t>(), run_dir.string(),
+                    io::read_metrics_csv((run_dir / "metrics.csv").string()), {}};
+      run.numbers = run_numbers(run.columns);
+      row->runs.push_back(std::move(run));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw io::ConfigError(manifest_path.string() + ": " + e.what());
+  }
+  return s;
+}
+
+// One PNG: a panel per distinct row.panel, a curve (mean, 95% t-band over seeds) per row.curve.
+std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, int smooth_arg,
+                 const fs::path& scratch) {
+  auto has = [&](const Row& r) {
+    return !r.runs.empty() && std::all_of(r.runs.begin(), r.runs.end(),
+                                          [&](const LoadedRun& x) { return x.columns.count(metric.column) > 0; });
+  };
+  std::vector<std::string> panels;
+  for (const auto& r : s.rows)
+    if (has(r) && std::find(panels.begin(), panels.end(), r.panel) == panels.end()) panels.push_back(r.panel);
+  if (panels.empty()) return "";
+  std::vector<std::string> curves;  // colour per curve label, the same in every panel
+  for (const auto& r : s.rows)
+    if (std::find(curves.begin(), curves.end(), r.curve) == curves.end()) curves.push_back(r.curve);
+
+  std::string data, plots;
+  int block = 0;
+  std::string gp;
+  const std::size_t cols = std::min<std::size_t>(3, panels.size());
+  const std::size_t nrows = (panels.size() + cols - 1) / cols;
+  const std::string png = (out_dir / (s.name + "_" + metric.column + ".png")).string();
+  const std::string tmp_png = png + ".tmp." + std::to_string(::getpid()) + ".png";
+  gp += "set terminal pngcairo size " + std::to_string(std::max<std::size_t>(900, 520 * cols)) + "," + std::to_string(400 * nrows + 40) +
+        " noenhanced font ',10'\n";
+  gp += "set output " + gp_quote(tmp_png) + "\n";
+  gp += "set datafile missing 'NaN'\nset grid\nset key bottom right font ',9'\nset format x '%.1s%c'\n";
+  gp += "set xlabel 'environment steps'\n";
+  gp += "set multiplot layout " + std::to_string(nrows) + "," + std::to_string(cols) + " title " +
+        gp_quote(s.title + ": " + metric.title + " (mean, 95% t-interval over seeds)") + "\n";
+  for (const auto& panel : panels) {
+    struct Curve {
+      std::string label;
+      std::size_t runs;
+      std::vector<double> x, mean, lo, hi;
+    };
+    std::vector<Curve> cs;
+    for (const auto& r : s.rows) {
+      if (r.panel != panel || !has(r)) continue;
+      // Only the iterations every seed has are averaged.
+      std::size_t len = SIZE_MAX;
+      for (const auto& run : r.runs) len = std::min(len, run.columns.at("iteration").size());
+      int window = smooth_arg;
+      if (window <= 0) window = std::max<int>(1, static_cast<int>(len / 100));
+      std::vector<std::vector<double>> series;
+      for (const auto& run : r.runs) {
+        const auto& v = column(run.columns, metric.column, run.dir);
+        series.push_back(smooth(std::vector<double>(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(len)),
+                                static_cast<std::size_t>(window)));
+      }
+      Curve c{r.curve, r.runs.size(), {}, {}, {}, {}};
+      for (std::size_t k = 0; k < len; ++k) {
+        double x = 0;
+        std::vector<double> ys;
+        for (std::size_t j = 0; j < r.runs.size(); ++j) {
+          x += r.runs[j].columns.at("env_steps")[k];
+          ys.push_back(series[j][k]);
+        }
+        const Interval i = t_interval(ys);
+        const double h = std::isfinite(i.half_width) ? i.half_width : 0.0;
+        c.x.push_back(x / static_cast<double>(r.runs.size()));
+        c.mean.push_back(i.mean);
+        c.lo.push_back(i.mean - h);
+        c.hi.push_back(i.mean + h);
+      }
+      cs.push_back(std::move(c));
+    }
+    double x_end = INFINITY;  // common budget: where the shortest curve ends
+    for (const auto& c : cs) x_end = std::min(x_end, c.x.back());
+    std::string plot;
+    for (const auto& c : cs) {
+      data += "# " + panel + " / " + c.label + ": " + std::to_string(c.runs) + " seed(s)\n";
+      for (std::size_t k = 0; k < c.x.size(); ++k) {
+        if (s.common_budget && c.x[k] > x_end) break;
+        data += num(c.x[k]) + " " + num(c.mean[k]) + " " + num(c.lo[k]) + " " + num(c.hi[k]) + "\n";
+      }
+      data += "\n\n";
+      const auto ci = std::find(curves.begin(), curves.end(), c.label) - curves.begin();
+      const std::string colour = gp_quote(kColours[static_cast<std::size_t>(ci) % std::size(kColours)]);
+      const std::string src = "data index " + std::to_string(block++) + " using 1:";
+      if (!plot.empty()) plot += ", ";
+      if (c.runs > 1) plot += src + "3:4 with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
+      plot += src + "2 with lines lw 2 lc rgb " + colour + " title " +
+              gp_quote(c.label + " (" + std::to_string(c.runs) + ")");
+    }
+    gp += "set title " + gp_quote(panel == s.title ? std::string() : panel) + "\n";  // no panel axes: one untitled panel
+    gp += "plot " + plot + "\n";
+  }
+  gp += "unset multiplot\nset output\n";
+  const std::string data_path = (scratch / (s.name + "_" + metric.column + ".dat")).string();
+  io::write_file_atomic(data_path, data);
+  // gnuplot names its data file once; `data` is a variable so the plot commands stay short.
+  gp = "data = " + gp_quote(data_path) + "\n" + gp;
+  const std::string script = (scratch / (s.name + "_" + metric.column + ".gp")).string();
+  io::write_file_atomic(script, gp);
+  try {
+    run_gnuplot(script, (scratch / "gnuplot.stderr").string());
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp_png, ec);
+    throw;
+  }
+  if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
+    throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+  return png;
+}
+
+struct ScratchDir {
+  fs::path path;
+  ScratchDir() {
+    std::string pattern = (fs::temp_directory_path() / "depaint-report-XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error("report: cannot create a temporary folder: " + std::string(std::strerror(errno)));
+    path = pattern;
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+}  // namespace
+
+double student_t_quantile(double p, int df) {
+  if (df < 1 || !(p > 0 && p < 1)) throw std::invalid_argument("student_t_quantile: need df >= 1 and 0 < p < 1");
+  if (p < 0.5) return -student_t_quantile(1 - p, df);
+  double lo = 0, hi = 1;
+  while (student_t_cdf(hi, df) < p) hi *= 2;
+  for (int k = 0; k < 200 && hi - lo > 1e-13 * hi; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (student_t_cdf(mid, df) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+Interval t_interval(const std::vector<double>& values) {
+  Interval out;
+  out.n = static_cast<int>(values.size());
+  if (values.empty()) return out;
+  out.mean = mean_of(values, 0, values.size());
+  if (values.size() < 2) return out;
+  double ss = 0;
+  for (double v : values) ss += (v - out.mean) * (v - out.mean);
+  const double sd = std::sqrt(ss / static_cast<double>(values.size() - 1));
+  out.half_width = student_t_quantile(0.975, out.n - 1) * sd / std::sqrt(static_cast<double>(out.n));
+  return out;
+}
+
+RunNumbers run_numbers(const Columns& c) {
+  const auto& obj = column(c, "objective_return", "metrics.csv");
+  const std::size_t n = obj.size();
+  RunNumbers r;
+  auto last = [&](const char* name) {
+    const auto& v = column(c, name, "metrics.csv");
+    return mean_of(v, v.size() - std::min<std::size_t>(kFinalWindow, v.size()), v.size());
+  };
+  r.objective_return = last("objective_return");
+  r.utility_return = last("utility_return");
+  r.constraint_violation = last("constraint_violation");
+  r.peak_violation_rate = last("peak_violation_rate");
+  const auto& iters = column(c, "iteration", "metrics.csv");
+  const auto& steps = column(c, "env_steps", "metrics.csv");
+  r.env_steps = steps.back();
+  // Short runs (CI) would have start == final with 100-iteration windows; a tenth of the run keeps the rule meaningful.
+  const std::size_t sw = std::clamp<std::size_t>(n / 10, 1, kFinalWindow);
+  const double start = mean_of(obj, 0, sw), final = mean_of(obj, n - sw, n);
+  const double target = start + 0.9 * (final - start);
+  const double dir = final > start ? 1.0 : final < start ? -1.0 : 0.0;  // works for negative returns too
+  const auto s = smooth(obj, kSpeedSmoothing);
+  for (std::size_t k = 0; k < n; ++k)
+    if (dir * (s[k] - target) >= 0) {
+      r.iterations_to_90 = iters[k];
+      r.env_steps_to_90 = steps[k];
+      break;
+    }
+  return r;
+}
+
+ReportResult write_report(const std::string& dir_arg, const ReportOptions& options) {
+  const fs::path dir(dir_arg);
+  if (!fs::is_directory(dir)) throw io::ConfigError("report: " + dir_arg + ": no such folder");
+  std::vector<fs::path> sweep_dirs;
+  if (fs::exists(dir / "sweep.json")) {
+    sweep_dirs.push_back(dir);
+  } else {
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.is_directory() && fs::exists(e.path() / "sweep.json")) sweep_dirs.push_back(e.path());
+    std::sort(sweep_dirs.begin(), sweep_dirs.end());
+  }
+  if (sweep_dirs.empty())
+    throw io::ConfigError("report: " + dir_arg + ": no sweep.json here or in its subfolders (run depaint sweep first)");
+
+  ReportResult result;
+  std::vector<Sweep> sweeps;
+  for (const auto& d : sweep_dirs) sweeps.push_back(load_sweep_dir(d, result.missing));
+
+  const fs::path out = options.out_dir.empty() ? dir / "report" : fs::path(options.out_dir);
+  io::ensure_writable_dir(out.string());
+
+  std::string md;
+  md += "# DePAint experiments: report\n\n";
+  md += "Written by `depaint report " + dir_arg + "` from the run folders of each sweep.\n\n";
+  md += "Each cell is the mean over seeds and the half-width of the two-sided 95% Student-t interval "
+        "(`mean ± half`, t quantile with seeds - 1 degrees of freedom; no interval for one seed). Per run:\n\n";
+  md += "- objective return, utility return, constraint violation, peak violation rate: the mean of the run's "
+        "last " + std::to_string(kFinalWindow) + " iterations (rows of `metrics.csv`; all rows if fewer); "
+        "definitions in docs/formats.md.\n";
+  md += "- iterations to 90%: with `start` the mean objective return of the first w iterations, `final` that of "
+        "the last w (w = N/10 for a run of N rows, at least 1 and at most " + std::to_string(kFinalWindow) +
+        ": 100 for the paper's 2000 iterations), and the objective smoothed by a trailing " + std::to_string(kSpeedSmoothing) +
+        "-iteration moving average, the first iteration whose smoothed objective reaches "
+        "`start + 0.9 * (final - start)` (from below when final > start, from above when final < start; "
+        "returns are negative, so this is about the direction of improvement, not a ratio). "
+        "`env steps to 90%` is `env_steps` at that iteration. n/a: never reached.\n";
+  md += "- env steps: `env_steps` at the last iteration (DePAint counts n agent-environment steps per joint "
+        "step, CMIX one per joint step; see docs/experiments.md for how exp2 matches them).\n\n";
+
+  nlohmann::json js;
+  js["format"] = "depaint-report 1";
+  js["final_window_iterations"] = kFinalWindow;
+  js["speed_smoothing_iterations"] = kSpeedSmoothing;
+  js["sweeps"] = nlohmann::json::array();
+  for (const auto& s : sweeps) {
+    md += "## " + s.name + (s.title != s.name ? ": " + s.title : "") + "\n\n";
+    int planned = 0, complete = 0;
+    for (const auto& r : s.rows) {
+      planned += r.planned;
+      complete += static_cast<int>(r.runs.size());
+    }
+    md += "Folder `" + s.dir + "`: " + std::to_string(complete) + " of " + std::to_string(planned) +
+          " planned runs complete.\n\n";
+    md += "|";
+    for (const auto& a : s.axes) md += " " + a + " |";
+    md += " seeds | objective return | utility return | constraint violation | peak violation rate | "
+          "iterations to 90% | env steps to 90% | env steps |\n|";
+    for (std::size_t k = 0; k < s.axes.size() + 8; ++k) md += " --- |";
+    md += "\n";
+    nlohmann::json jrows = nlohmann::json::array();
+    for (const auto& r : s.rows) {
+      std::vector<double> v[7];
+      nlohmann::json jruns = nlohmann::json::array();
+      for (const auto& run : r.runs) {
+        const RunNumbers& x = run.numbers;
+        const double vals[7] = {x.objective_return,  x.utility_return, x.constraint_violation, x.peak_violation_rate,
+                                x.iterations_to_90, x.env_steps_to_90, x.env_steps};
+        for (int k = 0; k < 7; ++k)
+          if (std::isfinite(vals[k])) v[k].push_back(vals[k]);
+        auto jn = [](double d) { return std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr); };
+        jruns.push_back({{"seed", run.seed},
+                         {"dir", run.dir},
+                         {"objective_return", x.objective_return},
+                         {"utility_return", x.utility_return},
+                         {"constraint_violation", x.constraint_violation},
+                         {"peak_violation_rate", x.peak_violation_rate},
+                         {"iterations_to_90", jn(x.iterations_to_90)},
+                         {"env_steps_to_90", jn(x.env_steps_to_90)},
+                         {"env_steps", x.env_steps}});
+      }
+      static const char* names[7] = {"objective_return", "utility_return", "constraint_violation",
+                                     "peak_violation_rate", "iterations_to_90", "env_steps_to_90", "env_steps"};
+      md += "|";
+      for (const auto& [axis, label] : r.coords) md += " " + label + " |";
+      md += ' ';
+      md += std::to_string(r.runs.size());
+      if (static_cast<int>(r.runs.size()) < r.planned) md += " of " + std::to_string(r.planned);
+      md += " |";
+      nlohmann::json jsum;
+      for (int k = 0; k < 7; ++k) {
+        const Interval i = t_interval(v[k]);
+        std::string c = cell(i);
+        if ((k == 4 || k == 5) && i.n < static_cast<int>(r.runs.size()))
+          c += " (" + std::to_string(r.runs.size() - static_cast<std::size_t>(i.n)) + " n/a)";
+        md += " " + c + " |";
+        jsum[names[k]] = {{"mean", std::isfinite(i.mean) ? nlohmann::json(i.mean) : nlohmann::json(nullptr)},
+                          {"half_width", std::isfinite(i.half_width) ? nlohmann::json(i.half_width)
+                                                                     : nlohmann::json(nullptr)},
+                          {"n", i.n}};
+      }
+      md += "\n";
+      nlohmann::json coords = nlohmann::json::object();
+      for (const auto& [axis, label] : r.coords) coords[axis] = label;
+      jrows.push_back({{"label", r.label}, {"coords", coords}, {"planned", r.planned}, {"runs", jruns}, {"summary", jsum}});
+    }
+    md += "\n";
+    if (options.figures) {
+      for (const auto& m : kFigureMetrics)
+        md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
+      for (const auto& m : kOptionalMetrics) {
+        const bool any = std::any_of(s.rows.begin(), s.rows.end(), [&](const Row& r) {
+          return !r.runs.empty() && std::all_of(r.runs.begin(), r.runs.end(), [&](const LoadedRun& x) {
+            return x.columns.count(m.column) > 0;
+          });
+        });
+        if (any) md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
+      }
+    }
+    js["sweeps"].push_back({{"name", s.name}, {"title", s.title}, {"dir", s.dir}, {"rows", jrows}});
+  }
+  if (!result.missing.empty()) {
+    md += "## Missing runs\n\nPlanned but without `summary.json` (not finished, failed, or not run yet):\n\n";
+    for (const auto& m : result.missing) md += "- `" + m + "`\n";
+    md += "\n";
+  }
+
+  result.markdown_path = (out / "report.md").string();
+  result.json_path = (out / "report.json").string();
+  io::write_file_atomic(result.json_path, js.dump(2) + "\n");
+  io::write_file_atomic(result.markdown_path, md);
+
+  std::vector<Metric> all_metrics(std::begin(kFigureMetrics), std::end(kFigureMetrics));
+  all_metrics.insert(all_metrics.end(), std::begin(kOptionalMetrics), std::end(kOptionalMetrics));
+  if (options.figures) {
+    ScratchDir scratch;
+    for (const auto& s : sweeps)
+      for (const auto& m : all_metrics) {
+        const std::string png = draw(s, m, out, options.smooth, scratch.path);
+        if (!png.empty()) result.figures.push_back(png);
+      }
+  }
+  return result;
+}
+
+}  // namespace depaint::exp

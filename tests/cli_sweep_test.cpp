@@ -1,0 +1,202 @@
+// depaint sweep + depaint report end to end on a CI-sized grid (2 seeds, tiny
+// batches): the run folders, skipping on a second call, and the report's numbers
+// recomputed here from each run's metrics.csv. Also: the shipped experiment files
+// expand to the paper's grids, and bad input exits 2 naming the key.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "io/atomic_file.hpp"
+#include "io/metrics.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code;
+  std::string output;
+};
+
+Result run(const std::string& args) {
+  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+int count_lines_starting(const std::string& text, const std::string& prefix) {
+  int n = 0;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    if (text.compare(pos, prefix.size(), prefix) == 0) ++n;
+    pos = end + 1;
+  }
+  return n;
+}
+
+class CliSweepTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("depaint_cli_sweep_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+            std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(CliSweepTest, ShippedExperimentFilesExpandToThePaperGrids) {
+  const std::string src = DEPAINT_SOURCE_DIR;
+  const int expected[] = {90, 60, 10};  // 6 tasks x 3 graphs, 6 tasks x 2 learners, 2 betas; x 5 seeds
+  for (int e = 1; e <= 3; ++e) {
+    const Result r = run("sweep " + src + "/configs/exp" + std::to_string(e) + ".toml --dry-run --out " +
+                         (dir_ / "x").string());
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_EQ(count_lines_starting(r.output, "run "), expected[e - 1]) << r.output;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "x"));  // a dry run writes nothing
+  // exp2's CMIX runs get n times DePAint's iterations (+ the initialisation): 5 agents.
+  const Result r = run("sweep " + src + "/configs/exp2.toml --dry-run --out " + (dir_ / "x").string());
+  EXPECT_NE(r.output.find("coopnav-n5_CMIX/seed0 --set threads=1"), std::string::npos);
+  EXPECT_NE(r.output.find("iterations=10004 --set seed=0"), std::string::npos) << r.output;
+}
+
+TEST_F(CliSweepTest, BadInputExitsTwoNamingTheKey) {
+  const fs::path bad = dir_ / "bad.toml";
+  std::ofstream(bad) << "[sweep]\nname = \"b\"\n[[sweep.axis]]\nname = \"t\"\nkey = \"topolgy\"\nvalues = [\"ring\"]\n";
+  Result r = run("sweep " + bad.string() + " --dry-run");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("topolgy"), std::string::npos) << r.output;
+  r = run("sweep " + bad.string() + " --dry-run --set no_such_key=1");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  r = run("report " + dir_.string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("sweep.json"), std::string::npos) << r.output;
+}
+
+// The smoothed-objective rule of the report, written again from its definition.
+double iterations_to_90(const std::vector<double>& it, const std::vector<double>& obj) {
+  const std::size_t n = obj.size(), w = std::clamp<std::size_t>(n / 10, 1, 100);
+  double start = 0, final = 0;
+  for (std::size_t k = 0; k < w; ++k) start += obj[k] / static_cast<double>(w);
+  for (std::size_t k = n - w; k < n; ++k) final += obj[k] / static_cast<double>(w);
+  const double target = start + 0.9 * (final - start);
+  for (std::size_t k = 0; k < n; ++k) {
+    double s = 0;
+    const std::size_t first = k >= 19 ? k - 19 : 0;
+    for (std::size_t j = first; j <= k; ++j) s += obj[j];
+    s /= static_cast<double>(k - first + 1);
+    if ((final > start && s >= target) || (final < start && s <= target) || final == start) return it[k];
+  }
+  return NAN;
+}
+
+TEST_F(CliSweepTest, SweepThenReportOnACiSizedGrid) {
+  const fs::path file = dir_ / "ci.toml";
+  std::ofstream(file) << "iterations = 24\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n[cmix]\nepisodes = 2\n"
+                         "[sweep]\nname = \"ci\"\nseeds = [0, 1, 2]\nmatch_cmix_budget = true\n"
+                         "[[sweep.axis]]\nname = \"task\"\nvalues = [\n"
+                         "  { label = \"n2\", set = { env.agents = 2 } },\n"
+                         "  { label = \"n3\", set = { env.agents = 3 } },\n]\n"
+                         "[[sweep.axis]]\nname = \"algorithm\"\nkey = \"algorithm\"\nvalues = [\"depaint\", \"cmix\"]\n"
+                         "[sweep.report]\ncommon_budget = true\n";
+  const fs::path out = dir_ / "out";
+  // --seeds 2 overrides the file's three seeds; --set applies to every run.
+  Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2 --seeds 2 --set gamma=0.95");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("[8/8]"), std::string::npos) << r.output;
+  for (const char* label : {"n2_depaint", "n2_cmix", "n3_depaint", "n3_cmix"})
+    for (const char* seed : {"seed0", "seed1"}) {
+      const fs::path d = out / label / seed;
+      EXPECT_TRUE(fs::exists(d / "summary.json")) << d;
+      EXPECT_NE(depaint::io::read_file((d / "config.toml").string()).find("gamma = 0.95"), std::string::npos) << d;
+    }
+  EXPECT_FALSE(fs::exists(out / "n2_depaint" / "seed2"));
+  // Same env_steps for both learners: 3 agents x 2 x 5 x 25 = 750 nominal; coop-nav can end early.
+  const auto depaint_steps = depaint::io::read_metrics_csv((out / "n3_depaint" / "seed0" / "metrics.csv").string());
+  const auto cmix_steps = depaint::io::read_metrics_csv((out / "n3_cmix" / "seed0" / "metrics.csv").string());
+  EXPECT_EQ(cmix_steps.at("iteration").size(), 75u);  // T' + 1 = 3 * 25
+  EXPECT_LE(depaint_steps.at("env_steps").back(), 750);
+  EXPECT_LE(cmix_steps.at("env_steps").back(), 750);
+
+  // A second call finds everything done; a removed summary makes one run again.
+  r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2 --seeds 2 --set gamma=0.95");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("8 complete, 0 to run"), std::string::npos) << r.output;
+  fs::remove(out / "n2_cmix" / "seed1" / "summary.json");
+  r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2 --seeds 2 --set gamma=0.95");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("7 complete, 1 to run"), std::string::npos) << r.output;
+  // Other settings over finished results: refused, nothing mixed.
+  r = run("sweep " + file.string() + " --out " + out.string() + " --seeds 2");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("gamma"), std::string::npos) << r.output;
+
+  r = run("report " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const fs::path rep = out / "report";
+  for (const char* m : {"objective_return", "utility_return", "constraint_violation", "peak_violation_rate"})
+    EXPECT_GT(fs::file_size(rep / ("ci_" + std::string(m) + ".png")), 1000u) << m;
+  const std::string md = depaint::io::read_file((rep / "report.md").string());
+  const auto js = nlohmann::json::parse(depaint::io::read_file((rep / "report.json").string()));
+  ASSERT_EQ(js["sweeps"].size(), 1u);
+  const auto& rows = js["sweeps"][0]["rows"];
+  ASSERT_EQ(rows.size(), 4u);
+  const double t1 = 12.706204736;  // t quantile 0.975, 1 degree of freedom (2 seeds)
+  for (const auto& row : rows) {
+    const std::string label = row["label"];
+    ASSERT_EQ(row["runs"].size(), 2u) << label;
+    std::map<std::string, std::vector<double>> per_seed;
+    for (const char* seed : {"seed0", "seed1"}) {
+      const auto c = depaint::io::read_metrics_csv((out / label / seed / "metrics.csv").string());
+      for (const char* m : {"objective_return", "utility_return", "constraint_violation", "peak_violation_rate"}) {
+        const auto& v = c.at(m);  // fewer than 100 rows: the mean of all of them
+        double s = 0;
+        for (double x : v) s += x;
+        per_seed[m].push_back(s / static_cast<double>(v.size()));
+      }
+      per_seed["iterations_to_90"].push_back(iterations_to_90(c.at("iteration"), c.at("objective_return")));
+      per_seed["env_steps"].push_back(c.at("env_steps").back());
+    }
+    for (const auto& [m, v] : per_seed) {
+      const auto& got = row["summary"][m];
+      if (std::isnan(v[0]) || std::isnan(v[1])) {  // "never reached" is left out of the mean
+        EXPECT_LT(got["n"].get<int>(), 2) << label << " " << m;
+        continue;
+      }
+      const double mean = 0.5 * (v[0] + v[1]);
+      const double half = t1 * std::fabs(v[0] - v[1]) / std::sqrt(2.0) / std::sqrt(2.0);
+      EXPECT_NEAR(got["mean"].get<double>(), mean, 1e-9 * (1 + std::fabs(mean))) << label << " " << m;
+      EXPECT_NEAR(got["half_width"].get<double>(), half, 1e-6 * (1 + half)) << label << " " << m;
+      EXPECT_EQ(got["n"].get<int>(), 2) << label << " " << m;
+    }
+    // The Markdown row says the same numbers (4 significant digits).
+    char cell[64];
+    std::snprintf(cell, sizeof cell, "%.4g ± ", 0.5 * (per_seed["objective_return"][0] + per_seed["objective_return"][1]));
+    const std::string coords = "| " + std::string(row["coords"]["task"]) + " | " +
+                               std::string(row["coords"]["algorithm"]) + " | 2 | " + cell;
+    EXPECT_NE(md.find(coords), std::string::npos) << coords << "\n" << md;
+  }
+  EXPECT_NE(md.find("last 100 iterations"), std::string::npos);
+}
+
+}  // namespace

@@ -1,0 +1,323 @@
+// Sweep files: grid expansion, the overrides each run gets, skipping finished
+// runs, errors that name the key; the runner (with a stand-in for the depaint
+// binary); the report's statistics.
+#include <gtest/gtest.h>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "exp/report.hpp"
+#include "exp/sweep.hpp"
+#include "io/atomic_file.hpp"
+#include "io/config.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using namespace depaint;
+
+const char* kGrid = R"(
+iterations = 7
+[env]
+agents = 3
+
+[sweep]
+name = "grid"
+seeds = [0, 4]
+
+[[sweep.axis]]
+name = "task"
+values = [
+  { label = "n3", set = { env.agents = 3 } },
+  { label = "pp", set = { env.name = "predator_prey", env.predators = 2, env.prey = 1 } },
+]
+
+[[sweep.axis]]
+name = "topology"
+key = "topology"
+values = ["ring", "dense"]
+
+[[sweep.axis]]
+name = "beta"
+key = "depaint.beta"
+values = [0.2, 1.0]
+labels = ["b0.2", "b1"]
+)";
+
+class SweepTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("depaint_exp_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+            std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+std::string error_of(const std::string& text) {
+  try {
+    exp::parse_sweep(text, "bad.toml");
+  } catch (const io::ConfigError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+TEST_F(SweepTest, ExpandsTheCartesianProductFirstAxisSlowest) {
+  const auto spec = exp::parse_sweep(kGrid, "grid.toml");
+  EXPECT_EQ(spec.name, "grid");
+  EXPECT_EQ(spec.seeds, (std::vector<std::uint64_t>{0, 4}));
+  const auto points = exp::expand(spec);
+  ASSERT_EQ(points.size(), 8u);
+  EXPECT_EQ(points[0].label, "n3_ring_b0.2");
+  EXPECT_EQ(points[1].label, "n3_ring_b1");
+  EXPECT_EQ(points[2].label, "n3_dense_b0.2");
+  EXPECT_EQ(points[7].label, "pp_dense_b1");
+  EXPECT_EQ(points[7].coords[0], (std::pair<std::string, std::string>{"task", "pp"}));
+  // Defaults of the layout: first axis in panels, the others as curves.
+  EXPECT_EQ(spec.report.panels, std::vector<std::string>{"task"});
+  EXPECT_EQ(spec.report.curves, (std::vector<std::string>{"topology", "beta"}));
+}
+
+TEST_F(SweepTest, EveryRunResolvesToItsPointSeedAndTheExtraOverrides) {
+  const auto spec = exp::parse_sweep(kGrid, "grid.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  options.extra_overrides = {"batch=2"};
+  const auto runs = exp::plan_runs(spec, options);
+  ASSERT_EQ(runs.size(), 16u);
+  const auto& r = runs[15];  // pp, dense, beta 1, seed 4
+  EXPECT_EQ(r.label, "pp_dense_b1");
+  EXPECT_EQ(r.seed, 4u);
+  EXPECT_EQ(fs::path(r.dir), dir_ / "pp_dense_b1" / "seed4");
+  const io::RunConfig c = io::load_config("", r.overrides);
+  EXPECT_EQ(c.task.name, "predator_prey");
+  EXPECT_EQ(c.task.predators, 2);
+  EXPECT_EQ(c.topology, "dense");
+  EXPECT_DOUBLE_EQ(c.depaint.beta, 1.0);
+  EXPECT_EQ(c.depaint.seed, 4u);
+  EXPECT_EQ(c.depaint.batch, 2);
+  EXPECT_EQ(c.depaint.iterations, 7);  // base key
+  for (const auto& run : runs) EXPECT_FALSE(run.complete);
+}
+
+TEST_F(SweepTest, CmixBudgetMatchesDepaintEnvSteps) {
+  const auto spec = exp::parse_sweep(R"(
+iterations = 9
+[sweep]
+name = "b"
+match_cmix_budget = true
+[[sweep.axis]]
+name = "algorithm"
+key = "algorithm"
+values = ["depaint", "cmix"]
+)",
+                                     "b.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  options.extra_overrides = {"agents=4", "episodes=5"};
+  const auto runs = exp::plan_runs(spec, options);
+  const io::RunConfig d = io::load_config("", runs[0].overrides);
+  const io::RunConfig c = io::load_config("", runs[5].overrides);
+  ASSERT_EQ(c.algorithm, "cmix");
+  EXPECT_EQ(d.depaint.iterations, 9);
+  // DePAint: n*B*H per iteration over T+1 iterations; CMIX: E*H per iteration.
+  EXPECT_EQ(static_cast<long long>(c.depaint.iterations + 1) * c.cmix.episodes,
+            4LL * (d.depaint.iterations + 1) * d.depaint.batch);
+}
+
+TEST_F(SweepTest, FinishedRunsAreSkippedPartialOnesAreNot) {
+  const auto spec = exp::parse_sweep(kGrid, "grid.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  auto runs = exp::plan_runs(spec, options);
+  // A finished run: its config.toml as train writes it, and a summary.json.
+  const auto done = runs[3];  // a copy: runs is planned again below
+  fs::create_directories(done.dir);
+  io::write_file_atomic(done.dir + "/config.toml", io::to_toml(io::load_config("", done.overrides)));
+  io::write_file_atomic(done.dir + "/summary.json", "{}\n");
+  // A partial one: metrics but no summary.
+  fs::create_directories(runs[4].dir);
+  io::write_file_atomic(runs[4].dir + "/config.toml", io::to_toml(io::load_config("", runs[4].overrides)));
+  // Another thread count does not make a finished run different.
+  options.threads_per_run = 2;
+  runs = exp::plan_runs(spec, options);
+  for (std::size_t k = 0; k < runs.size(); ++k) EXPECT_EQ(runs[k].complete, k == 3) << k;
+
+  // A finished run of another configuration is an error naming it and the difference.
+  io::write_file_atomic(done.dir + "/config.toml",
+                        io::to_toml(io::load_config("", [&] {
+                          auto o = done.overrides;
+                          o.push_back("batch=3");
+                          return o;
+                        }())));
+  try {
+    exp::plan_runs(spec, options);
+    FAIL() << "expected an error";
+  } catch (const io::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(done.dir), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("batch"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(SweepTest, BadFilesNameTheKey) {
+  const std::string axis = "[[sweep.axis]]\nname = \"t\"\nkey = \"topology\"\nvalues = [\"ring\"]\n";
+  EXPECT_NE(error_of("x = 1\n").find("[sweep]"), std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n").find("[[sweep.axis]]"), std::string::npos);
+  EXPECT_NE(error_of("[sweep]\n" + axis).find("sweep.name"), std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\nseed = [1]\n" + axis).find("unknown key sweep.seed"), std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\nseeds = [1, -2]\n" + axis).find("bad.toml:3: sweep.seeds"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\nseeds = 5\n" + axis).find("sweep.seeds"), std::string::npos);
+  // A base key the config does not know: file, line and key.
+  const std::string bad_base = error_of("iterations = 5\nbeta = 0.3\n[sweep]\nname = \"a\"\n" + axis);
+  EXPECT_NE(bad_base.find("bad.toml:2:"), std::string::npos) << bad_base;
+  EXPECT_NE(bad_base.find("unknown key beta"), std::string::npos) << bad_base;
+  // Axis mistakes.
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [\"ring\"]\n")
+                .find("sweep.axis[0].key"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nkey = \"topology\"\nvalues = [\"a\", \"b\"]\n"
+                     "labels = [\"x\"]\n")
+                .find("sweep.axis[0].labels"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [{ label = \"a b\", set = {} }]\n")
+                .find("may only use"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [{ set = { agents = 3 } }]\n")
+                .find("sweep.axis[0].values[0].label"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\npanels = [\"nope\"]\n").find("\"nope\" is not an axis"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[sweep.report]\ncolor = 1\n" + axis).find("unknown key sweep.report.color"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep\n").find("TOML syntax error"), std::string::npos);
+
+  // Errors only visible once a point is resolved name the setting and the key.
+  const auto spec = exp::parse_sweep(
+      "[sweep]\nname = \"a\"\n[[sweep.setting]]\nlabel = \"ok\"\nset = { agents = 3 }\n"
+      "[[sweep.setting]]\nlabel = \"bad\"\nset = { agents = 0 }\n",
+      "s.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  try {
+    exp::plan_runs(spec, options);
+    FAIL() << "expected an error";
+  } catch (const io::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("setting bad"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("env.agents"), std::string::npos) << e.what();
+  }
+  options.extra_overrides = {"nosuchkey=1"};
+  try {
+    exp::plan_runs(exp::parse_sweep(kGrid, "grid.toml"), options);
+    FAIL() << "expected an error";
+  } catch (const io::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("nosuchkey"), std::string::npos) << e.what();
+  }
+}
+
+// A stand-in for `depaint`: writes summary.json into --out unless told to fail.
+std::string fake_binary(const fs::path& dir) {
+  const fs::path script = dir / "fake_depaint.sh";
+  std::ofstream(script) << "#!/bin/sh\n"
+                           "out=''\n"
+                           "while [ $# -gt 0 ]; do\n"
+                           "  case \"$1\" in --out) out=\"$2\"; shift;; esac; shift\n"
+                           "done\n"
+                           "echo started >> \"" << (dir / "starts.txt").string() << "\"\n"
+                           "case \"$out\" in *fail*) echo boom >&2; exit 3;; esac\n"
+                           "echo '{}' > \"$out/summary.json\"\n";
+  ::chmod(script.c_str(), 0755);
+  return script.string();
+}
+
+TEST_F(SweepTest, ExecuteRunsWhatIsMissingRestartsPartialsAndNamesFailures) {
+  const auto spec = exp::parse_sweep(
+      "[sweep]\nname = \"e\"\nseeds = [0, 1]\n[[sweep.axis]]\nname = \"t\"\nkey = \"topology\"\n"
+      "values = [\"ring\", \"dense\"]\nlabels = [\"good\", \"fail\"]\n",
+      "e.toml");
+  exp::PlanOptions plan;
+  plan.out_dir = (dir_ / "out").string();
+  auto runs = exp::plan_runs(spec, plan);
+  // good/seed0 is partial: a leftover file must be gone after the restart.
+  fs::create_directories(runs[0].dir);
+  std::ofstream(runs[0].dir + "/stale.txt") << "x";
+  exp::ExecOptions exec;
+  exec.exe = fake_binary(dir_);
+  exec.jobs = 2;
+  std::ostringstream progress;
+  exec.progress = &progress;
+  const auto outcome = exp::execute(runs, exec);
+  EXPECT_EQ(outcome.launched, 4);
+  EXPECT_EQ(outcome.succeeded, 2);
+  ASSERT_EQ(outcome.failed.size(), 2u);
+  EXPECT_NE(outcome.failed[0].find("fail/seed"), std::string::npos) << outcome.failed[0];
+  EXPECT_NE(outcome.failed[0].find("exit 3"), std::string::npos) << outcome.failed[0];
+  EXPECT_FALSE(fs::exists(runs[0].dir + "/stale.txt"));
+  EXPECT_TRUE(fs::exists(runs[0].dir + "/summary.json"));
+  EXPECT_NE(io::read_file(runs[2].dir + "/train.log").find("boom"), std::string::npos);  // child output kept
+  EXPECT_NE(progress.str().find("[4/4]"), std::string::npos) << progress.str();
+  EXPECT_NE(progress.str().find("FAILED"), std::string::npos) << progress.str();
+
+  // Second pass: the two good runs are complete (config.toml is train's job; the fake
+  // writes none, so write the planned one), only the failures run again.
+  for (int k : {0, 1})
+    io::write_file_atomic(runs[k].dir + "/config.toml", io::to_toml(io::load_config("", runs[k].overrides)));
+  runs = exp::plan_runs(spec, plan);
+  EXPECT_TRUE(runs[0].complete && runs[1].complete);
+  EXPECT_FALSE(runs[2].complete || runs[3].complete);
+  const auto again = exp::execute(runs, exec);
+  EXPECT_EQ(again.launched, 2);
+  std::ifstream starts(dir_ / "starts.txt");
+  int lines = 0;
+  for (std::string l; std::getline(starts, l);) ++lines;
+  EXPECT_EQ(lines, 6);
+}
+
+TEST(ReportStats, StudentTQuantilesMatchTables) {
+  EXPECT_NEAR(exp::student_t_quantile(0.975, 1), 12.7062, 1e-4);
+  EXPECT_NEAR(exp::student_t_quantile(0.975, 4), 2.7764, 1e-4);
+  EXPECT_NEAR(exp::student_t_quantile(0.975, 30), 2.0423, 1e-4);
+  EXPECT_NEAR(exp::student_t_quantile(0.975, 100000), 1.95996, 1e-4);
+  EXPECT_NEAR(exp::student_t_quantile(0.025, 4), -2.7764, 1e-4);
+  const auto i = exp::t_interval({1, 2, 3, 4, 5});
+  EXPECT_DOUBLE_EQ(i.mean, 3);
+  EXPECT_NEAR(i.half_width, 2.7764 * std::sqrt(2.5) / std::sqrt(5.0), 1e-4);
+  EXPECT_TRUE(std::isnan(exp::t_interval({7}).half_width));
+}
+
+TEST(ReportStats, RunNumbersUseTheLastHundredIterationsAndTheNinetyPercentRule) {
+  // 300 iterations: objective -100 for the first 100, then a step to -20 at iteration 150.
+  std::map<std::string, std::vector<double>> c;
+  for (int t = 0; t < 300; ++t) {
+    c["iteration"].push_back(t);
+    c["env_steps"].push_back(10.0 * (t + 1));
+    c["objective_return"].push_back(t < 150 ? -100 : -20);
+    c["utility_return"].push_back(t);
+    c["constraint_violation"].push_back(t >= 200 ? 1 : 5);
+    c["peak_violation_rate"].push_back(0.5);
+  }
+  const auto r = exp::run_numbers(c);
+  EXPECT_DOUBLE_EQ(r.objective_return, -20);
+  EXPECT_DOUBLE_EQ(r.utility_return, 249.5);  // mean of 200..299
+  EXPECT_DOUBLE_EQ(r.constraint_violation, 1);
+  EXPECT_DOUBLE_EQ(r.env_steps, 3000);
+  // Target -100 + 0.9 * 80 = -28; a 20-wide trailing mean of the step passes it when
+  // k - 149 >= 18 of the 20 values are -20, i.e. at iteration 167.
+  EXPECT_DOUBLE_EQ(r.iterations_to_90, 167);
+  EXPECT_DOUBLE_EQ(r.env_steps_to_90, 1680);
+  // Getting worse is measured the same way, towards the final value.
+  for (auto& v : c["objective_return"]) v = v == -20 ? -180 : v;
+  EXPECT_DOUBLE_EQ(exp::run_numbers(c).iterations_to_90, 167);
+}
+
+}  // namespace
