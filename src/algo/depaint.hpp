@@ -103,6 +103,7 @@ class Depaint {
   int iteration_ = -1;
   long long env_steps_ = 0;
   int threads_ = 1;
+  std::vector<double> logging_local_, logging_all_;  // consensus-error gather, reused
 };
 
 // Decentralized execution of a saved team: member j acts from block j of
