@@ -3,6 +3,8 @@
 // clear error naming the file or key with a non-zero exit.
 #include <gtest/gtest.h>
 
+#include "support/test_support.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,27 +20,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code;
-  std::string output;  // stdout and stderr
-};
+using Result = depaint::testing::CommandResult;
+Result run(const std::string& args) { return depaint::testing::run_command(DEPAINT_BIN, args); }
 
-Result run(const std::string& args) {
-  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using depaint::testing::slurp;
 
 std::uint32_t be32(const std::string& s, std::size_t at) {
   std::uint32_t v = 0;

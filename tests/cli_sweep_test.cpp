@@ -4,6 +4,8 @@
 // expand to the paper's grids, and bad input exits 2 naming the key.
 #include <gtest/gtest.h>
 
+#include "support/test_support.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -24,20 +26,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code;
-  std::string output;
-};
-
-Result run(const std::string& args) {
-  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = depaint::testing::CommandResult;
+Result run(const std::string& args) { return depaint::testing::run_command(DEPAINT_BIN, args); }
 
 int count_lines_starting(const std::string& text, const std::string& prefix) {
   int n = 0;

@@ -2,6 +2,8 @@
 // run leaves, eval of a saved policy, and clear errors with non-zero exits.
 #include <gtest/gtest.h>
 
+#include "support/test_support.hpp"
+
 #include <sys/wait.h>
 
 #include <array>
@@ -15,27 +17,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code;
-  std::string output;  // stdout and stderr
-};
+using Result = depaint::testing::CommandResult;
+Result run(const std::string& args) { return depaint::testing::run_command(DEPAINT_BIN, args); }
 
-Result run(const std::string& args) {
-  const std::string command = std::string(DEPAINT_BIN) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using depaint::testing::slurp;
 
 // metrics.csv without its wall_seconds column (the only one allowed to differ).
 std::string metrics_without_wall(const fs::path& p) {

@@ -186,9 +186,7 @@ std::string CooperativeNavigation::save_state() const {
   ByteWriter w;
   w.pod<std::int32_t>(n_);
   w.pod<std::int32_t>(data_.num_envs);
-  for (const auto& g : rng_) w.rng(g);
-  w.array(data_.pos.data(), data_.pos.size());
-  w.array(data_.vel.data(), data_.vel.size());
+  write_world_state(w, rng_, data_);
   return w.take();
 }
 
@@ -200,10 +198,7 @@ void CooperativeNavigation::load_state(std::string_view bytes) {
     throw std::runtime_error("cooperative_navigation state: saved for " + std::to_string(n) + " agents x " +
                              std::to_string(envs) + " copies, this task has " + std::to_string(n_) + " x " +
                              std::to_string(data_.num_envs));
-  for (auto& g : rng_) r.rng(g);
-  r.array(data_.pos.data(), data_.pos.size());
-  r.array(data_.vel.data(), data_.vel.size());
-  r.expect_end();
+  read_world_state(r, rng_, data_);
 }
 
 }  // namespace depaint::env

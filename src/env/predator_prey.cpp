@@ -264,9 +264,7 @@ std::string PredatorPrey::save_state() const {
   w.pod<std::int32_t>(predators_);
   w.pod<std::int32_t>(prey_);
   w.pod<std::int32_t>(data_.num_envs);
-  for (const auto& g : rng_) w.rng(g);
-  w.array(data_.pos.data(), data_.pos.size());
-  w.array(data_.vel.data(), data_.vel.size());
+  write_world_state(w, rng_, data_);
   return w.take();
 }
 
@@ -280,10 +278,7 @@ void PredatorPrey::load_state(std::string_view bytes) {
                              std::to_string(q) + " prey x " + std::to_string(envs) + " copies, this task has " +
                              std::to_string(predators_) + ", " + std::to_string(prey_) + " x " +
                              std::to_string(data_.num_envs));
-  for (auto& g : rng_) r.rng(g);
-  r.array(data_.pos.data(), data_.pos.size());
-  r.array(data_.vel.data(), data_.vel.size());
-  r.expect_end();
+  read_world_state(r, rng_, data_);
 }
 
 }  // namespace depaint::env

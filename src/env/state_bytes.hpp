@@ -12,6 +12,9 @@
 #include <string>
 #include <string_view>
 #include <type_traits>
+#include <vector>
+
+#include "env/particle_world.hpp"
 
 namespace depaint::env {
 
@@ -87,5 +90,19 @@ class ByteReader {
   std::size_t pos_ = 0;
   std::string what_;
 };
+
+// What every particle-world task saves after its own header: each copy's
+// random stream, then positions and velocities (exact even mid-episode).
+inline void write_world_state(ByteWriter& w, const std::vector<std::mt19937_64>& streams, const WorldData& data) {
+  for (const auto& g : streams) w.rng(g);
+  w.array(data.pos.data(), data.pos.size());
+  w.array(data.vel.data(), data.vel.size());
+}
+inline void read_world_state(ByteReader& r, std::vector<std::mt19937_64>& streams, WorldData& data) {
+  for (auto& g : streams) r.rng(g);
+  r.array(data.pos.data(), data.pos.size());
+  r.array(data.vel.data(), data.vel.size());
+  r.expect_end();
+}
 
 }  // namespace depaint::env
