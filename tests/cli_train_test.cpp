@@ -100,6 +100,24 @@ TEST_F(CliTest, RunLeavesResolvedConfigMetricsPolicyAndSummaryAndEvalReadsThePol
   EXPECT_EQ(again.exit_code, 0) << again.output;
 }
 
+// Ctrl-C (SIGINT) or SIGTERM between iterations: exit 130 with every reported
+// row and the policy on disk, for both learners (one loop serves them).
+TEST_F(CliTest, InterruptStopsCleanlyAndKeepsWhatWasReported) {
+  for (const std::string algorithm : {"depaint", "cmix"}) {
+    const fs::path out = dir_ / ("stopped_" + algorithm);
+    const std::string script = std::string(DEPAINT_BIN) + " train --quiet --no-plot --out " + out.string() +
+                               " --set algorithm=" + algorithm + " --set iterations=1000000 & pid=$!; sleep 1.5; " +
+                               "kill -INT $pid; wait $pid; echo exit=$?";
+    const auto r = depaint::testing::run_command("bash", "-c '" + script + "'");
+    EXPECT_NE(r.output.find("exit=130"), std::string::npos) << algorithm << ": " << r.output;
+    EXPECT_NE(r.output.find("interrupted after iteration"), std::string::npos) << r.output;
+    const std::string metrics = slurp(out / "metrics.csv");
+    EXPECT_GT(std::count(metrics.begin(), metrics.end(), '\n'), 2) << algorithm;
+    EXPECT_TRUE(fs::exists(out / "policy.bin")) << algorithm;
+    EXPECT_FALSE(fs::exists(out / "summary.json")) << algorithm;  // not a finished run
+  }
+}
+
 struct BadInput {
   std::string args, expected_message;
 };

@@ -1,6 +1,8 @@
 #include "graph/mixing.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.hpp"
 #include <unistd.h>
 
 #include <cmath>
@@ -18,16 +20,7 @@ using Eigen::MatrixXd;
 
 namespace {
 
-template <class E, class Fn>
-void expect_throw_with(Fn&& fn, const std::vector<std::string>& parts) {
-  try {
-    fn();
-    ADD_FAILURE() << "expected an exception";
-  } catch (const E& e) {
-    const std::string msg = e.what();
-    for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "'" << p << "' not in: " << msg;
-  }
-}
+using depaint::testing::expect_throw_with;
 
 void expect_invalid(const MatrixXd& w, const Graph* g, const std::vector<std::string>& parts) {
   expect_throw_with<std::invalid_argument>([&] { depaint::graph::validate_mixing(w, g); }, parts);
@@ -41,22 +34,7 @@ MatrixXd mat(int rows, int cols, std::initializer_list<double> values) {
   return m;
 }
 
-class TempDir : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("depaint_mixing_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto path = dir_ / name;
-    std::ofstream(path) << text;
-    return path.string();
-  }
-  fs::path dir_;
-};
+using TempDir = depaint::testing::FileFixture;
 
 }  // namespace
 

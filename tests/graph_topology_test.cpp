@@ -1,6 +1,8 @@
 #include "graph/topology.hpp"
 
 #include <gtest/gtest.h>
+
+#include "support/test_support.hpp"
 #include <unistd.h>
 
 #include <filesystem>
@@ -17,33 +19,9 @@ using Edges = std::vector<std::pair<int, int>>;
 namespace {
 
 // Expects `fn` to throw E with a message containing every part.
-template <class E, class Fn>
-void expect_throw_with(Fn&& fn, const std::vector<std::string>& parts) {
-  try {
-    fn();
-    ADD_FAILURE() << "expected an exception";
-  } catch (const E& e) {
-    const std::string msg = e.what();
-    for (const auto& p : parts) EXPECT_NE(msg.find(p), std::string::npos) << "'" << p << "' not in: " << msg;
-  }
-}
+using depaint::testing::expect_throw_with;
 
-class TempDir : public ::testing::Test {
- protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("depaint_graph_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto path = dir_ / name;
-    std::ofstream(path) << text;
-    return path.string();
-  }
-  fs::path dir_;
-};
+using TempDir = depaint::testing::FileFixture;
 
 void expect_consistent(const Graph& g) {
   ASSERT_EQ(g.neighbours.size(), static_cast<std::size_t>(g.num_nodes));

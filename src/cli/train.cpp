@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -28,8 +29,6 @@ namespace depaint::cli {
 
 namespace {
 
-volatile std::sig_atomic_t g_interrupted = 0;
-extern "C" void on_interrupt(int) { g_interrupted = 1; }
 
 io::PolicyFile policy_of(const algo::Depaint& learner, const std::string& config_toml) {
   io::PolicyFile file;
@@ -58,6 +57,45 @@ io::MetricsRow row_of(const algo::IterationStats& s, double wall) {
   row.wall_seconds = wall;
   row.extra = s.per_type;
   return row;
+}
+
+namespace {
+
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void on_interrupt(int) { g_interrupted = 1; }
+
+}  // namespace
+
+int run_training_loop(const TrainArgs& args, io::MetricsWriter& metrics, ProgressBar& progress,
+                      const std::function<void()>& save_policy, const std::function<int()>& iterations_done,
+                      const std::function<bool(const std::function<bool()>& stop)>& loop) {
+  g_interrupted = 0;
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
+  bool stopped_early = false;
+  try {
+    stopped_early = loop([] { return g_interrupted != 0; });
+  } catch (const algo::NonFiniteError& e) {
+    metrics.flush();
+    save_policy();  // the last good state: the failing update was not applied
+    progress.finish();
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    std::cerr << "error: " << e.what() << "\n  saved the last good policy and the metrics in "
+              << args.out_dir << "\n";
+    return kExitNonFinite;
+  }
+  metrics.flush();
+  save_policy();
+  progress.finish();
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  if (stopped_early) {
+    std::cerr << "interrupted after iteration " << iterations_done() << "; metrics and policy saved in "
+              << args.out_dir << "\n";
+    return kExitInterrupted;
+  }
+  return 0;
 }
 
 namespace {
@@ -110,63 +148,45 @@ int run_train(const TrainArgs& args) {
   };
   auto save_policy = [&] { io::write_policy_file((out / "policy.bin").string(), policy_of(learner, resolved)); };
 
-  std::signal(SIGINT, on_interrupt);
-  std::signal(SIGTERM, on_interrupt);
-  int exit_code = 0;
-  try {
-    // Checkpoints (and the test-only fault hook) after an iteration; metrics
-    // first, so metrics.csv always covers every checkpoint on disk.
-    const std::uint64_t fingerprint = config_fingerprint(config);
-    auto after = [&](int t) {
-      if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
-        metrics.flush();
-        for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
-          save_checkpoint(args.out_dir, learner, static_cast<int>(k), fingerprint);
-      }
-      test_fault_hook(t, 0);
-    };
-    int first = 1;
-    if (!args.resume_dir.empty()) {
-      std::vector<std::vector<int>> have;
-      for (int agent : learner.local_agents()) have.push_back(checkpoint_iterations(args.out_dir, agent));
-      const int t0 = common_checkpoint(have, [](int v) { return v; });
-      if (t0 < 0) throw io::ConfigError("--resume " + args.out_dir + ": no iteration has a checkpoint of every agent");
-      for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
-        load_checkpoint(args.out_dir, learner, static_cast<int>(k), t0, fingerprint);
-      for (auto& row : metrics_rows_until((out / "metrics.csv").string(), t0)) metrics.append(row);
-      if (!metrics.rows().empty()) wall_offset = metrics.rows().back().wall_seconds;
-      std::cout << "# resumed from the checkpoints of iteration " << t0 << "\n";
-      first = t0 + 1;
-    } else {
-      record(learner.initialise());
-      after(0);
-    }
-    for (int t = first; t <= config.depaint.iterations; ++t) {
-      if (g_interrupted) {
-        exit_code = kExitInterrupted;
-        break;
-      }
-      record(learner.iterate());
-      after(t);
-    }
-  } catch (const algo::NonFiniteError& e) {
-    metrics.flush();
-    save_policy();  // the last good state: the failing update was not applied
-    progress.finish();
-    std::cerr << "error: " << e.what() << "\n  saved the last good policy and the metrics in "
-              << args.out_dir << "\n";
-    return kExitNonFinite;
-  }
-  metrics.flush();
-  save_policy();
-  progress.finish();
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-  if (exit_code == kExitInterrupted) {
-    std::cerr << "interrupted after iteration " << learner.iterations_done() << "; metrics and policy saved in "
-              << args.out_dir << "\n";
-    return exit_code;
-  }
+  const int code = run_training_loop(
+      args, metrics, progress, save_policy, [&] { return learner.iterations_done(); },
+      [&](const std::function<bool()>& stop) {
+        // Checkpoints (and the test-only fault hook) after an iteration; metrics
+        // first, so metrics.csv always covers every checkpoint on disk.
+        const std::uint64_t fingerprint = config_fingerprint(config);
+        auto after = [&](int t) {
+          if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
+            metrics.flush();
+            for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
+              save_checkpoint(args.out_dir, learner, static_cast<int>(k), fingerprint);
+          }
+          test_fault_hook(t, 0);
+        };
+        int first = 1;
+        if (!args.resume_dir.empty()) {
+          std::vector<std::vector<int>> have;
+          for (int agent : learner.local_agents()) have.push_back(checkpoint_iterations(args.out_dir, agent));
+          const int t0 = common_checkpoint(have, [](int v) { return v; });
+          if (t0 < 0)
+            throw io::ConfigError("--resume " + args.out_dir + ": no iteration has a checkpoint of every agent");
+          for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
+            load_checkpoint(args.out_dir, learner, static_cast<int>(k), t0, fingerprint);
+          for (auto& row : metrics_rows_until((out / "metrics.csv").string(), t0)) metrics.append(row);
+          if (!metrics.rows().empty()) wall_offset = metrics.rows().back().wall_seconds;
+          std::cout << "# resumed from the checkpoints of iteration " << t0 << "\n";
+          first = t0 + 1;
+        } else {
+          record(learner.initialise());
+          after(0);
+        }
+        for (int t = first; t <= config.depaint.iterations; ++t) {
+          if (stop()) return true;
+          record(learner.iterate());
+          after(t);
+        }
+        return false;
+      });
+  if (code != 0) return code;
 
   return finish_training(args, config, policy_of(learner, resolved), metrics.rows(), learner.iterations_done(), n);
 }

@@ -3,8 +3,8 @@
 #include "cli/train_cmix.hpp"
 
 #include <chrono>
-#include <csignal>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 #include "algo/cmix.hpp"
@@ -17,9 +17,6 @@
 namespace depaint::cli {
 
 namespace {
-
-volatile std::sig_atomic_t g_cmix_interrupted = 0;
-extern "C" void on_cmix_interrupt(int) { g_cmix_interrupted = 1; }
 
 // policy.bin for CMIX: layer_sizes of one agent Q network ({4, hidden, K*5}); the
 // container's n "local copies" are all the same joint parameters (agent 0's Q
@@ -58,36 +55,17 @@ int run_train_cmix(const TrainArgs& args, const io::RunConfig& config) {
   };
   auto save_policy = [&] { io::write_policy_file((out / "policy.bin").string(), policy_of(learner, resolved)); };
 
-  std::signal(SIGINT, on_cmix_interrupt);
-  std::signal(SIGTERM, on_cmix_interrupt);
-  int exit_code = 0;
-  try {
-    record(learner.initialise());
-    for (int t = 1; t <= config.depaint.iterations; ++t) {
-      if (g_cmix_interrupted) {
-        exit_code = kExitInterrupted;
-        break;
-      }
-      record(learner.iterate());
-    }
-  } catch (const algo::NonFiniteError& e) {
-    metrics.flush();
-    save_policy();  // the failing update was not applied
-    progress.finish();
-    std::cerr << "error: " << e.what() << "\n  saved the last good policy and the metrics in " << args.out_dir
-              << "\n";
-    return kExitNonFinite;
-  }
-  metrics.flush();
-  save_policy();
-  progress.finish();
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-  if (exit_code == kExitInterrupted) {
-    std::cerr << "interrupted after iteration " << learner.iterations_done() << "; metrics and policy saved in "
-              << args.out_dir << "\n";
-    return exit_code;
-  }
+  const int code = run_training_loop(
+      args, metrics, progress, save_policy, [&] { return learner.iterations_done(); },
+      [&](const std::function<bool()>& stop) {
+        record(learner.initialise());
+        for (int t = 1; t <= config.depaint.iterations; ++t) {
+          if (stop()) return true;
+          record(learner.iterate());
+        }
+        return false;
+      });
+  if (code != 0) return code;
   return finish_training(args, config, policy_of(learner, resolved), metrics.rows(), learner.iterations_done(),
                          learner.num_agents());
 }
