@@ -20,7 +20,9 @@ constexpr double kDir[kNumActions][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {0, 0
 
 PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t seed,
                            std::uint64_t stream)
-    : predators_(config.predators), prey_(config.prey), scripted_(config.scripted_prey), box_(config.box) {
+    : predators_(config.predators), prey_(config.prey), scripted_(config.scripted_prey), box_(config.box),
+      prey_wall_(config.box - config.scripted_prey_inset),
+      pursuit_shaping_(config.pursuit_shaping) {
   if (predators_ < 1)
     throw std::invalid_argument("env.predators must be >= 1, got " + std::to_string(predators_));
   if (prey_ < 1) throw std::invalid_argument("env.prey must be >= 1, got " + std::to_string(prey_));
@@ -122,7 +124,7 @@ std::array<double, 2> PredatorPrey::flee_force(int b, int prey_index) const {
   // wall). Fleeing straight into a wall, or into a corner, leaves no force.
   bool dropped = false;
   for (int k = 0; k < 2; ++k) {
-    if ((q[k] >= box_ - kPreyWallMargin && g[k] > 0.0) || (q[k] <= -box_ + kPreyWallMargin && g[k] < 0.0)) {
+    if ((q[k] >= prey_wall_ - kPreyWallMargin && g[k] > 0.0) || (q[k] <= -prey_wall_ + kPreyWallMargin && g[k] < 0.0)) {
       g[k] = 0.0;
       dropped = true;
     }
@@ -168,11 +170,11 @@ void PredatorPrey::step(const int* actions, StepOutput& out) {
       for (int q = n; q < ne; ++q) {
         const std::size_t k0 = at(b, q);
         for (std::size_t k = k0; k < k0 + 2; ++k) {
-          if (data_.pos[k] > box_) {
-            data_.pos[k] = box_;
+          if (data_.pos[k] > prey_wall_) {
+            data_.pos[k] = prey_wall_;
             data_.vel[k] = std::min(data_.vel[k], 0.0);
-          } else if (data_.pos[k] < -box_) {
-            data_.pos[k] = -box_;
+          } else if (data_.pos[k] < -prey_wall_) {
+            data_.pos[k] = -prey_wall_;
             data_.vel[k] = std::max(data_.vel[k], 0.0);
           }
         }
@@ -216,6 +218,15 @@ void PredatorPrey::measure(StepOutput& out) const {
           reward[a] += 1.0;
           if (q < n) reward[q] -= 1.0;
         }
+      }
+    }
+    // Optional dense pursuit signal (MPE simple_tag's `shape`): captures alone are
+    // too rare for a policy gradient to find; closing in on a prey is not.
+    if (pursuit_shaping_ > 0.0) {
+      for (int a = 0; a < predators_; ++a) {
+        double nearest = std::numeric_limits<double>::infinity();
+        for (int q = predators_; q < ne; ++q) nearest = std::min(nearest, dist(b, a, q));
+        reward[a] -= pursuit_shaping_ * nearest;
       }
     }
     // Distance to the closest other body of the same type, each learner pair once.

@@ -85,6 +85,8 @@ class PredatorPrey : public BatchedTask {
   int predators_, prey_;
   bool scripted_;
   double box_;
+  double prey_wall_;  // scripted prey keep to [-prey_wall_, prey_wall_]^2
+  double pursuit_shaping_;
   WorldModel model_;
   WorldData data_;
   std::vector<AgentConstraint> constraints_;  // one per learner

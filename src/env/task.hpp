@@ -81,6 +81,8 @@ struct TaskConfig {
   int predators = 1;         // predator-prey only
   int prey = 1;              // predator-prey only
   bool scripted_prey = false;  // predator-prey: prey flee and are not learners
+  double scripted_prey_inset = 0.0;  // predator-prey: scripted prey keep to [-(box - inset), box - inset]^2
+  double pursuit_shaping = 0.0;  // predator-prey: predator reward -= this x distance to nearest prey
   double box = 1.0;          // bounding box [-box, box]^2 of the peak constraint
   double average_threshold = 10.0;  // c_i for every agent with an average constraint
   double peak_threshold = 0.0;      // k_i

@@ -133,6 +133,12 @@ std::vector<Spec> build_specs() {
                       "prey (predator_prey)"));
   v.push_back(bool_key("env.scripted_prey", [](RunConfig& c) { return &c.task.scripted_prey; },
                        "predator_prey: prey flee the nearest predator and are not learners"));
+  v.push_back(float_key("env.scripted_prey_inset", at_least(0),
+                        [](RunConfig& c) { return &c.task.scripted_prey_inset; },
+                        "predator_prey, scripted prey: they keep to [-(b - inset), b - inset]^2, inside the peak box (< b)"));
+  v.push_back(float_key("env.pursuit_shaping", at_least(0), [](RunConfig& c) { return &c.task.pursuit_shaping; },
+                        "predator_prey: each step a predator's reward also gets -s x its distance to the nearest prey"
+                        " (MPE simple_tag's shape = 0.1; 0 = the paper's task)"));
   v.push_back(float_key("env.box", above(0), [](RunConfig& c) { return &c.task.box; },
                         "b: half-width of the bounding box [-b, b]^2 of the peak constraint"));
   v.push_back(float_key("env.average_threshold", kAny, [](RunConfig& c) { return &c.task.average_threshold; },
@@ -502,6 +508,13 @@ void validate(const RunConfig& c) {
   // predators >= 1 is the key's range; with prey >= 1 the team has >= 2 bodies unless scripted.
   if (c.task.name == "predator_prey" && c.task.prey < 1)
     throw ConfigError("env.prey = " + std::to_string(c.task.prey) + " must be >= 1 for predator_prey");
+  if (c.task.scripted_prey_inset >= c.task.box)
+    throw ConfigError("env.scripted_prey_inset = " + format_double(c.task.scripted_prey_inset) +
+                      " must be < env.box = " + format_double(c.task.box) + " (the prey's square would be empty)");
+  // A reward change must not be silently dropped (unlike a size key of the other task).
+  if (c.task.name != "predator_prey" && c.task.pursuit_shaping != 0.0)
+    throw ConfigError("env.pursuit_shaping = " + format_double(c.task.pursuit_shaping) +
+                      " only applies to env.name = \"predator_prey\" (this run is " + c.task.name + ")");
 }
 
 }  // namespace
