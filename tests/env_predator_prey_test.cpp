@@ -372,6 +372,85 @@ TEST(EnvPredatorPrey, ScriptedPreyStayInsideTheBox) {
   }
 }
 
+TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
+  for (const bool scripted : {false, true}) {
+    TaskConfig cfg = pp_config(2, 2, scripted);
+    cfg.pursuit_shaping = 0.5;
+    PredatorPrey shaped(cfg, 1, 0, 0);
+    PredatorPrey plain(pp_config(2, 2, scripted), 1, 0, 0);
+    for (PredatorPrey* t : {&shaped, &plain}) {
+      t->set_body(0, 0, 0.0, 0.0);    // predator 0: touches prey 0 (0.1)
+      t->set_body(0, 1, -0.6, 0.8);   // predator 1: nearest prey is prey 1 (0.5 vs 1.1)
+      t->set_body(0, 2, 0.1, 0.0);    // prey 0
+      t->set_body(0, 3, -0.3, 0.4);   // prey 1
+    }
+    StepOutput a, b;
+    shaped.measure(a);
+    plain.measure(b);
+    const double d0 = 0.1, d1 = 0.5;  // predator 0 -> prey 0, predator 1 -> prey 1
+    EXPECT_NEAR(a.reward[0], b.reward[0] - 0.5 * d0, 1e-15) << scripted;
+    EXPECT_NEAR(a.reward[1], b.reward[1] - 0.5 * d1, 1e-12) << scripted;
+    EXPECT_EQ(b.reward[0], 1.0);
+    EXPECT_EQ(b.reward[1], 0.0);
+    if (!scripted) {  // learning prey keep the literal reward
+      EXPECT_EQ(a.reward[2], b.reward[2]);
+      EXPECT_EQ(a.reward[3], b.reward[3]);
+    }
+    // Captures, utilities and margins do not see the shaping.
+    EXPECT_EQ(a.capture_count, b.capture_count);
+    EXPECT_EQ(a.utility, b.utility);
+    EXPECT_EQ(a.peak_margin, b.peak_margin);
+  }
+}
+
+TEST(EnvPredatorPrey, ScriptedPreyKeepToTheInsetSquare) {
+  TaskConfig cfg = pp_config(1, 1, true);
+  cfg.scripted_prey_inset = 0.3;
+  PredatorPrey task(cfg, 1, 0, 0);
+  const double wall = 0.7, m = PredatorPrey::kPreyWallMargin;
+  // Within the margin of the inner +x wall, fleeing outward keeps only the along-wall part.
+  task.set_body(0, 0, wall - 0.6, -0.8);
+  task.set_body(0, 1, wall, 0.0);
+  auto f = task.flee_force(0, 0);
+  EXPECT_EQ(f[0], 0.0);
+  EXPECT_NEAR(f[1], 4.0, 1e-15);
+  // Just inside that margin's edge the flight is free again.
+  task.set_body(0, 0, 0.0, 0.0);
+  task.set_body(0, 1, wall - m - 0.05, 0.0);
+  f = task.flee_force(0, 0);
+  EXPECT_NEAR(f[0], 4.0, 1e-15);
+  // At full speed outward the prey stops on the inner wall, not on the box.
+  task.set_body(0, 1, wall - 0.05, 0.0, 1.3, 0.0);
+  StepOutput out;
+  const int none[] = {4};
+  task.step(none, out);
+  EXPECT_EQ(task.body_position(0, 1)[0], wall);
+  EXPECT_EQ(task.body_velocity(0, 1)[0], 0.0);
+  // Random rollouts: scripted prey stay in [-0.7, 0.7]^2 once stepped, while a
+  // predator still reaches the band between the prey's wall and the box.
+  PredatorPrey big(cfg, 4, 9, 0);
+  std::mt19937_64 rng(3);
+  int a = 1;
+  bool predator_in_band = false;
+  for (int t = 0; t < 400; ++t) {
+    int acts[4];
+    for (int& x : acts) x = static_cast<int>(rng() % 5);
+    if (t % 40 < 20) acts[0] = a; else acts[0] = 1 - a;  // copy 0's predator sweeps along x
+    big.step(acts, out);
+    for (int b = 0; b < 4; ++b) {
+      ASSERT_LE(std::abs(big.body_position(b, 1)[0]), wall);
+      ASSERT_LE(std::abs(big.body_position(b, 1)[1]), wall);
+    }
+    const double px = std::abs(big.body_position(0, 0)[0]);
+    predator_in_band = predator_in_band || (px > wall && px < 1.0);
+  }
+  EXPECT_TRUE(predator_in_band);
+  // The peak margin is still measured against the box.
+  task.set_body(0, 0, 0.9, 0.0);
+  task.measure(out);
+  EXPECT_NEAR(out.peak_margin[0], 0.1, 1e-15);
+}
+
 TEST(EnvPredatorPrey, ScriptedStepRejectsBadActionsWithoutMoving) {
   PredatorPrey task(pp_config(2, 1, true), 2, 4, 0);
   const std::vector<double> before = task.world_data().pos;

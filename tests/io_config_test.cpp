@@ -27,6 +27,8 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.task.predators, b.task.predators);
   EXPECT_EQ(a.task.prey, b.task.prey);
   EXPECT_EQ(a.task.scripted_prey, b.task.scripted_prey);
+  EXPECT_EQ(a.task.scripted_prey_inset, b.task.scripted_prey_inset);
+  EXPECT_EQ(a.task.pursuit_shaping, b.task.pursuit_shaping);
   // Doubles compared with ==: the round trip must be exact, not approximate.
   EXPECT_EQ(a.task.box, b.task.box);
   EXPECT_EQ(a.task.average_threshold, b.task.average_threshold);
@@ -147,7 +149,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     // Setting a key to its documented default changes nothing.
     expect_same(parse_config("", "t", {k.key + "=" + k.default_value}), defaults);
   }
-  EXPECT_EQ(ref.size(), 35u + 24u);  // 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 37u + 24u);  // 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -248,6 +250,12 @@ TEST(Config, OutOfRange) {
   EXPECT_CONTAINS(set_error("beta=nan"), "not finite");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"omega_min=3", "omega_max=2"}); }),
                   "depaint.omega_max = 2 must be >= depaint.omega_min = 3");
+  EXPECT_CONTAINS(set_error("pursuit_shaping=-1"), "env.pursuit_shaping");
+  // The pursuit settings are refused where they would change nothing or leave no room.
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"pursuit_shaping=1"}); }),
+                  "env.pursuit_shaping = 1 only applies to env.name = \"predator_prey\"");
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=1"}); }),
+                  "env.scripted_prey_inset = 1 must be < env.box = 1");
   EXPECT_CONTAINS(text_error("[depaint]\nbeta = 1.5\n"), "test.toml:2: depaint.beta = 1.5 is out of range (0, 1]");
 }
 
@@ -313,6 +321,8 @@ TEST(Config, RoundTripEveryFieldChanged) {
   c.task.predators = 3;
   c.task.prey = 2;
   c.task.scripted_prey = true;
+  c.task.scripted_prey_inset = 0.1;
+  c.task.pursuit_shaping = 0.7;
   c.task.box = 1.0 / 3.0;  // needs all 17 digits
   c.task.average_threshold = -2.5e-7;
   c.task.peak_threshold = 0.1;
