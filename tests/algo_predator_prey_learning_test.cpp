@@ -1,5 +1,5 @@
 // Predator-prey with DePAint end to end: a team of one trains (single-node
-// graph), and against scripted prey the predators learn to capture more.
+// graph), and against scripted prey the predators learn to stay in the box.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -70,11 +70,13 @@ TEST(DepaintPredatorPrey, TeamOfOneTrainsOnASingleNodeGraph) {
 //   seed 0: 0.143 -> 0.073   seed 1: 0.131 -> 0.064   seed 2: 0.135 -> 0.076
 // (before the prey were confined: 0.144 -> 0.081, 0.134 -> 0.066, 0.135 -> 0.085).
 // The asserted drop (0.03) is below every measured one (0.050-0.070).
-// capture_rate is NOT asserted to rise: the prey are faster than the predators,
-// captures under the initial policy are ~0.008 per episode even in the box, and
-// over these 300 iterations (and over 2000, for 3 vs 2 and 2 vs 1) it showed no
-// consistent trend across seeds (0.0067 -> 0.0080, 0.0073 -> 0.0033,
-// 0.0060 -> 0.0093); see docs/predator_prey.md.
+// capture_rate is not asserted to rise on this literal task: the prey are
+// faster than the predators, captures under the initial policy are ~0.008 per
+// episode even in the box, and over these 300 iterations (and over 2000, for
+// 3 vs 2 and 2 vs 1) it showed no consistent trend across seeds (0.0067 ->
+// 0.0080, 0.0073 -> 0.0033, 0.0060 -> 0.0093). The capture-rate rise is
+// asserted with the pursuit settings in tests/cli_pursuit_learning_test.cpp
+// (why they are needed: docs/predator_prey.md, "Pursuit").
 TEST(DepaintPredatorPrey, ScriptedPreyPredatorsLearnToStayInTheBox) {
   DepaintOptions o;
   o.seed = 0;
