@@ -7,6 +7,8 @@
 #include "io/metrics.hpp"
 #include "support/test_support.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -52,6 +54,11 @@ TEST(CliPursuitLearning, PredatorLearnsToCaptureScriptedPrey) {
   // The constraint is learned too: the chase must not take the predator out of the box.
   const double peak_first = window_mean(peak, 0, w), peak_last = window_mean(peak, n - w, n);
   EXPECT_LT(peak_last, 0.25 * peak_first) << "peak violation rate first " << peak_first << " last " << peak_last;
+  // summary.json reports the same windows, capture_rate included.
+  const auto summary = nlohmann::json::parse(depaint::testing::slurp(out / "summary.json"));
+  EXPECT_NEAR(summary["first_window"]["capture_rate"].get<double>(), first, 1e-9);
+  EXPECT_NEAR(summary["last_window"]["capture_rate"].get<double>(), last, 1e-9);
+  EXPECT_GE(summary["evaluation"]["capture_rate"].get<double>(), 0.0);
 }
 
 }  // namespace

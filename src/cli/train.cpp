@@ -220,6 +220,15 @@ int finish_training(const TrainArgs& args, const io::RunConfig& config, const io
     summary["first_window"][name] = mean_of(field, 0, window);
     summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
   }
+  // Task-specific columns (capture_rate, per-type returns): same order in every row.
+  const std::size_t extras = rows.front().extra.size();
+  for (std::size_t e = 0; e < extras; ++e) {
+    double first = 0, last = 0;
+    for (std::size_t k = 0; k < window; ++k) first += rows[k].extra[e].second;
+    for (std::size_t k = rows.size() - window; k < rows.size(); ++k) last += rows[k].extra[e].second;
+    summary["first_window"][rows.front().extra[e].first] = first / static_cast<double>(window);
+    summary["last_window"][rows.front().extra[e].first] = last / static_cast<double>(window);
+  }
   summary["window_iterations"] = window;
   summary["evaluation"] = evaluation_json(eval);
   io::write_file_atomic((out / "summary.json").string(), summary.dump(2) + "\n");
@@ -233,10 +242,16 @@ int finish_training(const TrainArgs& args, const io::RunConfig& config, const io
             << "constraint_violation  first: " << summary["first_window"]["constraint_violation"].get<double>()
             << "   last: " << summary["last_window"]["constraint_violation"].get<double>() << "\n"
             << "peak_violation_rate   first: " << summary["first_window"]["peak_violation_rate"].get<double>()
-            << "   last: " << summary["last_window"]["peak_violation_rate"].get<double>() << "\n"
-            << "evaluation (" << eval.episodes << " episodes, each agent acting from its own copy): objective "
+            << "   last: " << summary["last_window"]["peak_violation_rate"].get<double>() << "\n";
+  for (const auto& [name, value] : rows.front().extra)
+    std::cout << name << std::string(name.size() < 22 ? 22 - name.size() : 1, ' ')
+              << "first: " << summary["first_window"][name].get<double>()
+              << "   last: " << summary["last_window"][name].get<double>() << "\n";
+  std::cout << "evaluation (" << eval.episodes << " episodes, each agent acting from its own copy): objective "
             << eval.objective_return << ", utility " << eval.utility_return << ", violation "
-            << eval.constraint_violation << ", peak rate " << eval.peak_violation_rate << "\n";
+            << eval.constraint_violation << ", peak rate " << eval.peak_violation_rate;
+  for (const auto& [name, value] : eval.per_type) std::cout << ", " << name << " " << value;
+  std::cout << "\n";
   if (args.plot) {
     const std::string png = (out / "curves.png").string();
     try {
