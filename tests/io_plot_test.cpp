@@ -106,3 +106,24 @@ TEST(Plot, MissingGnuplotIsExplained) {
 }
 
 }  // namespace
+
+TEST(PlotTicks, NiceStepIsTheSmallest125StepWithinTheTickBudget) {
+  using depaint::io::nice_tick_step;
+  EXPECT_DOUBLE_EQ(nice_tick_step(800400, 5), 200000);  // 160k per interval -> 200k
+  EXPECT_DOUBLE_EQ(nice_tick_step(800400, 4), 500000);  // 200.1k -> 500k (200k would need 5)
+  EXPECT_DOUBLE_EQ(nice_tick_step(1000000, 5), 200000);
+  EXPECT_DOUBLE_EQ(nice_tick_step(100, 10), 10);
+  EXPECT_DOUBLE_EQ(nice_tick_step(0.3, 3), 0.1);
+  EXPECT_DOUBLE_EQ(nice_tick_step(7, 1), 10);
+  for (double span : {3.0, 47.0, 12345.0, 6.02e7})
+    for (int n : {1, 3, 6}) {
+      const double step = nice_tick_step(span, n);
+      EXPECT_LE(span / step, n + 1e-9) << span << " " << n;
+      // One notch finer (5 -> 2 -> 1 -> 0.5 of the decade) would exceed the budget.
+      const double m = step / std::pow(10.0, std::floor(std::log10(step)));
+      const double finer = step * (m > 4 ? 0.4 : 0.5);
+      EXPECT_GT(span / finer, n - 1e-9) << span << " " << n;
+    }
+  EXPECT_EQ(nice_tick_step(0, 5), 1.0);
+  EXPECT_EQ(nice_tick_step(-3, 5), 1.0);
+}

@@ -122,9 +122,14 @@ TEST(VizRollout, ReplayingCooperativeNavigationFromTheRecordedStartReproducesItE
 }
 
 TEST(VizRollout, ReplayingPredatorPreyWithScriptedPreyReproducesItExactly) {
-  const io::RunConfig c =
-      small_config({"env.name=predator_prey", "predators=2", "prey=1", "scripted_prey=true"});
+  // The literal task, and the pursuit options (inner prey wall, shaped reward).
+  for (const bool pursuit : {false, true}) {
+  SCOPED_TRACE(pursuit ? "pursuit" : "literal");
+  std::vector<std::string> keys = {"env.name=predator_prey", "predators=2", "prey=1", "scripted_prey=true"};
+  if (pursuit) keys.insert(keys.end(), {"scripted_prey_inset=0.3", "pursuit_shaping=1"});
+  const io::RunConfig c = small_config(keys);
   const viz::Rollout r = viz::parse_jsonl(viz::to_jsonl(record(c, 2)), "mem.jsonl");
+  EXPECT_EQ(r.header.prey_wall, pursuit ? 0.7 : 0.0);
   ASSERT_EQ(r.header.num_agents, 2);
   ASSERT_EQ(r.header.bodies.size(), 3u);
   EXPECT_EQ(r.header.bodies[0].type, "predator");
@@ -145,6 +150,7 @@ TEST(VizRollout, ReplayingPredatorPreyWithScriptedPreyReproducesItExactly) {
       for (int i = 0; i < 2; ++i) EXPECT_EQ(out.reward[i], s.reward[i]);
       EXPECT_EQ(out.capture_count[0], s.capture_count);
     }
+  }
   }
 }
 
@@ -200,6 +206,9 @@ TEST(VizRollout, MalformedFilesAreRejectedNamingTheFileLineAndKey) {
   std::string bad_version = good;
   bad_version.replace(bad_version.find("\"version\":1"), 11, "\"version\":9");
   expect_error(bad_version, "unsupported version 9");
+  std::string bad_wall = good;
+  bad_wall.replace(bad_wall.find("\"box\":"), 6, "\"prey_wall\":5,\"box\":");
+  expect_error(bad_wall, "key 'prey_wall' must be in [0, box]");
   EXPECT_THROW(viz::read_rollout("/nonexistent/dir/r.jsonl"), viz::RolloutError);
 }
 

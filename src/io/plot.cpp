@@ -168,6 +168,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
 
   // Data: one block per group (gnuplot `index`), columns x then (mean, mean-std, mean+std) per panel.
   std::string data;
+  double x_max = 0;
   for (std::size_t gi = 0; gi < groups.size(); ++gi) {
     const auto& runs = groups[gi].runs;
     // Rows are compared by iteration; only the prefix every run shares is averaged.
@@ -197,6 +198,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
     for (std::size_t k = 0; k < len; ++k) {
       double x = 0;
       for (const auto& r : runs) x += r.columns.at("env_steps")[k];
+      x_max = std::max(x_max, x / m);
       std::string line = number(x / m);
       for (std::size_t p = 0; p < panels.size(); ++p) {
         double mean = 0;
@@ -230,6 +232,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
   gp += "set output " + gp_quote(tmp_png) + "\n";
   gp += "set datafile missing 'NaN'\n";
   gp += "set grid\nset key top left box opaque\nset format x '%.1s%c'\n";
+  gp += "set xtics 0, " + number(nice_tick_step(x_max, cols == 4 ? 5 : 6)) + "\n";
   gp += "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols);
   if (!options.title.empty()) gp += " title " + gp_quote(options.title);
   gp += "\n";
@@ -278,6 +281,15 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
     fs::remove(tmp_png, ec);
     throw std::runtime_error("plot: cannot rename " + tmp_png + " to " + out_png + ": " + std::strerror(err));
   }
+}
+
+double nice_tick_step(double span, int max_ticks) {
+  if (!(span > 0) || max_ticks < 1) return 1.0;
+  const double raw = span / max_ticks;
+  double decade = std::pow(10.0, std::floor(std::log10(raw)));
+  for (;; decade *= 10)
+    for (const double f : {1.0, 2.0, 5.0})
+      if (f * decade >= raw) return f * decade;
 }
 
 }  // namespace depaint::io

@@ -21,4 +21,9 @@ struct PlotOptions {
 void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png,
                const PlotOptions& options);
 
+// Largest-first "nice" tick spacing (1, 2 or 5 x 10^k) that puts at most
+// `max_ticks` intervals on [0, span]: keeps axis labels such as 800.0k from
+// running into each other in narrow panels. span <= 0 gives 1.
+double nice_tick_step(double span, int max_ticks);
+
 }  // namespace depaint::io

@@ -123,6 +123,15 @@ void draw_arena(cairo_t* cr, const Rollout& r, const View& v) {
   set_rgb(cr, kBoxEdge);
   cairo_set_line_width(cr, std::max(1.0, v.size / 256.0));
   cairo_stroke(cr);
+  if (r.header.prey_wall > 0) {  // the scripted prey's inner wall, dashed
+    const auto in = v.to_pixel({-r.header.prey_wall, r.header.prey_wall});
+    const double in_side = v.to_pixels(2 * r.header.prey_wall);
+    const double dash = std::max(2.0, v.size / 100.0);
+    cairo_set_dash(cr, &dash, 1, 0);
+    cairo_rectangle(cr, in[0], in[1], in_side, in_side);
+    cairo_stroke(cr);
+    cairo_set_dash(cr, nullptr, 0, 0);
+  }
 }
 
 void draw_landmarks(cairo_t* cr, const Rollout& r, const View& v, const WorldState& s) {

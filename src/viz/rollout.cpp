@@ -165,6 +165,9 @@ RolloutHeader parse_header(const Line& l) {
   h.landmark_sizes = l.doubles("landmark_sizes", std::numeric_limits<std::size_t>::max());
   h.goal_radius = l.number_of("goal_radius");
   h.box = l.number_of("box");
+  // Optional (absent in files without an inner prey wall).
+  h.prey_wall = l.j.contains("prey_wall") ? l.number_of("prey_wall") : 0.0;
+  if (!(h.prey_wall >= 0.0 && h.prey_wall <= h.box)) l.fail("key 'prey_wall' must be in [0, box]");
   h.peak_thresholds = l.doubles("peak_thresholds", static_cast<std::size_t>(h.num_agents));
   h.horizon = static_cast<int>(l.integer("horizon"));
   h.episodes = static_cast<int>(l.integer("episodes"));
@@ -211,6 +214,8 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
   for (int l = 0; l < world.landmarks; ++l) h.landmark_sizes.push_back(world.model->size[world.bodies + l]);
   h.goal_radius = world.landmarks > 0 ? env::CooperativeNavigation::kGoalRadius : 0.0;
   h.box = config.task.box;
+  if (config.task.name == "predator_prey" && config.task.scripted_prey && config.task.scripted_prey_inset > 0)
+    h.prey_wall = config.task.box - config.task.scripted_prey_inset;
   for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task->constraint(i).peak_threshold);
   h.horizon = horizon;
   h.episodes = episodes;
@@ -291,7 +296,7 @@ std::string to_jsonl(const Rollout& r) {
   std::string text;
   json bodies = json::array();
   for (const auto& b : h.bodies) bodies.push_back({{"type", b.type}, {"size", b.size}, {"learner", b.learner}});
-  const json header = {{"kind", "header"},
+  json header = {{"kind", "header"},
                        {"format", "depaint-rollout"},
                        {"version", h.version},
                        {"task", h.task},
@@ -307,6 +312,7 @@ std::string to_jsonl(const Rollout& r) {
                        {"dt", h.dt},
                        {"policy", h.policy},
                        {"config", h.config_toml}};
+  if (h.prey_wall > 0) header["prey_wall"] = h.prey_wall;
   text += header.dump() + "\n";
   for (std::size_t e = 0; e < r.episodes.size(); ++e) {
     const RolloutEpisode& ep = r.episodes[e];

@@ -39,6 +39,7 @@ struct RolloutHeader {
   std::vector<double> landmark_sizes;  // cooperative navigation: landmark i belongs to agent i; else empty
   double goal_radius = 0;              // cooperative navigation: agent i is done within this of landmark i
   double box = 1;                      // peak constraint: |x|, |y| <= box
+  double prey_wall = 0;                // scripted prey keep to |x|, |y| <= prey_wall (0: no inner wall)
   std::vector<double> peak_thresholds; // k_i per learner (violated when peak_margin < k_i)
   int horizon = 0;
   int episodes = 0;
