@@ -56,12 +56,12 @@ class CliSweepTest : public ::testing::Test {
 
 TEST_F(CliSweepTest, ShippedExperimentFilesExpandToThePaperGrids) {
   const std::string src = DEPAINT_SOURCE_DIR;
-  const int expected[] = {90, 60, 10};  // 6 tasks x 3 graphs, 6 tasks x 2 learners, 2 betas; x 5 seeds
-  for (int e = 1; e <= 3; ++e) {
-    const Result r = run("sweep " + src + "/configs/exp" + std::to_string(e) + ".toml --dry-run --out " +
-                         (dir_ / "x").string());
+  // 6 tasks x 3 graphs, 6 tasks x 2 learners, 2 betas; x 5 seeds. pursuit: 3 tasks x 2 variants x 3 seeds.
+  const std::pair<const char*, int> expected[] = {{"exp1", 90}, {"exp2", 60}, {"exp3", 10}, {"pursuit", 18}};
+  for (const auto& [name, runs] : expected) {
+    const Result r = run("sweep " + src + "/configs/" + name + ".toml --dry-run --out " + (dir_ / "x").string());
     ASSERT_EQ(r.exit_code, 0) << r.output;
-    EXPECT_EQ(count_lines_starting(r.output, "run "), expected[e - 1]) << r.output;
+    EXPECT_EQ(count_lines_starting(r.output, "run "), runs) << name << "\n" << r.output;
   }
   EXPECT_FALSE(fs::exists(dir_ / "x"));  // a dry run writes nothing
   // exp2's CMIX runs get n times DePAint's iterations (+ the initialisation): 5 agents.
@@ -187,6 +187,50 @@ TEST_F(CliSweepTest, SweepThenReportOnACiSizedGrid) {
     EXPECT_NE(md.find(coords), std::string::npos) << coords << "\n" << md;
   }
   EXPECT_NE(md.find("last 100 iterations"), std::string::npos);
+}
+
+// Predator-prey columns: a sweep with a task that logs capture_rate and one that
+// does not gets "captures per episode" in its table, recomputed here, and n/a
+// for the cooperative-navigation row.
+TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
+  const fs::path file = dir_ / "pp.toml";
+  std::ofstream(file) << "iterations = 12\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n"
+                         "[sweep]\nname = \"pp\"\nseeds = [0, 1]\n"
+                         "[[sweep.axis]]\nname = \"task\"\nvalues = [\n"
+                         "  { label = \"cn\", set = { env.agents = 2 } },\n"
+                         "  { label = \"chase\", set = { env.name = \"predator_prey\", env.predators = 2, env.prey = 1,"
+                         " env.scripted_prey = true, env.scripted_prey_inset = 0.3, env.pursuit_shaping = 1.0 } },\n]\n";
+  const fs::path out = dir_ / "out";
+  Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("report " + out.string() + " --no-figures");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string md = depaint::io::read_file((out / "report" / "report.md").string());
+  EXPECT_NE(md.find("| env steps | captures per episode |"), std::string::npos) << md;
+  const auto js = nlohmann::json::parse(depaint::io::read_file((out / "report" / "report.json").string()));
+  const auto& rows = js["sweeps"][0]["rows"];
+  ASSERT_EQ(rows.size(), 2u);
+  for (const auto& row : rows) {
+    const std::string label = row["label"];
+    if (label == "cn") {
+      EXPECT_FALSE(row["summary"].contains("capture_rate"));
+      continue;
+    }
+    double mean = 0;
+    for (const char* seed : {"seed0", "seed1"}) {
+      const auto c = depaint::io::read_metrics_csv((out / label / seed / "metrics.csv").string());
+      double s = 0;
+      for (double x : c.at("capture_rate")) s += x;
+      mean += 0.5 * s / static_cast<double>(c.at("capture_rate").size());
+    }
+    EXPECT_NEAR(row["summary"]["capture_rate"]["mean"].get<double>(), mean, 1e-12) << label;
+    EXPECT_EQ(row["summary"]["capture_rate"]["n"].get<int>(), 2);
+  }
+  // The coop-nav row ends in n/a (its runs have no capture_rate).
+  const auto at = md.find("| cn | 2 |");
+  ASSERT_NE(at, std::string::npos) << md;
+  const std::string line = md.substr(at, md.find('\n', at) - at);
+  EXPECT_EQ(line.substr(line.size() - 6), " n/a |") << line;
 }
 
 }  // namespace

@@ -408,3 +408,23 @@ TEST(Config, TeamSizesPerTask) {
 
 }  // namespace
 
+// Every shipped run config loads (sweep files are checked by the sweep tests),
+// and the pursuit config holds the settings docs/predator_prey.md measured.
+TEST(Config, ShippedRunConfigsLoad) {
+  int loaded = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::string(DEPAINT_SOURCE_DIR) + "/configs")) {
+    if (e.path().extension() != ".toml") continue;
+    std::ifstream in(e.path());
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (text.find("[sweep]") != std::string::npos) continue;
+    EXPECT_NO_THROW(depaint::io::load_config(e.path().string(), {})) << e.path();
+    ++loaded;
+  }
+  EXPECT_GE(loaded, 6);
+  const RunConfig p = depaint::io::load_config(std::string(DEPAINT_SOURCE_DIR) + "/configs/predator_prey_pursuit_3v2.toml", {});
+  EXPECT_TRUE(p.task.scripted_prey);
+  EXPECT_EQ(p.task.scripted_prey_inset, 0.3);
+  EXPECT_EQ(p.task.pursuit_shaping, 1.0);
+  EXPECT_EQ(p.depaint.eta1, 0.001);
+  EXPECT_EQ(p.depaint.lambda_max, 0.5);
+}

@@ -443,6 +443,9 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         "`start + 0.9 * (final - start)` (from below when final > start, from above when final < start; "
         "returns are negative, so this is about the direction of improvement, not a ratio). "
         "`env steps to 90%` is `env_steps` at that iteration. n/a: never reached.\n";
+  md += "- predator return, captures per episode (predator-prey runs only): the same last-" +
+        std::to_string(kFinalWindow) + "-iteration mean of `predator_return` / `capture_rate`; n/a where the runs do "
+        "not log them.\n";
   md += "- env steps: `env_steps` at the last iteration (DePAint counts n agent-environment steps per joint "
         "step, CMIX one per joint step; see docs/experiments.md for how exp2 matches them).\n\n";
 
@@ -463,8 +466,19 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
     md += "|";
     for (const auto& a : s.axes) md += " " + a + " |";
     md += " seeds | objective return | utility return | constraint violation | peak violation rate | "
-          "iterations to 90% | env steps to 90% | env steps |\n|";
-    for (std::size_t k = 0; k < s.axes.size() + 8; ++k) md += " --- |";
+          "iterations to 90% | env steps to 90% | env steps |";
+    // Task columns (predator-prey) get a table column when any run of the sweep logs them.
+    std::vector<Metric> extra_cols;
+    for (const auto& m : kOptionalMetrics)
+      if (std::any_of(s.rows.begin(), s.rows.end(), [&](const Row& r) {
+            return std::any_of(r.runs.begin(), r.runs.end(),
+                               [&](const LoadedRun& x) { return x.columns.count(m.column) > 0; });
+          })) {
+        extra_cols.push_back(m);
+        md += std::string(" ") + m.title + " |";
+      }
+    md += "\n|";
+    for (std::size_t k = 0; k < s.axes.size() + 8 + extra_cols.size(); ++k) md += " --- |";
     md += "\n";
     nlohmann::json jrows = nlohmann::json::array();
     for (const auto& r : s.rows) {
@@ -486,6 +500,12 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
                          {"iterations_to_90", jn(x.iterations_to_90)},
                          {"env_steps_to_90", jn(x.env_steps_to_90)},
                          {"env_steps", x.env_steps}});
+        for (const auto& m : extra_cols) {
+          const auto it = run.columns.find(m.column);
+          if (it == run.columns.end() || it->second.empty()) continue;
+          const auto& col = it->second;
+          jruns.back()[m.column] = mean_of(col, col.size() - std::min<std::size_t>(kFinalWindow, col.size()), col.size());
+        }
       }
       static const char* names[7] = {"objective_return", "utility_return", "constraint_violation",
                                      "peak_violation_rate", "iterations_to_90", "env_steps_to_90", "env_steps"};
@@ -503,6 +523,21 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
           c += " (" + std::to_string(r.runs.size() - static_cast<std::size_t>(i.n)) + " n/a)";
         md += " " + c + " |";
         jsum[names[k]] = {{"mean", std::isfinite(i.mean) ? nlohmann::json(i.mean) : nlohmann::json(nullptr)},
+                          {"half_width", std::isfinite(i.half_width) ? nlohmann::json(i.half_width)
+                                                                     : nlohmann::json(nullptr)},
+                          {"n", i.n}};
+      }
+      for (const auto& m : extra_cols) {
+        std::vector<double> vals;
+        for (const auto& jr : jruns)
+          if (jr.contains(m.column)) vals.push_back(jr[m.column].get<double>());
+        if (vals.empty()) {
+          md += " n/a |";
+          continue;
+        }
+        const Interval i = t_interval(vals);
+        md += " " + cell(i) + " |";
+        jsum[m.column] = {{"mean", i.mean},
                           {"half_width", std::isfinite(i.half_width) ? nlohmann::json(i.half_width)
                                                                      : nlohmann::json(nullptr)},
                           {"n", i.n}};
