@@ -428,3 +428,20 @@ TEST(Config, ShippedRunConfigsLoad) {
   EXPECT_EQ(p.depaint.eta1, 0.001);
   EXPECT_EQ(p.depaint.lambda_max, 0.5);
 }
+
+// The spec's spelling: env.prey = "scripted" turns the prey into scripted ones.
+TEST(Config, PreyScriptedIsTheSpecsSpellingOfScriptedPrey) {
+  const RunConfig f = parse_config("[env]\nname = \"predator_prey\"\npredators = 3\nprey = \"scripted\"\n", "t", {});
+  EXPECT_TRUE(f.task.scripted_prey);
+  EXPECT_EQ(f.task.prey, 1);  // the count is left as it was
+  const RunConfig s = parse_config("", "t", {"name=predator_prey", "prey=2", "prey=scripted"});
+  EXPECT_TRUE(s.task.scripted_prey);
+  EXPECT_EQ(s.task.prey, 2);
+  EXPECT_FALSE(parse_config("", "t", {"name=predator_prey", "prey=2"}).task.scripted_prey);
+  EXPECT_CONTAINS(set_error("prey=dog"), "env.prey: expected an integer or \"scripted\", got string \"dog\"");
+  EXPECT_CONTAINS(set_error("agents=scripted"), "env.agents: expected an integer, got string");
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("[env]\nname = \"predator_prey\"\nprey = \"scripted\"\nscripted_prey = false\n", "f.toml", {});
+                  }),
+                  "f.toml: env.prey = \"scripted\" contradicts env.scripted_prey = false");
+}

@@ -55,6 +55,10 @@ struct Spec {
   // Strings go through get/set so an enum (advantage) can look like one.
   std::string (*get_string)(const RunConfig&) = nullptr;
   void (*set_string)(RunConfig&, const std::string&) = nullptr;
+  // An integer key may also take one word (env.prey = "scripted"), which sets
+  // something else instead of the integer.
+  const char* int_word = nullptr;
+  void (*set_int_word)(RunConfig&) = nullptr;
 };
 
 Spec make_spec(std::string key, Kind kind, std::string meaning, Range r = kAny) {
@@ -129,8 +133,14 @@ std::vector<Spec> build_specs() {
                       "n: agents (and landmarks) of cooperative navigation (>= 2)"));
   v.push_back(int_key("env.predators", at_least(1), [](RunConfig& c) { return &c.task.predators; },
                       "predators (predator_prey)"));
-  v.push_back(int_key("env.prey", at_least(0), [](RunConfig& c) { return &c.task.prey; },
-                      "prey (predator_prey)"));
+  {
+    Spec prey = int_key("env.prey", at_least(0), [](RunConfig& c) { return &c.task.prey; },
+                        "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping the"
+                        " prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
+    prey.int_word = "scripted";
+    prey.set_int_word = [](RunConfig& c) { c.task.scripted_prey = true; };
+    v.push_back(prey);
+  }
   v.push_back(bool_key("env.scripted_prey", [](RunConfig& c) { return &c.task.scripted_prey; },
                        "predator_prey: prey flee the nearest predator and are not learners"));
   v.push_back(float_key("env.scripted_prey_inset", at_least(0),
@@ -361,7 +371,8 @@ std::string value_text(const Spec& s, const RunConfig& config) {
 std::string type_text(const Spec& s) {
   switch (s.kind) {
     case Kind::kInt:
-    case Kind::kSeed: return "integer " + s.range.text();
+    case Kind::kSeed:
+      return "integer " + s.range.text() + (s.int_word != nullptr ? " or \"" + std::string(s.int_word) + "\"" : "");
     case Kind::kFloat: return s.range.unbounded() ? "float" : "float " + s.range.text();
     case Kind::kBool: return "boolean";
     case Kind::kString: {
@@ -397,8 +408,15 @@ void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::stri
   switch (s.kind) {
     case Kind::kInt:
     case Kind::kSeed: {
+      if (s.int_word != nullptr && node.as_string() && node.as_string()->get() == s.int_word) {
+        s.set_int_word(c);
+        return;
+      }
       auto i = node.as_integer();
-      if (!i) return fail(": expected an integer, got " + describe(node));
+      if (!i)
+        return fail(s.int_word != nullptr
+                        ? ": expected an integer or \"" + std::string(s.int_word) + "\", got " + describe(node)
+                        : ": expected an integer, got " + describe(node));
       const long long v = i->get();
       if (!s.range.contains(static_cast<double>(v)))
         return fail(" = " + std::to_string(v) + " is out of range " + s.range.text());
@@ -529,6 +547,14 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
     const auto& b = e.source().begin;
     throw ConfigError(source_name + ":" + std::to_string(b.line) + ":" + std::to_string(b.column) +
                       ": TOML syntax error: " + std::string(e.description()));
+  }
+  // `prey = "scripted"` beside `scripted_prey = false` in one file says two things;
+  // which would win depends on key order, so refuse it.
+  if (const auto* env = table["env"].as_table()) {
+    const auto prey = (*env)["prey"].value<std::string>();
+    const auto scripted = (*env)["scripted_prey"].value<bool>();
+    if (prey && *prey == "scripted" && scripted && !*scripted)
+      throw ConfigError(source_name + ": env.prey = \"scripted\" contradicts env.scripted_prey = false");
   }
   apply_table(table, "", source_name, config);
   for (const auto& o : overrides) apply_override(o, config);
