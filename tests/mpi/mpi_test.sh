@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # MPI backend tests, run by CTest: mpi_test.sh DEPAINT MPIEXEC CASE [ARGS].
-# Cases: equal N (MPI == in-process, bit for bit), audit, fault, mismatch, resume_in_process.
+# Cases: equal N (MPI == in-process, bit for bit), equal_pursuit (the same for predator-prey), audit, fault, mismatch, resume_in_process.
 set -euo pipefail
 BIN=$1 MPIEXEC=$2 CASE=$3
 shift 3
@@ -44,6 +44,18 @@ case $CASE in
     expect=$((2 * 2 * (d + 1)))
     grep -q "($expect per iteration)" mpi.log || { grep "# rank" mpi.log; fail "floats per iteration != $expect"; }
     echo "ok: $n ranks equal the in-process run; $expect floats per agent per iteration"
+    ;;
+
+  equal_pursuit)
+    # Predator-prey with scripted prey and the pursuit options: 3 learning predators.
+    pp=(--set name=predator_prey --set predators=3 --set prey=2 --set scripted_prey=true
+        --set scripted_prey_inset=0.3 --set pursuit_shaping=1 --set eta1=0.001 --set lambda_max=0.5)
+    train_ip "${pp[@]}" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
+    train_mpi 3 "${pp[@]}" --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
+    head -1 mpi/metrics.csv | grep -q capture_rate || fail "no capture_rate column"
+    same_metrics ip/metrics.csv mpi/metrics.csv
+    same_policy_payload ip/policy.bin mpi/policy.bin
+    echo "ok: predator-prey pursuit, 3 ranks equal the in-process run"
     ;;
 
   audit)
