@@ -254,8 +254,11 @@ TEST(Config, OutOfRange) {
   // The pursuit settings are refused where they would change nothing or leave no room.
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"pursuit_shaping=1"}); }),
                   "env.pursuit_shaping = 1 only applies to env.name = \"predator_prey\"");
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=1"}); }),
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=1"}); }),
                   "env.scripted_prey_inset = 1 must be < env.box = 1");
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=0.3"}); }),
+                  "env.scripted_prey_inset = 0.3 only applies to scripted prey");
+  EXPECT_NO_THROW(parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=0.3"}));
   EXPECT_CONTAINS(text_error("[depaint]\nbeta = 1.5\n"), "test.toml:2: depaint.beta = 1.5 is out of range (0, 1]");
 }
 

@@ -526,6 +526,9 @@ void validate(const RunConfig& c) {
   // predators >= 1 is the key's range; with prey >= 1 the team has >= 2 bodies unless scripted.
   if (c.task.name == "predator_prey" && c.task.prey < 1)
     throw ConfigError("env.prey = " + std::to_string(c.task.prey) + " must be >= 1 for predator_prey");
+  if (c.task.scripted_prey_inset != 0.0 && !(c.task.name == "predator_prey" && c.task.scripted_prey))
+    throw ConfigError("env.scripted_prey_inset = " + format_double(c.task.scripted_prey_inset) +
+                      " only applies to scripted prey (env.name = \"predator_prey\" with env.scripted_prey = true)");
   if (c.task.scripted_prey_inset >= c.task.box)
     throw ConfigError("env.scripted_prey_inset = " + format_double(c.task.scripted_prey_inset) +
                       " must be < env.box = " + format_double(c.task.box) + " (the prey's square would be empty)");
