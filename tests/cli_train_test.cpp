@@ -6,7 +6,9 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
+#include <vector>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -158,6 +160,50 @@ TEST_F(CliTest, BadInputGetsAClearErrorAndANonZeroExit) {
         << c.args << "\n  expected the message to name: " << c.expected_message << "\n  got: " << r.output;
     EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;  // no crash
   }
+}
+
+}  // namespace
+
+namespace {
+
+std::vector<std::string> checkpoint_names(const fs::path& agent_dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(agent_dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+TEST_F(CliTest, OldCheckpointsArePrunedAndThePrunedRunStillResumesExactly) {
+  const std::string every = " --set checkpoint_every=2 --quiet";
+  // Default checkpoint_keep = 2: of iterations 0, 2, 4, 6 each agent keeps 4 and 6.
+  Result r = run(small("kept") + every);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (int a = 0; a < 3; ++a)
+    EXPECT_EQ(checkpoint_names(dir_ / "kept" / "checkpoints" / ("agent" + std::to_string(a))),
+              (std::vector<std::string>{"iter4.bin", "iter6.bin"}))
+        << a;
+  // checkpoint_keep = 0 keeps every one.
+  r = run(small("all") + every + " --set checkpoint_keep=0");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(checkpoint_names(dir_ / "all" / "checkpoints" / "agent1"),
+            (std::vector<std::string>{"iter0.bin", "iter2.bin", "iter4.bin", "iter6.bin"}));
+  // Continue the pruned run to 10 iterations (keep may change on resume): the
+  // same policy as one uninterrupted 10-iteration run, and again only the newest kept.
+  r = run(small("full") + every + " --set iterations=10 --set checkpoint_keep=3");  // same embedded config
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("train --quiet --no-plot --resume " + (dir_ / "kept").string() +
+          " --set iterations=10 --set batch=3 --set horizon=6 --set eval_episodes=4 --set checkpoint_every=2"
+          " --set checkpoint_keep=3");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("resumed from the checkpoints of iteration 6"), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(dir_ / "kept" / "policy.bin"), slurp(dir_ / "full" / "policy.bin"));
+  EXPECT_EQ(metrics_without_wall(dir_ / "kept" / "metrics.csv"), metrics_without_wall(dir_ / "full" / "metrics.csv"));
+  EXPECT_EQ(checkpoint_names(dir_ / "kept" / "checkpoints" / "agent2"),
+            (std::vector<std::string>{"iter10.bin", "iter6.bin", "iter8.bin"}));
+  // A negative count is bad input.
+  r = run(small("neg") + " --set checkpoint_keep=-1");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("checkpoint_keep = -1 is out of range"), std::string::npos) << r.output;
 }
 
 }  // namespace

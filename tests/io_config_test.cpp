@@ -21,6 +21,9 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.algorithm, b.algorithm);
   EXPECT_EQ(a.topology, b.topology);
   EXPECT_EQ(a.backend, b.backend);
+  EXPECT_EQ(a.comm_timeout_seconds, b.comm_timeout_seconds);
+  EXPECT_EQ(a.checkpoint_every, b.checkpoint_every);
+  EXPECT_EQ(a.checkpoint_keep, b.checkpoint_keep);
   EXPECT_EQ(a.eval_episodes, b.eval_episodes);
   EXPECT_EQ(a.task.name, b.task.name);
   EXPECT_EQ(a.task.num_agents, b.task.num_agents);
@@ -149,7 +152,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     // Setting a key to its documented default changes nothing.
     expect_same(parse_config("", "t", {k.key + "=" + k.default_value}), defaults);
   }
-  EXPECT_EQ(ref.size(), 37u + 24u);  // 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 38u + 24u);  // 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -319,6 +322,9 @@ TEST(Config, RoundTripEveryFieldChanged) {
   RunConfig c;
   c.topology = "matrix:/tmp/w \"quoted\".txt";  // quoting and escaping survive
   c.eval_episodes = 17;
+  c.comm_timeout_seconds = 2.5;
+  c.checkpoint_every = 7;
+  c.checkpoint_keep = 0;
   c.task.name = "predator_prey";
   c.task.num_agents = 6;
   c.task.predators = 3;

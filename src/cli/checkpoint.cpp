@@ -32,6 +32,7 @@ std::uint64_t config_fingerprint(const io::RunConfig& config) {
   c.depaint.threads = defaults.depaint.threads;
   c.depaint.iterations = defaults.depaint.iterations;
   c.checkpoint_every = defaults.checkpoint_every;
+  c.checkpoint_keep = defaults.checkpoint_keep;
   c.comm_timeout_seconds = defaults.comm_timeout_seconds;
   c.eval_episodes = defaults.eval_episodes;
   std::uint64_t h = 0xcbf29ce484222325ULL;
@@ -44,13 +45,21 @@ std::string checkpoint_path(const std::string& out_dir, int agent, int iteration
 }
 
 void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, int local_index,
-                     std::uint64_t fingerprint) {
+                     std::uint64_t fingerprint, int keep) {
   const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
   fs::create_directories(agent_dir(out_dir, agent));
   std::string bytes = kMagic;
   bytes.append(reinterpret_cast<const char*>(&fingerprint), sizeof fingerprint);
   bytes += learner.save_agent_state(local_index);
   io::write_file_atomic(checkpoint_path(out_dir, agent, learner.iterations_done()), bytes);
+  if (keep <= 0) return;
+  // Only after the new file is in place; a resumed run's later iterations sort last too.
+  const std::vector<int> its = checkpoint_iterations(out_dir, agent);
+  for (std::size_t k = 0; k + static_cast<std::size_t>(keep) < its.size(); ++k) {
+    std::error_code ec;
+    fs::remove(checkpoint_path(out_dir, agent, its[k]), ec);
+    if (ec) throw std::runtime_error("cannot delete old checkpoint " + checkpoint_path(out_dir, agent, its[k]) + ": " + ec.message());
+  }
 }
 
 void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int local_index, int iteration,
@@ -65,7 +74,7 @@ void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int loc
   std::memcpy(&stored, bytes.data() + magic, sizeof stored);
   if (stored != fingerprint)
     throw std::runtime_error(path + ": made with a different configuration (only backend, threads, iterations, "
-                             "checkpoint_every, comm_timeout_seconds and eval_episodes may change on resume)");
+                             "checkpoint_every, checkpoint_keep, comm_timeout_seconds and eval_episodes may change on resume)");
   try {
     learner.load_agent_state(local_index, std::string_view(bytes).substr(magic + sizeof stored));
   } catch (const std::exception& e) {

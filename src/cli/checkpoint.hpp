@@ -17,13 +17,15 @@
 namespace depaint::cli {
 
 // FNV-1a of the resolved config without the keys that cannot change results
-// (backend, threads, iterations, checkpoint_every, comm_timeout_seconds,
-// eval_episodes): a checkpoint resumes only a run with the same fingerprint.
+// (backend, threads, iterations, checkpoint_every, checkpoint_keep,
+// comm_timeout_seconds, eval_episodes): a checkpoint resumes only a run with the same fingerprint.
 std::uint64_t config_fingerprint(const io::RunConfig& config);
 
 std::string checkpoint_path(const std::string& out_dir, int agent, int iteration);
+// Saves the agent's state after its current iteration, then deletes that
+// agent's checkpoints older than its newest `keep` (0: keeps all).
 void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, int local_index,
-                     std::uint64_t fingerprint);
+                     std::uint64_t fingerprint, int keep);
 void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int local_index, int iteration,
                      std::uint64_t fingerprint);
 // Iterations agent `agent` has a checkpoint of, ascending.

@@ -158,7 +158,7 @@ int run_train(const TrainArgs& args) {
           if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
             metrics.flush();
             for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
-              save_checkpoint(args.out_dir, learner, static_cast<int>(k), fingerprint);
+              save_checkpoint(args.out_dir, learner, static_cast<int>(k), fingerprint, config.checkpoint_keep);
           }
           test_fault_hook(t, 0);
         };

@@ -152,7 +152,7 @@ int run_train_mpi(const TrainArgs& args, const io::RunConfig& config) {
     auto after = [&](int t) {
       if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
         flush();
-        save_checkpoint(args.out_dir, learner, 0, fingerprint);
+        save_checkpoint(args.out_dir, learner, 0, fingerprint, config.checkpoint_keep);
       }
       test_fault_hook(t, rank);
     };

@@ -112,6 +112,10 @@ std::vector<Spec> build_specs() {
                         "mpi: longest wait for a neighbour's message before the run aborts"));
   v.push_back(int_key("checkpoint_every", at_least(0), [](RunConfig& c) { return &c.checkpoint_every; },
                       "save every agent's full state every K iterations into OUT/checkpoints (0: off)"));
+  // 2, not 1: a job stopped between two agents' saves leaves them one checkpoint apart,
+  // and --resume needs an iteration every agent still has.
+  v.push_back(int_key("checkpoint_keep", at_least(0), [](RunConfig& c) { return &c.checkpoint_keep; },
+                      "newest checkpoints kept per agent, older ones deleted after each save (0: keep all)"));
   {
     Spec s = make_spec("seed", Kind::kSeed, "master random seed (initial policy and every environment stream)",
                        at_least(0));

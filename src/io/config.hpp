@@ -22,6 +22,7 @@ struct RunConfig {
   int eval_episodes = 100;             // episodes of the final evaluation in train
   double comm_timeout_seconds = 60;    // mpi: wait for a neighbour at most this long
   int checkpoint_every = 0;            // K: checkpoint every K iterations (0: off)
+  int checkpoint_keep = 2;             // newest checkpoints kept per agent (0: all)
 };
 
 // Thrown for every bad configuration; what() names the key (or file) and the problem.
