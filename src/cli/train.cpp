@@ -221,13 +221,11 @@ int finish_training(const TrainArgs& args, const io::RunConfig& config, const io
     summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
   }
   // Task-specific columns (capture_rate, per-type returns): same order in every row.
-  const std::size_t extras = rows.front().extra.size();
-  for (std::size_t e = 0; e < extras; ++e) {
-    double first = 0, last = 0;
-    for (std::size_t k = 0; k < window; ++k) first += rows[k].extra[e].second;
-    for (std::size_t k = rows.size() - window; k < rows.size(); ++k) last += rows[k].extra[e].second;
-    summary["first_window"][rows.front().extra[e].first] = first / static_cast<double>(window);
-    summary["last_window"][rows.front().extra[e].first] = last / static_cast<double>(window);
+  for (std::size_t e = 0; e < rows.front().extra.size(); ++e) {
+    const auto field = [e](const io::MetricsRow& r) { return r.extra[e].second; };
+    const std::string& name = rows.front().extra[e].first;
+    summary["first_window"][name] = mean_of(field, 0, window);
+    summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
   }
   summary["window_iterations"] = window;
   summary["evaluation"] = evaluation_json(eval);

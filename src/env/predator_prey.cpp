@@ -210,24 +210,21 @@ void PredatorPrey::measure(StepOutput& out) const {
       out.agent_done[row + i] = 0;  // the episode only ends at the horizon
     }
     // Captures: every colliding (predator, prey) pair; learners among them get +1 / -1.
+    // The optional pursuit term (MPE simple_tag's `shape`) reuses the same distances:
+    // captures alone are too rare for a policy gradient to find; closing in is not.
     double captures = 0.0;
     for (int a = 0; a < predators_; ++a) {
+      double nearest = std::numeric_limits<double>::infinity();
       for (int q = predators_; q < ne; ++q) {
-        if (dist(b, a, q) < model_.size[a] + model_.size[q]) {
+        const double d = dist(b, a, q);
+        nearest = std::min(nearest, d);
+        if (d < model_.size[a] + model_.size[q]) {
           captures += 1.0;
           reward[a] += 1.0;
           if (q < n) reward[q] -= 1.0;
         }
       }
-    }
-    // Optional dense pursuit signal (MPE simple_tag's `shape`): captures alone are
-    // too rare for a policy gradient to find; closing in on a prey is not.
-    if (pursuit_shaping_ > 0.0) {
-      for (int a = 0; a < predators_; ++a) {
-        double nearest = std::numeric_limits<double>::infinity();
-        for (int q = predators_; q < ne; ++q) nearest = std::min(nearest, dist(b, a, q));
-        reward[a] -= pursuit_shaping_ * nearest;
-      }
+      if (pursuit_shaping_ > 0.0) reward[a] -= pursuit_shaping_ * nearest;
     }
     // Distance to the closest other body of the same type, each learner pair once.
     for (int i = 0; i < n; ++i) {

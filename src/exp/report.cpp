@@ -98,6 +98,12 @@ std::string gp_quote(const std::string& s) {
   return out + "'";
 }
 
+// The JSON form of one table cell: mean, half-width (null where undefined) and n.
+nlohmann::json interval_json(const Interval& i) {
+  auto finite_or_null = [](double d) { return std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr); };
+  return {{"mean", finite_or_null(i.mean)}, {"half_width", finite_or_null(i.half_width)}, {"n", i.n}};
+}
+
 std::string num(double v) { return std::isfinite(v) ? io::format_double(v) : "NaN"; }
 
 // "mean ± half" with 4 significant digits; "n/a" where undefined.
@@ -389,6 +395,10 @@ RunNumbers run_numbers(const Columns& c) {
   r.utility_return = last("utility_return");
   r.constraint_violation = last("constraint_violation");
   r.peak_violation_rate = last("peak_violation_rate");
+  for (const auto& m : kOptionalMetrics) {
+    const auto it = c.find(m.column);
+    if (it != c.end() && !it->second.empty()) r.task_columns[m.column] = last(m.column);
+  }
   const auto& iters = column(c, "iteration", "metrics.csv");
   const auto& steps = column(c, "env_steps", "metrics.csv");
   r.env_steps = steps.back();
@@ -472,7 +482,7 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
     for (const auto& m : kOptionalMetrics)
       if (std::any_of(s.rows.begin(), s.rows.end(), [&](const Row& r) {
             return std::any_of(r.runs.begin(), r.runs.end(),
-                               [&](const LoadedRun& x) { return x.columns.count(m.column) > 0; });
+                               [&](const LoadedRun& x) { return x.numbers.task_columns.count(m.column) > 0; });
           })) {
         extra_cols.push_back(m);
         md += std::string(" ") + m.title + " |";
@@ -500,12 +510,7 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
                          {"iterations_to_90", jn(x.iterations_to_90)},
                          {"env_steps_to_90", jn(x.env_steps_to_90)},
                          {"env_steps", x.env_steps}});
-        for (const auto& m : extra_cols) {
-          const auto it = run.columns.find(m.column);
-          if (it == run.columns.end() || it->second.empty()) continue;
-          const auto& col = it->second;
-          jruns.back()[m.column] = mean_of(col, col.size() - std::min<std::size_t>(kFinalWindow, col.size()), col.size());
-        }
+        for (const auto& [column, value] : x.task_columns) jruns.back()[column] = value;
       }
       static const char* names[7] = {"objective_return", "utility_return", "constraint_violation",
                                      "peak_violation_rate", "iterations_to_90", "env_steps_to_90", "env_steps"};
@@ -522,25 +527,17 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         if ((k == 4 || k == 5) && i.n < static_cast<int>(r.runs.size()))
           c += " (" + std::to_string(r.runs.size() - static_cast<std::size_t>(i.n)) + " n/a)";
         md += " " + c + " |";
-        jsum[names[k]] = {{"mean", std::isfinite(i.mean) ? nlohmann::json(i.mean) : nlohmann::json(nullptr)},
-                          {"half_width", std::isfinite(i.half_width) ? nlohmann::json(i.half_width)
-                                                                     : nlohmann::json(nullptr)},
-                          {"n", i.n}};
+        jsum[names[k]] = interval_json(i);
       }
       for (const auto& m : extra_cols) {
         std::vector<double> vals;
-        for (const auto& jr : jruns)
-          if (jr.contains(m.column)) vals.push_back(jr[m.column].get<double>());
-        if (vals.empty()) {
-          md += " n/a |";
-          continue;
+        for (const auto& run : r.runs) {
+          const auto it = run.numbers.task_columns.find(m.column);
+          if (it != run.numbers.task_columns.end()) vals.push_back(it->second);
         }
         const Interval i = t_interval(vals);
-        md += " " + cell(i) + " |";
-        jsum[m.column] = {{"mean", i.mean},
-                          {"half_width", std::isfinite(i.half_width) ? nlohmann::json(i.half_width)
-                                                                     : nlohmann::json(nullptr)},
-                          {"n", i.n}};
+        md += " " + cell(i) + " |";  // n/a where no run of the row logs the column
+        if (i.n > 0) jsum[m.column] = interval_json(i);
       }
       md += "\n";
       nlohmann::json coords = nlohmann::json::object();

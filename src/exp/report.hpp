@@ -32,6 +32,8 @@ struct RunNumbers {
   // the means of the first and last w = clamp(N/10, 1, 100) rows; NaN if never.
   double iterations_to_90 = std::numeric_limits<double>::quiet_NaN();
   double env_steps_to_90 = std::numeric_limits<double>::quiet_NaN();
+  // Final values of the task columns the run logs (predator_return, capture_rate), by column.
+  std::map<std::string, double> task_columns;
 };
 RunNumbers run_numbers(const std::map<std::string, std::vector<double>>& columns);
 
