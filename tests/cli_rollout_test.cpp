@@ -102,9 +102,7 @@ TEST_F(CliRollout, SameSeedGivesTheSameFileAndRandomNeedsNoPolicy) {
   EXPECT_TRUE(fs::exists(dir_ / "pp_anim.png"));
 }
 
-struct BadInput {
-  std::string args, expected_message;
-};
+using depaint::testing::BadInput;
 
 TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
   const fs::path garbage = dir_ / "garbage.jsonl";
@@ -129,12 +127,8 @@ TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
       {"rollout --random --policy " + policy() + out, "--random"},
       {"rollout" + out, "--policy"},
   };
-  for (const auto& c : cases) {
-    const Result r = run(c.args);
-    EXPECT_NE(r.exit_code, 0) << c.args;
-    EXPECT_NE(r.output.find(c.expected_message), std::string::npos) << c.args << "\n" << r.output;
-    EXPECT_NE(r.output.find("error"), std::string::npos) << c.args << "\n" << r.output;
-  }
+  // Every one of these is our own check, so each says "error".
+  for (const auto& r : depaint::testing::expect_clear_errors(DEPAINT_BIN, cases)) EXPECT_CONTAINS(r.output, "error");
   EXPECT_FALSE(fs::exists(dir_ / "x"));
 }
 

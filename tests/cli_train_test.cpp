@@ -120,9 +120,7 @@ TEST_F(CliTest, InterruptStopsCleanlyAndKeepsWhatWasReported) {
   }
 }
 
-struct BadInput {
-  std::string args, expected_message;
-};
+using depaint::testing::BadInput;
 
 TEST_F(CliTest, BadInputGetsAClearErrorAndANonZeroExit) {
   const fs::path bad_toml = dir_ / "bad.toml";
@@ -153,13 +151,7 @@ TEST_F(CliTest, BadInputGetsAClearErrorAndANonZeroExit) {
       {"eval --policy /does/not/exist.bin", "exist.bin"},
       {"eval --policy " + garbage_policy.string(), garbage_policy.string()},
   };
-  for (const auto& c : cases) {
-    const Result r = run(c.args);
-    EXPECT_NE(r.exit_code, 0) << c.args << "\n" << r.output;
-    EXPECT_NE(r.output.find(c.expected_message), std::string::npos)
-        << c.args << "\n  expected the message to name: " << c.expected_message << "\n  got: " << r.output;
-    EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << r.output;  // no crash
-  }
+  depaint::testing::expect_clear_errors(DEPAINT_BIN, cases);
 }
 
 }  // namespace

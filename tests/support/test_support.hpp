@@ -67,6 +67,26 @@ inline CommandResult run_command(const std::string& program, const std::string& 
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
+// One bad command line and a part of the message it must print.
+struct BadInput {
+  std::string args, expected_message;
+};
+
+// Each case exits non-zero, names what is wrong, and does not crash. Returns
+// the results, in order, for checks of a caller's own.
+inline std::vector<CommandResult> expect_clear_errors(const std::string& program, const std::vector<BadInput>& cases) {
+  std::vector<CommandResult> results;
+  for (const auto& c : cases) {
+    const CommandResult r = run_command(program, c.args);
+    EXPECT_NE(r.exit_code, 0) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.expected_message), std::string::npos)
+        << c.args << "\n  expected the message to name: " << c.expected_message << "\n  got: " << r.output;
+    EXPECT_EQ(r.output.find("terminate called"), std::string::npos) << c.args << "\n" << r.output;
+    results.push_back(r);
+  }
+  return results;
+}
+
 // A whole file as bytes ("" when it cannot be read).
 inline std::string slurp(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
