@@ -7,6 +7,7 @@
 
 #include "nn/mixer.hpp"
 #include "nn/rmsprop.hpp"
+#include "support/nn_support.hpp"
 
 namespace {
 
@@ -16,13 +17,7 @@ using depaint::nn::MixerWorkspace;
 using depaint::nn::MixEval;
 using depaint::nn::Vector;
 
-Matrix<double> random_matrix(Eigen::Index r, Eigen::Index c, std::mt19937_64& rng, double scale = 1.0) {
-  std::normal_distribution<double> nd(0.0, scale);
-  Matrix<double> m(r, c);
-  for (Eigen::Index j = 0; j < c; ++j)
-    for (Eigen::Index i = 0; i < r; ++i) m(i, j) = nd(rng);
-  return m;
-}
+using depaint::testing::random_matrix;
 
 // L = sum_e <G_e, Qtot(q_e)> over two evaluations on the same states.
 struct MixCase {

@@ -12,6 +12,7 @@
 
 #include "nn/categorical.hpp"
 #include "nn/mlp.hpp"
+#include "support/nn_support.hpp"
 
 #if defined(__GLIBC__)
 // Count every malloc in the process. Eigen allocates with std::malloc (not
@@ -34,13 +35,7 @@ using depaint::nn::Mlp;
 using depaint::nn::MlpWorkspace;
 using depaint::nn::Vector;
 
-template <typename T>
-Matrix<T> random_matrix(Eigen::Index r, Eigen::Index c, std::mt19937_64& rng, double scale = 1.0) {
-  std::normal_distribution<double> nd(0.0, scale);
-  Matrix<T> m(r, c);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = static_cast<T>(nd(rng));
-  return m;
-}
+using depaint::testing::random_matrix;
 
 // Naive reference forward, one sample and one scalar at a time.
 template <typename T>
