@@ -1,9 +1,11 @@
 # One static library per room; dependencies point one way:
-# cli -> io -> algo -> {env, nn, graph, comm}; comm -> graph.
+# cli -> io -> algo -> {env, nn, graph, comm}; comm -> graph; every room -> util.
+add_library(depaint_util INTERFACE)  # header-only: random streams, byte serialisation
+target_include_directories(depaint_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_library(depaint_env STATIC
   env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/make_task.cpp)
 target_include_directories(depaint_env PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_env PUBLIC Eigen3::Eigen)
+target_link_libraries(depaint_env PUBLIC depaint_util Eigen3::Eigen)
 
 add_library(depaint_graph STATIC graph/topology.cpp graph/mixing.cpp)
 target_include_directories(depaint_graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -11,9 +13,9 @@ target_link_libraries(depaint_graph PUBLIC Eigen3::Eigen)
 
 add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp nn/mixer.cpp nn/rmsprop.cpp)
 target_include_directories(depaint_nn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_nn PUBLIC Eigen3::Eigen)
+target_link_libraries(depaint_nn PUBLIC depaint_util Eigen3::Eigen)
 
-add_library(depaint_comm STATIC comm/in_process.cpp)
+add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp)
 target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 

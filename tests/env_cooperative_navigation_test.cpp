@@ -14,7 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "env/cooperative_navigation.hpp"
-#include "env/random.hpp"
+#include "util/random.hpp"
 #include "env/task.hpp"
 
 using namespace depaint::env;
@@ -314,7 +314,7 @@ TEST(EnvCoopNav, PortableUniformMapping) {
   // The 53-bit mapping, and the standard-fixed generator it relies on.
   std::mt19937_64 rng(0);
   const std::uint64_t first = std::mt19937_64(0)();
-  const double u = uniform01(rng);
+  const double u = depaint::util::uniform01(rng);
   EXPECT_EQ(u, static_cast<double>(first >> 11) / 9007199254740992.0);
   EXPECT_GE(u, 0.0);
   EXPECT_LT(u, 1.0);
@@ -322,8 +322,8 @@ TEST(EnvCoopNav, PortableUniformMapping) {
   std::mt19937_64 def;
   def.discard(9999);
   EXPECT_EQ(def(), 9981545732273789042ULL);
-  EXPECT_NE(copy_seed(1, 0, 0), copy_seed(0, 1, 0));
-  EXPECT_NE(copy_seed(0, 1, 0), copy_seed(0, 0, 1));
+  EXPECT_NE(depaint::util::mix_seed(1, 0, 0), depaint::util::mix_seed(0, 1, 0));
+  EXPECT_NE(depaint::util::mix_seed(0, 1, 0), depaint::util::mix_seed(0, 0, 1));
 }
 
 TEST(EnvCoopNav, LongRandomRolloutsStayFinite) {

@@ -11,7 +11,7 @@
 
 #include "algo/advantages.hpp"
 #include "algo/batch_figures.hpp"
-#include "env/state_bytes.hpp"
+#include "util/bytes.hpp"
 #include "nn/categorical.hpp"
 
 namespace depaint::algo {
@@ -182,13 +182,13 @@ std::span<const float> Depaint::momentum_estimate(int local_index) const {
 // --- Checkpoints (kept apart from the algorithm: they only copy state). ---
 namespace {
 constexpr std::uint32_t kAgentStateVersion = 1;
-void put(env::ByteWriter& w, const VectorXf& v) { w.array(v.data(), static_cast<std::size_t>(v.size())); }
-void get(env::ByteReader& r, VectorXf& v) { r.array(v.data(), static_cast<std::size_t>(v.size())); }
+void put(util::ByteWriter& w, const VectorXf& v) { w.array(v.data(), static_cast<std::size_t>(v.size())); }
+void get(util::ByteReader& r, VectorXf& v) { r.array(v.data(), static_cast<std::size_t>(v.size())); }
 }  // namespace
 
 std::string Depaint::save_agent_state(int local_index) const {
   const Agent& a = *agents_.at(local_index);
-  env::ByteWriter w;
+  util::ByteWriter w;
   w.pod(kAgentStateVersion);
   w.pod<std::int32_t>(a.id);
   w.pod<std::int32_t>(num_agents_);
@@ -213,7 +213,7 @@ std::string Depaint::save_agent_state(int local_index) const {
 
 void Depaint::load_agent_state(int local_index, std::string_view bytes) {
   Agent& a = *agents_.at(local_index);
-  env::ByteReader r(bytes, "checkpoint of agent " + std::to_string(a.id));
+  util::ByteReader r(bytes, "checkpoint of agent " + std::to_string(a.id));
   if (r.pod<std::uint32_t>() != kAgentStateVersion)
     throw std::runtime_error("checkpoint of agent " + std::to_string(a.id) + ": unknown format version");
   const auto id = r.pod<std::int32_t>();

@@ -22,16 +22,6 @@ void RolloutBuffer::resize(int h, int b, int n, int state_dim) {
   capture_count.assign(steps, 0.0);
 }
 
-std::uint64_t mix_seed(std::uint64_t a, std::uint64_t b, std::uint64_t c) {
-  auto splitmix = [](std::uint64_t z) {
-    z += 0x9e3779b97f4a7c15ULL;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  };
-  return splitmix(splitmix(splitmix(a) ^ b) ^ c);
-}
-
 int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng) {
   const double u = uniform01(rng);
   double cumulative = 0.0;

@@ -14,6 +14,7 @@
 
 #include "env/task.hpp"
 #include "nn/mlp.hpp"
+#include "util/random.hpp"
 
 namespace depaint::algo {
 
@@ -43,11 +44,8 @@ struct RolloutScratch {
   env::StepOutput step_out;
 };
 
-// Uniform double in [0, 1) from 53 random bits (portable, unlike std distributions).
-inline double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
-
-// splitmix64-style mixing of several words into one seed.
-std::uint64_t mix_seed(std::uint64_t a, std::uint64_t b = 0, std::uint64_t c = 0);
+using util::mix_seed;
+using util::uniform01;
 
 // Draw an action index from column `col` of log-probabilities (A x B).
 int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng);

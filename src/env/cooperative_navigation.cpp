@@ -5,7 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "env/random.hpp"
+#include "util/random.hpp"
 #include "env/state_bytes.hpp"
 
 namespace depaint::env {
@@ -41,7 +41,7 @@ CooperativeNavigation::CooperativeNavigation(const TaskConfig& config, int num_e
 
   rng_.reserve(num_envs);
   for (int b = 0; b < num_envs; ++b)
-    rng_.emplace_back(copy_seed(seed, stream, static_cast<std::uint64_t>(b)));
+    rng_.emplace_back(util::mix_seed(seed, stream, static_cast<std::uint64_t>(b)));
   reset();
 }
 
@@ -65,16 +65,16 @@ void CooperativeNavigation::reset_env(int b) {
   // each landmark (x, y), redrawn until far enough from its agent.
   for (int i = 0; i < n_; ++i) {
     const std::size_t k = at(b, i);
-    data_.pos[k] = uniform(rng, -1.0, 1.0);
-    data_.pos[k + 1] = uniform(rng, -1.0, 1.0);
+    data_.pos[k] = util::uniform(rng, -1.0, 1.0);
+    data_.pos[k + 1] = util::uniform(rng, -1.0, 1.0);
     data_.vel[k] = data_.vel[k + 1] = 0.0;
   }
   for (int i = 0; i < n_; ++i) {
     const std::size_t a = at(b, i), l = at(b, n_ + i);
     double x, y;
     do {
-      x = uniform(rng, -1.0, 1.0);
-      y = uniform(rng, -1.0, 1.0);
+      x = util::uniform(rng, -1.0, 1.0);
+      y = util::uniform(rng, -1.0, 1.0);
     } while (std::sqrt((x - data_.pos[a]) * (x - data_.pos[a]) +
                        (y - data_.pos[a + 1]) * (y - data_.pos[a + 1])) < kMinLandmarkGap);
     data_.pos[l] = x;

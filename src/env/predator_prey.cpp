@@ -5,7 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "env/random.hpp"
+#include "util/random.hpp"
 #include "env/state_bytes.hpp"
 
 namespace depaint::env {
@@ -58,7 +58,7 @@ PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t
 
   rng_.reserve(num_envs);
   for (int b = 0; b < num_envs; ++b)
-    rng_.emplace_back(copy_seed(seed, stream, static_cast<std::uint64_t>(b)));
+    rng_.emplace_back(util::mix_seed(seed, stream, static_cast<std::uint64_t>(b)));
   if (scripted_) forces_.assign(static_cast<std::size_t>(num_envs) * ne * 2, 0.0);
   reset();
 }
@@ -82,8 +82,8 @@ void PredatorPrey::reset_env(int b) {
   // Draw order (part of the reproducibility contract): body 0 (x, y), body 1 (x, y), ...
   for (int e = 0; e < model_.num_entities; ++e) {
     const std::size_t k = at(b, e);
-    data_.pos[k] = uniform(rng, -1.0, 1.0);
-    data_.pos[k + 1] = uniform(rng, -1.0, 1.0);
+    data_.pos[k] = util::uniform(rng, -1.0, 1.0);
+    data_.pos[k + 1] = util::uniform(rng, -1.0, 1.0);
     data_.vel[k] = data_.vel[k + 1] = 0.0;
   }
 }

@@ -5,18 +5,11 @@
 #include <string>
 #include <utility>
 
+#include "util/random.hpp"
+
 namespace depaint::nn {
 
-namespace {
-
-// Top 53 bits of one 64-bit draw -> [0, 1). Our own mapping because
-// std::uniform_real_distribution is implementation-defined, and init must be
-// bit-identical across standard libraries.
-double uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
-}
-
-}  // namespace
+using util::uniform01;  // portable: std::uniform_real_distribution is implementation-defined
 
 template <typename T>
 Mlp<T>::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
