@@ -1,0 +1,64 @@
+// One training run as a library object: the loop, checkpoints and resume,
+// metrics and policy writing, interrupt handling, the final evaluation and the
+// summary, for every learner (DePAint, CMIX) and backend (in-process, MPI).
+// The `depaint train` command and the Python package's `depaint.train` are two
+// thin callers of `train()`; neither repeats any of it.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "algo/figures.hpp"
+#include "io/config.hpp"
+#include "io/metrics.hpp"
+#include "io/policy_file.hpp"
+
+namespace depaint::run {
+
+struct TrainOptions {
+  std::string out_dir = "runs/train";  // config.toml, metrics.csv, policy.bin, summary.json, curves.png
+  bool resume = false;                 // continue the run in out_dir from its checkpoints
+  bool plot = true;                    // curves.png at the end
+  bool catch_signals = true;           // SIGINT/SIGTERM stop the run between iterations (and keep it)
+  bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
+  std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
+  // Progress lines ("# resumed from ...", the resolved config) go here; empty: nowhere.
+  std::function<void(const std::string&)> log;
+};
+
+// Called after every iteration with the row just appended to metrics.csv (team
+// figures; on MPI only on the process that writes them). Return false to stop
+// the run there: it ends as an interrupt does, with everything reported kept.
+using IterationCallback = std::function<bool(const io::MetricsRow& row)>;
+
+enum class RunStatus {
+  kCompleted,    // every iteration ran; summary.json written
+  kStopped,      // the callback returned false, or SIGINT/SIGTERM arrived
+  kNonFinite,    // a non-finite update (not applied); the last good policy is saved
+};
+
+struct TrainResult {
+  RunStatus status = RunStatus::kCompleted;
+  int iterations_done = 0;
+  std::string message;       // why it stopped early (kStopped, kNonFinite)
+  bool writes_team_outputs = true;  // false on MPI ranks other than 0
+  std::string out_dir, config_path, metrics_path, policy_path, summary_path, plot_path;  // plot_path "" without a plot
+  std::string plot_error;    // the plot could not be made (the run itself is fine)
+  nlohmann::json summary;    // summary.json's content (kCompleted, on the writing process)
+};
+
+// Runs `config` (already resolved and validated by io::load_config) to the end.
+// Throws io::ConfigError for bad input (unwritable out_dir, bad topology, no
+// checkpoint to resume from, wrong MPI rank count) before anything is trained.
+TrainResult train(const io::RunConfig& config, const TrainOptions& options = {},
+                  const IterationCallback& on_iteration = {});
+
+// Decentralized evaluation of a saved team with the learner that made it
+// (config.algorithm): member j acts from agent j's own copy.
+algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
+                                int episodes, std::uint64_t seed);
+
+}  // namespace depaint::run
