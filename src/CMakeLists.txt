@@ -1,5 +1,5 @@
 # One static library per room; dependencies point one way:
-# cli -> io -> algo -> {env, nn, graph, comm}; comm -> graph; every room -> util.
+# cli -> {run, viz, exp} -> io -> algo -> comm -> {env, nn, graph}; every room -> util.
 add_library(depaint_util INTERFACE)  # header-only: random streams, byte serialisation
 target_include_directories(depaint_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_library(depaint_env STATIC
@@ -19,7 +19,8 @@ add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp)
 target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 
-add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp algo/batch_figures.cpp algo/cmix.cpp)
+add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp algo/figures.cpp
+  algo/cmix.cpp algo/learners.cpp)
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm Threads::Threads)
 
@@ -39,15 +40,19 @@ add_library(depaint_exp STATIC exp/sweep.cpp exp/report.cpp)
 target_include_directories(depaint_exp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_exp PUBLIC depaint_io)
 
-add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp
-  cli/train_mpi.cpp cli/checkpoint.cpp cli/train_cmix.cpp cli/rollout.cpp cli/sweep.cpp)
-target_link_libraries(depaint PRIVATE depaint_io depaint_viz depaint_exp CLI11::CLI11)
-# MPI backend (optional): its own library, so nothing else links MPI.
+# The training run as a library (run/trainer.hpp): the CLI and the Python package call it.
+add_library(depaint_run STATIC run/trainer.cpp run/checkpoint.cpp run/process_mpi.cpp)
+target_include_directories(depaint_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(depaint_run PUBLIC depaint_io)
+# MPI backend (optional): its own library, so only the trainer links MPI.
 if(MPI_FOUND)
   add_library(depaint_comm_mpi STATIC comm/mpi.cpp)
   target_include_directories(depaint_comm_mpi PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(depaint_comm_mpi PUBLIC depaint_comm MPI::MPI_CXX)
-  target_link_libraries(depaint PRIVATE depaint_comm_mpi)
-  target_compile_definitions(depaint PRIVATE DEPAINT_HAVE_MPI)
+  target_link_libraries(depaint_run PUBLIC depaint_comm_mpi)
+  target_compile_definitions(depaint_run PRIVATE DEPAINT_HAVE_MPI)
 endif()
+
+add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp cli/rollout.cpp cli/sweep.cpp)
+target_link_libraries(depaint PRIVATE depaint_run depaint_viz depaint_exp CLI11::CLI11)
 set_target_properties(depaint PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

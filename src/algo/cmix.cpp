@@ -5,11 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <stdexcept>
 #include <string>
 
-#include "algo/batch_figures.hpp"
+#include "algo/figures.hpp"
 
 namespace depaint::algo {
 
@@ -226,88 +225,39 @@ template class CmixModel<double>;
 
 namespace {
 
-// The same team figures DePAint logs (IterationStats / EvaluationResult fields), from one batch.
-struct TeamFigures {
-  double objective = 0, utility = 0, violation = 0, peak = 0, steps = 0;
-  std::vector<std::pair<std::string, double>> per_type;
-};
-
-TeamFigures team_figures(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
-                         double gamma) {
-  TeamFigures t;
-  const int n = batch.num_agents;
-  std::vector<double> chat(static_cast<std::size_t>(batch.horizon) * batch.batch);
-  std::map<std::string, double> by_type;
-  std::vector<std::string> type_order;
-  double peak_violations = 0, captures = 0;
-  for (int i = 0; i < n; ++i) {
-    const auto& constraint = task.constraint(i);
-    penalised_utility(batch, i, constraint, peak_penalty, chat);
-    const BatchFigures f = batch_figures(batch, i, constraint, gamma, chat);
-    const double threshold = constraint.has_average ? constraint.average_threshold : 0.0;
-    t.objective += f.objective;
-    t.utility += f.utility;
-    t.violation += std::max(0.0, threshold - f.discounted_c) / n;
-    peak_violations += f.peak_violations;
-    t.steps += f.alive_steps;
-    if (i == 0) captures = f.captures;  // a property of the copy: the same for every agent
-    const std::string type = task.agent_type(i);
-    if (!by_type.count(type)) type_order.push_back(type);
-    by_type[type] += f.objective;
-  }
-  t.peak = t.steps > 0 ? peak_violations / t.steps : 0.0;
-  t.steps /= n;  // agent-steps -> joint steps: CMIX's environment steps
-  if (type_order.size() > 1)
-    for (const auto& name : type_order) t.per_type.emplace_back(name + "_return", by_type[name]);
-  if (task.has_captures()) t.per_type.emplace_back("capture_rate", captures);
-  return t;
-}
-
-// B epsilon-greedy episodes into `out` (collect_batch's masking, Q-network actions).
-void rollout(env::BatchedTask& task, const CmixModel<float>& model, const float* flat, double epsilon,
-             std::mt19937_64& rng, CmixScratch<float>& scratch, env::StepOutput& step_out,
-             std::vector<int>& step_actions, std::vector<std::uint8_t>& ended, RolloutBuffer& out) {
-  const int n = task.num_agents(), num_envs = task.num_envs(), K = model.num_components();
-  const auto& net = model.agent_net();
-  task.reset();
-  std::fill(ended.begin(), ended.end(), 0);
-  out.steps_taken = 0;
-  for (int h = 0; h < out.horizon; ++h) {
-    auto state_block = out.states.middleCols(static_cast<Index>(h) * num_envs, num_envs);
-    task.observe(state_block);
+// Epsilon-greedy on argmax_a min_k Q_i(o_i, a)_k: agent by agent, then copy by copy
+// (one exploration draw per copy, a second for the random action).
+class EpsilonGreedyChooser final : public ActionChooser {
+ public:
+  EpsilonGreedyChooser(const CmixModel<float>& model, CmixScratch<float>& scratch, std::mt19937_64& rng)
+      : model_(model), scratch_(scratch), rng_(rng) {}
+  void set(const float* flat, double epsilon) { flat_ = flat, epsilon_ = epsilon; }
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
+    const int n = model_.num_agents(), K = model_.num_components();
+    const auto& net = model_.agent_net();
+    const Index num_envs = states.cols();
     for (int i = 0; i < n; ++i) {
-      net.forward(flat + i * model.agent_params(), state_block.middleRows(kCmixObsDim * i, kCmixObsDim),
-                  scratch.agent_ws[i]);
-      const auto q = net.output(scratch.agent_ws[i]);
-      for (int b = 0; b < num_envs; ++b) {
+      net.forward(flat_ + i * model_.agent_params(), states.middleRows(kCmixObsDim * i, kCmixObsDim),
+                  scratch_.agent_ws[i]);
+      const auto q = net.output(scratch_.agent_ws[i]);
+      for (Index b = 0; b < num_envs; ++b) {
         int a;
-        if (epsilon > 0 && uniform01(rng) < epsilon)
-          a = std::min(kA - 1, static_cast<int>(uniform01(rng) * kA));
+        if (epsilon_ > 0 && uniform01(rng_) < epsilon_)
+          a = std::min(kA - 1, static_cast<int>(uniform01(rng_) * kA));
         else
           a = cmix_greedy_action(q.data() + b * q.outerStride(), K);
-        step_actions[static_cast<std::size_t>(b) * n + i] = a;
+        actions[static_cast<std::size_t>(b) * n + i] = a;
       }
-    }
-    task.step(step_actions.data(), step_out);
-    for (int b = 0; b < num_envs; ++b) {
-      const std::size_t k = out.index(h, b);
-      const bool alive = !ended[b];
-      out.alive[k] = alive;
-      out.terminal[k] = alive && step_out.episode_done[b];
-      out.capture_count[k] = alive ? step_out.capture_count[b] : 0.0;
-      for (int i = 0; i < n; ++i) {
-        const std::size_t src = static_cast<std::size_t>(b) * n + i, dst = k * n + i;
-        out.actions[dst] = step_actions[src];
-        out.reward[dst] = alive ? step_out.reward[src] : 0.0;
-        out.utility[dst] = alive ? step_out.utility[src] : 0.0;
-        out.peak_margin[dst] = step_out.peak_margin[src];
-      }
-      if (alive) ++out.steps_taken;
-      if (step_out.episode_done[b]) ended[b] = 1;
     }
   }
-  task.observe(out.states.middleCols(static_cast<Index>(out.horizon) * num_envs, num_envs));
-}
+
+ private:
+  const CmixModel<float>& model_;
+  CmixScratch<float>& scratch_;
+  std::mt19937_64& rng_;
+  const float* flat_ = nullptr;
+  double epsilon_ = 0;
+};
 
 }  // namespace
 
@@ -319,6 +269,7 @@ Cmix::Cmix(const CmixOptions& options, const DepaintOptions& common, const env::
   task_ = env::make_task(task_config_, options_.episodes, common_.seed, 0);
   num_agents_ = task_->num_agents();
   state_dim_ = task_->state_dim();
+  for (int i = 0; i < num_agents_; ++i) all_agents_.push_back(i);
   model_ = CmixModel<float>(num_agents_, state_dim_, options_);
   components_ = model_.num_components();
 
@@ -346,9 +297,6 @@ Cmix::Cmix(const CmixOptions& options, const DepaintOptions& common, const env::
   minibatch_.targets.resize(components_, options_.minibatch);
   next_states_.resize(state_dim_, options_.minibatch);  // s' go through the target networks in one batch
   batch_.resize(common_.horizon, options_.episodes, num_agents_, state_dim_);
-  step_out_.resize(options_.episodes, num_agents_);
-  step_actions_.assign(static_cast<std::size_t>(options_.episodes) * num_agents_, 0);
-  ended_.assign(options_.episodes, 0);
   // c_i / sum_{h<H} gamma^h: the per-step share of the discounted threshold.
   double discount_sum = 0, g = 1;
   for (int h = 0; h < common_.horizon; ++h) discount_sum += g, g *= common_.gamma;
@@ -368,8 +316,9 @@ std::vector<float> Cmix::agent_params() const {
 }
 
 void Cmix::collect() {
-  rollout(*task_, model_, params_.data(), epsilon_, explore_rng_, act_scratch_, step_out_, step_actions_, ended_,
-          batch_);
+  EpsilonGreedyChooser chooser(model_, act_scratch_, explore_rng_);
+  chooser.set(params_.data(), epsilon_);
+  sample_episodes(*task_, chooser, batch_, episode_scratch_);
   const int n = num_agents_, B = options_.episodes;
   std::vector<float> reward(components_);
   std::vector<double> utility(n);
@@ -436,19 +385,26 @@ IterationStats Cmix::run_iteration() {
   collect();
   if (replay_->size() >= options_.minibatch)
     for (int u = 0; u < options_.updates_per_iteration; ++u) update();
-  const TeamFigures f = team_figures(batch_, *task_, common_.peak_penalty, common_.gamma);
+  const TeamFigures f = team_figures_of_batch(batch_, *task_, common_.peak_penalty, common_.gamma);
   env_steps_ += batch_.steps_taken;  // one per joint step
   IterationStats s;
   s.iteration = iteration_;
   s.env_steps = env_steps_;
-  s.objective_return = f.objective;
-  s.utility_return = f.utility;
-  s.constraint_violation = f.violation;
-  s.peak_violation_rate = f.peak;
+  s.objective_return = f.objective_return;
+  s.utility_return = f.utility_return;
+  s.constraint_violation = f.constraint_violation;
+  s.peak_violation_rate = f.peak_violation_rate;
   s.consensus_error = 0;  // one centralized learner: nothing to agree on
   s.lambda_mean = 0;      // no Lagrange multiplier: constraints are reward components
   s.per_type = f.per_type;
   return s;
+}
+
+AgentFigures Cmix::own_figures(int local_index) const {
+  std::vector<double> chat(static_cast<std::size_t>(batch_.horizon) * batch_.batch);
+  const auto& constraint = task_->constraint(local_index);
+  penalised_utility(batch_, local_index, constraint, common_.peak_penalty, chat);
+  return agent_figures(batch_, local_index, constraint, common_.gamma, chat);
 }
 
 IterationStats Cmix::initialise() {
@@ -489,21 +445,12 @@ EvaluationResult evaluate_cmix(const env::TaskConfig& task_config, const Depaint
   batch.resize(common.horizon, episodes, n, task->state_dim());
   CmixScratch<float> scratch;
   model.prepare(scratch, episodes);
-  env::StepOutput step_out;
-  step_out.resize(episodes, n);
-  std::vector<int> step_actions(static_cast<std::size_t>(episodes) * n);
-  std::vector<std::uint8_t> ended(episodes);
   std::mt19937_64 rng(mix_seed(seed, 0xe7a1));
-  rollout(*task, model, flat.data(), 0.0, rng, scratch, step_out, step_actions, ended, batch);
-  const TeamFigures f = team_figures(batch, *task, common.peak_penalty, common.gamma);
-  EvaluationResult r;
-  r.episodes = episodes;
-  r.objective_return = f.objective;
-  r.utility_return = f.utility;
-  r.constraint_violation = f.violation;
-  r.peak_violation_rate = f.peak;
-  r.per_type = f.per_type;
-  return r;
+  EpsilonGreedyChooser chooser(model, scratch, rng);
+  chooser.set(flat.data(), 0.0);  // greedy
+  EpisodeScratch episode_scratch;
+  sample_episodes(*task, chooser, batch, episode_scratch);
+  return evaluation_result(team_figures_of_batch(batch, *task, common.peak_penalty, common.gamma), episodes);
 }
 
 }  // namespace depaint::algo

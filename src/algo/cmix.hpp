@@ -19,7 +19,8 @@
 #include <Eigen/Core>
 
 #include "algo/cmix_options.hpp"
-#include "algo/depaint.hpp"  // IterationStats, EvaluationResult, NonFiniteError
+#include "algo/figures.hpp"
+#include "algo/learner.hpp"
 #include "algo/depaint_options.hpp"
 #include "algo/rollout.hpp"
 #include "env/task.hpp"
@@ -125,18 +126,27 @@ class CmixModel {
   nn::Mixer<T> mixer_;
 };
 
-class Cmix {
+class Cmix final : public Learner {
  public:
   // `common` supplies what both learners share: iterations, horizon, gamma (of the
   // constraints), peak_penalty (logged violation), seed.
   Cmix(const CmixOptions& options, const DepaintOptions& common, const env::TaskConfig& task_config);
   ~Cmix();
 
-  IterationStats initialise();  // iteration 0 (same row layout as DePAint's)
-  IterationStats iterate();     // iterations 1..T
-  int iterations_done() const { return iteration_; }
+  IterationStats initialise() override;  // iteration 0 (same row layout as DePAint's)
+  IterationStats iterate() override;     // iterations 1..T
+  int iterations_done() const override { return iteration_; }
 
-  int num_agents() const { return num_agents_; }
+  int num_agents() const override { return num_agents_; }
+  // Centralized: this process holds every agent.
+  const std::vector<int>& local_agents() const override { return all_agents_; }
+  // policy.bin for CMIX: one agent Q network ({4, hidden, K*5}); every "local copy"
+  // is the same joint parameters (agent 0's Q network, ..., agent n-1's), since
+  // centralized training has one parameter set.
+  std::vector<int> member_layer_sizes() const override { return model_.agent_net().sizes(); }
+  std::vector<float> policy_copy(int) const override { return agent_params(); }
+  // The team's figures (one learner): agent k's share is not kept apart.
+  AgentFigures own_figures(int local_index) const override;
   const CmixModel<float>& model() const { return model_; }
   std::span<const float> params() const { return {params_.data(), static_cast<std::size_t>(params_.size())}; }
   // Agent Q networks only, agent 0 first (n * agent_params floats): what policy.bin stores.
@@ -166,9 +176,8 @@ class Cmix {
   CmixBatch<float> minibatch_;
   nn::Matrix<float> next_states_, next_qtot_;
   RolloutBuffer batch_;
-  env::StepOutput step_out_;
-  std::vector<int> step_actions_;
-  std::vector<std::uint8_t> ended_;
+  EpisodeScratch episode_scratch_;
+  std::vector<int> all_agents_;
   std::vector<double> per_step_threshold_;
   std::mt19937_64 explore_rng_, update_rng_;
   double delta_ = 0, epsilon_ = 1;

@@ -6,11 +6,10 @@
 #include <cmath>
 #include <exception>
 #include <limits>
-#include <map>
 #include <thread>
 
 #include "algo/advantages.hpp"
-#include "algo/batch_figures.hpp"
+#include "algo/figures.hpp"
 #include "util/bytes.hpp"
 #include "nn/categorical.hpp"
 
@@ -19,62 +18,69 @@ namespace depaint::algo {
 using Eigen::Index;
 using Eigen::VectorXf;
 
-NonFiniteError::NonFiniteError(int agent_, int iteration_, const std::string& quantity_)
-    : std::runtime_error("non-finite " + quantity_ + " at agent " + std::to_string(agent_) +
-                         ", iteration " + std::to_string(iteration_) +
-                         " (the update was not applied; lower the learning rates or tighten "
-                         "the clipping)"),
-      agent(agent_), iteration(iteration_), quantity(quantity_) {}
-
 std::vector<int> policy_layer_sizes(int state_dim) { return {state_dim, 128, 64, env::kNumActions}; }
 
 namespace {
 
 std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64, 1}; }
 
-// BatchFigures, penalised_utility, batch_figures: algo/batch_figures.hpp (shared with CMIX).
-
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
 
 }  // namespace
 
-// Everything agent i owns. Only `theta`, `lambda`, `x`, `y` (and the momentum
-// estimates they are built from) ever shape a message; the rest never leaves.
-struct Depaint::Agent {
-  int id = 0;
-  std::unique_ptr<env::BatchedTask> task;  // agent i's own copy of the environment
-  env::AgentConstraint constraint;          // private thresholds c_i, k_i
-  std::mt19937_64 action_rng;
+// What agent i carries from one iteration to the next: the state its messages
+// are built from and everything a checkpoint must restore. d = n * P (the whole
+// team's policy parameters), C = one critic's parameters. Like MuJoCo's mjData
+// beside mjModel: the fixed parts (id, thresholds, networks' shapes) live elsewhere.
+struct Depaint::AgentState {
+  VectorXf theta;       // [d] theta_i^t: local copy of the whole team's policy (sent in round b)
+  VectorXf theta_prev;  // [d] theta_i^(t-1): the momentum's importance-weighted estimate
+  VectorXf x;           // [d] x_i^t: tracking variable (sent in round a)
+  VectorXf uhat_prev;   // [d] uhat_i^(t-1): momentum estimate of the last iteration
+  double lambda = 0, lambda_prev = 0;  // lambda_i^t, lambda_i^(t-1) (sent in round b unless private_dual)
+  double y = 0;                        // y_i^t: dual tracking variable (sent in round a)
+  double vhat_prev = 0;                // vhat_i^(t-1)
+  VectorXf critic_r, critic_c;         // [C] each: V^R_i, V^C_i (private)
+  std::unique_ptr<nn::Adam<float>> adam_r, adam_c;  // their optimisers (moments [C] each, step count)
+  std::mt19937_64 action_rng;          // agent i's action draws
+  std::unique_ptr<env::BatchedTask> task;  // agent i's own B environment copies (streams and world)
 
-  // Primal/dual state, each a single flat vector (consensus = vector ops).
-  VectorXf theta, theta_prev;   // local copy of the whole team's policy, n * P
-  VectorXf x, uhat, uhat_prev;  // tracking variable and momentum estimate
-  VectorXf u, ubar;             // raw estimates at theta^t and theta^(t-1)
-  double lambda = 0, lambda_prev = 0;
-  double y = 0, vhat = 0, vhat_prev = 0, v = 0, vbar = 0;
+  // The one list of fields that checkpoints save and load, in file order.
+  template <class Self, class Visit>
+  static void for_each_field(Self& s, Visit&& visit) {
+    visit(s.theta), visit(s.theta_prev), visit(s.x), visit(s.uhat_prev);
+    visit(s.lambda), visit(s.lambda_prev), visit(s.y), visit(s.vhat_prev);
+    visit(s.critic_r), visit(s.critic_c), visit(s.adam_r), visit(s.adam_c);
+    visit(s.action_rng), visit(s.task);
+  }
+};
 
-  // Critics V^R_i, V^C_i (private), Adam each.
-  VectorXf critic_r, critic_c, critic_grad;
-  std::unique_ptr<nn::Adam<float>> adam_r, adam_c;
+// Agent i's work buffers of one iteration, sized once: recomputed every
+// iteration, never exchanged, never checkpointed.
+struct Depaint::AgentScratch {
+  VectorXf uhat, u, ubar;            // [d] momentum estimate, raw estimates at theta^t and theta^(t-1)
+  double vhat = 0, v = 0, vbar = 0;  // their dual counterparts
+  VectorXf critic_grad;              // [C]
   nn::MlpWorkspace<float> critic_ws;
-  Eigen::MatrixXf critic_out_grad;  // 1 x (H+1)B
-
-  // The batch and per-sample scratch (time-major, H*B).
-  RolloutBuffer batch;
-  RolloutScratch scratch;
-  std::vector<double> reward, chat, values, targets, adv_r, adv_c;
-  std::vector<double> logp_new, logp_old, log_omega, return_c;
+  Eigen::MatrixXf critic_out_grad;   // [1 x (H+1)B]
+  RolloutBuffer batch;               // the B trajectories, time-major
+  EpisodeScratch episodes;
+  std::unique_ptr<SoftmaxPolicyChooser> chooser;  // every member acting from this agent's theta
+  std::vector<double> reward, chat, values, targets, adv_r, adv_c;  // [H*B] ([(H+1)B] for values)
+  std::vector<double> logp_new, logp_old;  // [H*B] joint log-probabilities at theta^t, theta^(t-1)
+  std::vector<double> log_omega, return_c;  // [B] per trajectory
   std::vector<nn::MlpWorkspace<float>> ws_new, ws_old;  // per team member
-  std::vector<Eigen::MatrixXf> lp_new, lp_old;          // A x H*B log-probs per member
-  Eigen::MatrixXf logits_grad;                          // A x H*B
-  std::vector<float> weight;                            // per-sample policy-gradient weight
-  std::vector<int> member_actions;                      // H*B, one member's actions
-
-  // Messages of the two rounds and what came back; x^(t+1), y^(t+1) before the commit.
-  VectorXf message, mixed, x_next;
+  std::vector<Eigen::MatrixXf> lp_new, lp_old;          // per member [A x H*B] log-probs
+  Eigen::MatrixXf logits_grad;                          // [A x H*B]
+  std::vector<float> weight;                            // [H*B] per-sample policy-gradient weight
+  VectorXf message, mixed, x_next;   // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
-  BatchFigures figures;
-  std::exception_ptr error;
+  AgentFigures figures;              // logging only
+};
+
+struct Depaint::Agent : AgentState, AgentScratch {
+  int id = 0;
+  env::AgentConstraint constraint;  // private thresholds c_i, k_i
 };
 
 Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_config,
@@ -113,6 +119,7 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
     a->task = env::make_task(task_config_, batch, options_.seed, static_cast<std::uint64_t>(id));
     a->constraint = a->task->constraint(id);
     a->action_rng.seed(mix_seed(options_.seed, static_cast<std::uint64_t>(id), 0xac7));
+    a->chooser = std::make_unique<SoftmaxPolicyChooser>(policy_net_, a->action_rng);
     a->theta = theta0;
     a->theta_prev = theta0;
     a->x = VectorXf::Zero(d);
@@ -152,7 +159,6 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
     a->lp_old.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
     a->logits_grad.resize(env::kNumActions, samples);
     a->weight.assign(samples, 0.0f);
-    a->member_actions.assign(samples, 0);
     a->x_next = VectorXf::Zero(d);
     a->message.resize(message_len);
     a->mixed.resize(message_len);
@@ -179,11 +185,40 @@ std::span<const float> Depaint::momentum_estimate(int local_index) const {
   return {u.data(), static_cast<std::size_t>(u.size())};
 }
 
+std::vector<float> Depaint::policy_copy(int local_index) const {
+  const auto t = theta(local_index);
+  return {t.begin(), t.end()};
+}
+
 // --- Checkpoints (kept apart from the algorithm: they only copy state). ---
 namespace {
 constexpr std::uint32_t kAgentStateVersion = 1;
-void put(util::ByteWriter& w, const VectorXf& v) { w.array(v.data(), static_cast<std::size_t>(v.size())); }
-void get(util::ByteReader& r, VectorXf& v) { r.array(v.data(), static_cast<std::size_t>(v.size())); }
+
+struct FieldWriter {
+  util::ByteWriter& w;
+  void operator()(const VectorXf& v) const { w.array(v.data(), static_cast<std::size_t>(v.size())); }
+  void operator()(double v) const { w.pod(v); }
+  void operator()(const std::unique_ptr<nn::Adam<float>>& adam) const {
+    (*this)(adam->first_moment());
+    (*this)(adam->second_moment());
+    w.pod<std::int64_t>(adam->steps_taken());
+  }
+  void operator()(const std::mt19937_64& g) const { w.rng(g); }
+  void operator()(const std::unique_ptr<env::BatchedTask>& task) const { w.blob(task->save_state()); }
+};
+
+struct FieldReader {
+  util::ByteReader& r;
+  void operator()(VectorXf& v) const { r.array(v.data(), static_cast<std::size_t>(v.size())); }
+  void operator()(double& v) const { v = r.pod<double>(); }
+  void operator()(std::unique_ptr<nn::Adam<float>>& adam) const {
+    (*this)(adam->first_moment());
+    (*this)(adam->second_moment());
+    adam->set_steps_taken(static_cast<long>(r.pod<std::int64_t>()));
+  }
+  void operator()(std::mt19937_64& g) const { r.rng(g); }
+  void operator()(std::unique_ptr<env::BatchedTask>& task) const { task->load_state(r.blob()); }
+};
 }  // namespace
 
 std::string Depaint::save_agent_state(int local_index) const {
@@ -195,19 +230,7 @@ std::string Depaint::save_agent_state(int local_index) const {
   w.pod<std::int64_t>(a.theta.size());
   w.pod<std::int32_t>(iteration_);
   w.pod<std::int64_t>(env_steps_);
-  for (const VectorXf* v : {&a.theta, &a.theta_prev, &a.x, &a.uhat_prev}) put(w, *v);
-  for (double v : {a.lambda, a.lambda_prev, a.y, a.vhat_prev}) w.pod(v);
-  put(w, a.critic_r);
-  put(w, a.critic_c);
-  for (const auto* adam : {a.adam_r.get(), a.adam_c.get()}) {
-    auto& m = const_cast<nn::Adam<float>*>(adam)->first_moment();  // accessors are non-const only
-    auto& v = const_cast<nn::Adam<float>*>(adam)->second_moment();
-    put(w, m);
-    put(w, v);
-    w.pod<std::int64_t>(adam->steps_taken());
-  }
-  w.rng(a.action_rng);
-  w.blob(a.task->save_state());
+  AgentState::for_each_field(static_cast<const AgentState&>(a), FieldWriter{w});
   return w.take();
 }
 
@@ -226,17 +249,7 @@ void Depaint::load_agent_state(int local_index, std::string_view bytes) {
                              std::to_string(a.theta.size()));
   const int iteration = r.pod<std::int32_t>();
   const long long env_steps = r.pod<std::int64_t>();
-  for (VectorXf* v : {&a.theta, &a.theta_prev, &a.x, &a.uhat_prev}) get(r, *v);
-  for (double* v : {&a.lambda, &a.lambda_prev, &a.y, &a.vhat_prev}) *v = r.pod<double>();
-  get(r, a.critic_r);
-  get(r, a.critic_c);
-  for (auto* adam : {a.adam_r.get(), a.adam_c.get()}) {
-    get(r, adam->first_moment());
-    get(r, adam->second_moment());
-    adam->set_steps_taken(static_cast<long>(r.pod<std::int64_t>()));
-  }
-  r.rng(a.action_rng);
-  a.task->load_state(r.blob());
+  AgentState::for_each_field(static_cast<AgentState&>(a), FieldReader{r});
   r.expect_end();
   if (local_index > 0 && (iteration != iteration_ || env_steps != env_steps_))
     throw std::runtime_error("checkpoints of the local agents are from different iterations");
@@ -244,11 +257,11 @@ void Depaint::load_agent_state(int local_index, std::string_view bytes) {
   env_steps_ = env_steps;
 }
 
-Depaint::AgentFigures Depaint::agent_figures(int local_index) const {
+AgentFigures Depaint::own_figures(int local_index) const {
   const Agent& a = *agents_.at(local_index);
-  const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
-  return {a.figures.objective, a.figures.utility, std::max(0.0, threshold - a.figures.discounted_c),
-          a.figures.peak_violations, a.figures.alive_steps, a.lambda};
+  AgentFigures f = a.figures;
+  f.lambda = a.lambda;
+  return f;
 }
 
 // Steps 1-4 at one agent: sample, fit critics, estimate u, v and their momentum
@@ -265,11 +278,12 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   // 1. Sample B trajectories, every member acting from this agent's own theta_i^t.
   std::vector<const float*> members(n);
   for (int j = 0; j < n; ++j) members[j] = a.theta.data() + j * p;
-  collect_batch(*a.task, policy_net_, members, a.action_rng, a.batch, a.scratch);
+  a.chooser->set_members(members);
+  sample_episodes(*a.task, *a.chooser, a.batch, a.episodes);
   const RolloutBuffer& batch = a.batch;
   for (std::size_t k = 0; k < samples; ++k) a.reward[k] = batch.reward[k * n + a.id];
   penalised_utility(batch, a.id, a.constraint, options_.peak_penalty, a.chat);
-  a.figures = batch_figures(batch, a.id, a.constraint, gamma, a.chat);
+  a.figures = agent_figures(batch, a.id, a.constraint, gamma, a.chat);
 
   // 2. Critics: TD(0) regression, full batch, Adam. Then their values for the advantages.
   auto fit_and_evaluate = [&](VectorXf& params, nn::Adam<float>& adam, const std::vector<double>& x,
@@ -450,40 +464,33 @@ IterationStats Depaint::gather_stats() {
   std::vector<std::vector<double>> local(agents_.size(), std::vector<double>(kFields));
   std::vector<const double*> local_ptrs;
   for (std::size_t k = 0; k < agents_.size(); ++k) {
-    const Agent& a = *agents_[k];
-    const double threshold = a.constraint.has_average ? a.constraint.average_threshold : 0.0;
-    local[k] = {a.figures.objective,       a.figures.utility,
-                std::max(0.0, threshold - a.figures.discounted_c),
-                a.figures.peak_violations, a.figures.alive_steps, a.lambda, a.figures.captures};
+    const AgentFigures f = own_figures(static_cast<int>(k));
+    local[k] = {f.objective, f.utility, f.constraint_violation, f.peak_violations, f.alive_steps, f.lambda, f.captures};
     local_ptrs.push_back(local[k].data());
   }
   std::vector<double> all(static_cast<std::size_t>(num_agents_) * kFields);
   comm_.gather_for_logging(local_ptrs, kFields, all.data());
+  std::vector<AgentFigures> team(num_agents_);
+  std::vector<std::string> types(num_agents_);
+  for (int i = 0; i < num_agents_; ++i) {
+    const double* f = all.data() + static_cast<std::size_t>(i) * kFields;
+    AgentFigures& t = team[i];
+    t.objective = f[0], t.utility = f[1], t.constraint_violation = f[2], t.peak_violations = f[3];
+    t.alive_steps = f[4], t.lambda = f[5], t.captures = f[6];
+    types[i] = agents_.front()->task->agent_type(i);
+  }
+  const TeamFigures figures = combine_team_figures(team, types, agents_.front()->task->has_captures(), false);
 
   IterationStats s;
   s.iteration = iteration_;
-  std::map<std::string, double> by_type;
-  std::vector<std::string> type_order;
-  double peak = 0, steps = 0, captures = 0;
-  for (int i = 0; i < num_agents_; ++i) {
-    const double* f = all.data() + static_cast<std::size_t>(i) * kFields;
-    s.objective_return += f[0];
-    s.utility_return += f[1];
-    s.constraint_violation += f[2] / num_agents_;
-    peak += f[3];
-    steps += f[4];
-    s.lambda_mean += f[5] / num_agents_;
-    captures += f[6] / num_agents_;  // each agent's environment, averaged
-    const std::string type = agents_.front()->task->agent_type(i);
-    if (!by_type.count(type)) type_order.push_back(type);
-    by_type[type] += f[0];
-  }
-  s.peak_violation_rate = steps > 0 ? peak / steps : 0.0;
-  env_steps_ += static_cast<long long>(steps);
+  s.objective_return = figures.objective_return;
+  s.utility_return = figures.utility_return;
+  s.constraint_violation = figures.constraint_violation;
+  s.peak_violation_rate = figures.peak_violation_rate;
+  s.lambda_mean = figures.lambda_mean;
+  s.per_type = figures.per_type;
+  env_steps_ += static_cast<long long>(figures.alive_steps);
   s.env_steps = env_steps_;
-  if (type_order.size() > 1)
-    for (const auto& t : type_order) s.per_type.emplace_back(t + "_return", by_type[t]);
-  if (agents_.front()->task->has_captures()) s.per_type.emplace_back("capture_rate", captures);
 
   // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies.
   // Buffers are kept between iterations: reallocating megabytes every
@@ -569,54 +576,32 @@ EvaluationResult evaluate_team(const env::TaskConfig& task_config, const Depaint
   if (episodes < 1) throw std::invalid_argument("episodes must be at least 1");
   auto task = env::make_task(task_config, episodes, seed, 0x5eed);
   const int n = task->num_agents();
-  if (static_cast<int>(thetas.size()) != n)
-    throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) +
-                                " agents but the task has " + std::to_string(n));
   const nn::Mlp<float> net(policy_layer_sizes(task->state_dim()));
-  const Index p = net.num_params();
-  std::vector<const float*> members(n);
-  for (int j = 0; j < n; ++j) {
-    if (static_cast<Index>(thetas[j].size()) != p * n)
-      throw std::invalid_argument("agent " + std::to_string(j) + "'s policy copy has " +
-                                  std::to_string(thetas[j].size()) + " parameters, expected " +
-                                  std::to_string(p * n));
-    members[j] = thetas[j].data() + j * p;  // decentralized execution: own block of own copy
-  }
+  const std::vector<const float*> members = member_blocks(thetas, n, net.num_params());
   RolloutBuffer batch;
   batch.resize(options.horizon, episodes, n, task->state_dim());
-  RolloutScratch scratch;
   std::mt19937_64 rng(mix_seed(seed, 0xe7a1));
-  collect_batch(*task, net, members, rng, batch, scratch);
+  SoftmaxPolicyChooser chooser(net, rng);
+  chooser.set_members(members);
+  EpisodeScratch scratch;
+  sample_episodes(*task, chooser, batch, scratch);
+  return evaluation_result(team_figures_of_batch(batch, *task, options.peak_penalty, options.gamma), episodes);
+}
 
-  EvaluationResult r;
-  r.episodes = episodes;
-  std::vector<double> chat(static_cast<std::size_t>(options.horizon) * episodes);
-  std::map<std::string, double> by_type;
-  std::vector<std::string> type_order;
-  double peak = 0, steps = 0;
-  for (int i = 0; i < n; ++i) {
-    const auto constraint = task->constraint(i);
-    penalised_utility(batch, i, constraint, options.peak_penalty, chat);
-    const BatchFigures f = batch_figures(batch, i, constraint, options.gamma, chat);
-    const double threshold = constraint.has_average ? constraint.average_threshold : 0.0;
-    r.objective_return += f.objective;
-    r.utility_return += f.utility;
-    r.constraint_violation += std::max(0.0, threshold - f.discounted_c) / n;
-    peak += f.peak_violations;
-    steps += f.alive_steps;
-    const std::string type = task->agent_type(i);
-    if (!by_type.count(type)) type_order.push_back(type);
-    by_type[type] += f.objective;
+std::vector<const float*> member_blocks(std::span<const std::vector<float>> thetas, int num_agents,
+                                        Index params_per_member) {
+  if (static_cast<int>(thetas.size()) != num_agents)
+    throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) +
+                                " agents but the task has " + std::to_string(num_agents));
+  std::vector<const float*> members(num_agents);
+  for (int j = 0; j < num_agents; ++j) {
+    if (static_cast<Index>(thetas[j].size()) != params_per_member * num_agents)
+      throw std::invalid_argument("agent " + std::to_string(j) + "'s policy copy has " +
+                                  std::to_string(thetas[j].size()) + " parameters, expected " +
+                                  std::to_string(params_per_member * num_agents));
+    members[j] = thetas[j].data() + j * params_per_member;  // decentralized execution: own block of own copy
   }
-  r.peak_violation_rate = steps > 0 ? peak / steps : 0.0;
-  if (type_order.size() > 1)
-    for (const auto& t : type_order) r.per_type.emplace_back(t + "_return", by_type[t]);
-  if (task->has_captures()) {
-    penalised_utility(batch, 0, task->constraint(0), options.peak_penalty, chat);
-    r.per_type.emplace_back("capture_rate",
-                            batch_figures(batch, 0, task->constraint(0), options.gamma, chat).captures);
-  }
-  return r;
+  return members;
 }
 
 }  // namespace depaint::algo

@@ -18,6 +18,8 @@
 #include <Eigen/Core>
 
 #include "algo/depaint_options.hpp"
+#include "algo/figures.hpp"
+#include "algo/learner.hpp"
 #include "algo/rollout.hpp"
 #include "comm/communicator.hpp"
 #include "env/task.hpp"
@@ -26,38 +28,21 @@
 
 namespace depaint::algo {
 
-// Team-level numbers of one iteration, measured on the batches sampled in it
-// (definitions: docs/formats.md). Logging only.
-struct IterationStats {
-  int iteration = 0;
-  long long env_steps = 0;  // cumulative, all agents' environments
-  double objective_return = 0, utility_return = 0, constraint_violation = 0;
-  double peak_violation_rate = 0, consensus_error = 0, lambda_mean = 0;
-  // Extra columns: "<type>_return" when a task has several agent types, "capture_rate"
-  // (captures per episode) when it has captures.
-  std::vector<std::pair<std::string, double>> per_type;
-};
-
-// A non-finite value appeared; the update that produced it was not applied.
-struct NonFiniteError : std::runtime_error {
-  NonFiniteError(int agent, int iteration, const std::string& quantity);
-  int agent, iteration;
-  std::string quantity;
-};
-
-class Depaint {
+class Depaint final : public Learner {
  public:
   Depaint(const DepaintOptions& options, const env::TaskConfig& task_config,
           comm::Communicator& comm);
   ~Depaint();
 
   // Algorithm 1, lines 1-5, plus the first parameter update (gives theta^1).
-  IterationStats initialise();
+  IterationStats initialise() override;
   // One iteration t = 1, 2, ... of the main loop.
-  IterationStats iterate();
-  int iterations_done() const { return iteration_; }
+  IterationStats iterate() override;
+  int iterations_done() const override { return iteration_; }
 
-  int num_agents() const { return num_agents_; }
+  int num_agents() const override { return num_agents_; }
+  std::vector<int> member_layer_sizes() const override { return policy_net_.sizes(); }
+  std::vector<float> policy_copy(int local_index) const override;
   const nn::Mlp<float>& policy_net() const { return policy_net_; }
   Eigen::Index params_per_member() const { return policy_net_.num_params(); }
   // Local copy theta_i of the whole team's policy (n * params_per_member floats)
@@ -68,25 +53,24 @@ class Depaint {
   // uhat_i (tests check the gradient-tracking invariant with them).
   std::span<const float> tracking(int local_index) const;
   std::span<const float> momentum_estimate(int local_index) const;
-  const std::vector<int>& local_agents() const { return comm_.local_agents(); }
+  const std::vector<int>& local_agents() const override { return comm_.local_agents(); }
 
   // Checkpoints. The complete state of the k-th local agent (parameters, tracking
   // and momentum vectors, multipliers, critics with their Adam state, the action
   // stream, its environment copies) plus the iteration and env-step counters.
   // Restoring every local agent from saves taken after iteration t, then calling
   // iterate(), continues bit for bit as if the run had never stopped.
-  std::string save_agent_state(int local_index) const;
-  void load_agent_state(int local_index, std::string_view bytes);
+  bool has_checkpoints() const override { return true; }
+  std::string save_agent_state(int local_index) const override;
+  void load_agent_state(int local_index, std::string_view bytes) override;
 
   // The k-th local agent's own figures of the last iteration (per-agent logs that
   // need no gather): the same definitions as IterationStats, for this agent alone.
-  struct AgentFigures {
-    double objective_return = 0, utility_return = 0, constraint_violation = 0;
-    double peak_violations = 0, alive_steps = 0, lambda = 0;
-  };
-  AgentFigures agent_figures(int local_index) const;
+  AgentFigures own_figures(int local_index) const override;
 
  private:
+  struct AgentState;
+  struct AgentScratch;
   struct Agent;
   void sample_and_estimate(Agent& agent, bool with_previous);
   void exchange_and_update(double primal_lr);
@@ -108,15 +92,14 @@ class Depaint {
 
 // Decentralized execution of a saved team: member j acts from block j of
 // agent j's local copy. Returns the same figures as training reports.
-struct EvaluationResult {
-  int episodes = 0;
-  double objective_return = 0, utility_return = 0, constraint_violation = 0;
-  double peak_violation_rate = 0;
-  std::vector<std::pair<std::string, double>> per_type;
-};
 EvaluationResult evaluate_team(const env::TaskConfig& task_config, const DepaintOptions& options,
                                std::span<const std::vector<float>> thetas, int episodes,
                                std::uint64_t seed);
+
+// Member j's block of agent j's copy, for every j (decentralized execution);
+// throws std::invalid_argument when the copies do not fit a team of num_agents.
+std::vector<const float*> member_blocks(std::span<const std::vector<float>> thetas, int num_agents,
+                                        Eigen::Index params_per_member);
 
 // Layer sizes of one member's policy network for a task with this state size.
 std::vector<int> policy_layer_sizes(int state_dim);

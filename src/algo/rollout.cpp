@@ -33,16 +33,34 @@ int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rn
   return num_actions - 1;  // also absorbs rounding when the probabilities sum to just under 1
 }
 
-void collect_batch(env::BatchedTask& task, const nn::Mlp<float>& net,
-                   std::span<const float* const> member_params, std::mt19937_64& rng,
-                   RolloutBuffer& out, RolloutScratch& scratch) {
+void SoftmaxPolicyChooser::set_members(std::span<const float* const> member_params) {
+  members_.assign(member_params.begin(), member_params.end());
+}
+
+void SoftmaxPolicyChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) {
+  const int n = static_cast<int>(members_.size());
+  const Eigen::Index num_envs = states.cols();
+  if (ws_.size() != members_.size() || (n > 0 && ws_[0].capacity < num_envs)) {
+    ws_.resize(members_.size());
+    for (auto& ws : ws_) net_.prepare(ws, num_envs);
+    log_probs_.assign(members_.size(), Eigen::MatrixXf(env::kNumActions, num_envs));
+  }
+  // Member by member (one batched forward each), then copy by copy: the draw order is part of the results.
+  for (int j = 0; j < n; ++j) {
+    net_.forward(members_[j], states, ws_[j]);
+    nn::log_softmax<float>(net_.output(ws_[j]), log_probs_[j]);
+    for (Eigen::Index b = 0; b < num_envs; ++b)
+      actions[static_cast<std::size_t>(b) * n + j] = sample_action(log_probs_[j], static_cast<int>(b), rng_);
+  }
+}
+
+void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuffer& out, EpisodeScratch& scratch,
+                     StepObserver* observer) {
   const int n = task.num_agents();
   const int num_envs = task.num_envs();
   const int horizon = out.horizon;
-  if (scratch.member_ws.size() != static_cast<std::size_t>(n)) {
-    scratch.member_ws.resize(n);
-    for (auto& ws : scratch.member_ws) net.prepare(ws, num_envs);
-    scratch.log_probs.resize(env::kNumActions, num_envs);
+  if (scratch.ended.size() != static_cast<std::size_t>(num_envs) ||
+      scratch.step_actions.size() != static_cast<std::size_t>(num_envs) * n) {
     scratch.step_actions.assign(static_cast<std::size_t>(num_envs) * n, 0);
     scratch.ended.assign(num_envs, 0);
     scratch.step_out.resize(num_envs, n);
@@ -50,36 +68,32 @@ void collect_batch(env::BatchedTask& task, const nn::Mlp<float>& net,
   task.reset();
   std::fill(scratch.ended.begin(), scratch.ended.end(), 0);
   out.steps_taken = 0;
+  if (observer != nullptr) observer->after_reset(task);
 
   for (int h = 0; h < horizon; ++h) {
     auto state_block = out.states.middleCols(static_cast<Eigen::Index>(h) * num_envs, num_envs);
     task.observe(state_block);
-    // Actions: member by member (one batched forward each), then env copy by copy.
-    for (int j = 0; j < n; ++j) {
-      net.forward(member_params[j], state_block, scratch.member_ws[j]);
-      nn::log_softmax<float>(net.output(scratch.member_ws[j]), scratch.log_probs);
-      for (int b = 0; b < num_envs; ++b)
-        scratch.step_actions[static_cast<std::size_t>(b) * n + j] =
-            sample_action(scratch.log_probs, b, rng);
-    }
+    chooser.choose(state_block, scratch.step_actions);
     task.step(scratch.step_actions.data(), scratch.step_out);
+    if (observer != nullptr) observer->after_step(h, task, scratch.step_actions, scratch.step_out, scratch.ended);
 
+    const env::StepOutput& step = scratch.step_out;
     for (int b = 0; b < num_envs; ++b) {
       const std::size_t k = out.index(h, b);
       const bool alive = !scratch.ended[b];
       out.alive[k] = alive;
-      out.terminal[k] = alive && scratch.step_out.episode_done[b];
-      out.capture_count[k] = alive ? scratch.step_out.capture_count[b] : 0.0;
+      out.terminal[k] = alive && step.episode_done[b];
+      out.capture_count[k] = alive ? step.capture_count[b] : 0.0;
       for (int i = 0; i < n; ++i) {
         const std::size_t src = static_cast<std::size_t>(b) * n + i;
         const std::size_t dst = k * n + i;
         out.actions[dst] = scratch.step_actions[src];
-        out.reward[dst] = alive ? scratch.step_out.reward[src] : 0.0;
-        out.utility[dst] = alive ? scratch.step_out.utility[src] : 0.0;
-        out.peak_margin[dst] = scratch.step_out.peak_margin[src];
+        out.reward[dst] = alive ? step.reward[src] : 0.0;
+        out.utility[dst] = alive ? step.utility[src] : 0.0;
+        out.peak_margin[dst] = step.peak_margin[src];
       }
       if (alive) ++out.steps_taken;
-      if (scratch.step_out.episode_done[b]) scratch.ended[b] = 1;
+      if (step.episode_done[b]) scratch.ended[b] = 1;
     }
   }
   task.observe(out.states.middleCols(static_cast<Eigen::Index>(horizon) * num_envs, num_envs));

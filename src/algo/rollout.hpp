@@ -1,11 +1,11 @@
-// Sampling B trajectories of horizon H from a batched task, every team member
-// acting from its own policy parameters. Shared by training (every member's
-// parameters come from ONE agent's local copy) and evaluation (member j acts
-// from agent j's copy).
+// The one episode-sampling loop: B trajectories of horizon H from a batched
+// task, the actions chosen by an ActionChooser (DePAint's softmax policies,
+// CMIX's epsilon-greedy Q networks), each step optionally shown to a
+// StepObserver (rollout recording). Training, evaluation and recording all
+// run through sample_episodes, so they cannot drift apart.
 #pragma once
 
 #include <cstdint>
-#include <memory>
 #include <random>
 #include <span>
 #include <vector>
@@ -17,6 +17,9 @@
 #include "util/random.hpp"
 
 namespace depaint::algo {
+
+using util::mix_seed;
+using util::uniform01;
 
 // One batch, time-major (column / index h * B + b). Sized once, refilled each iteration.
 struct RolloutBuffer {
@@ -35,25 +38,54 @@ struct RolloutBuffer {
   std::size_t index(int h, int b) const { return static_cast<std::size_t>(h) * batch + b; }
 };
 
-// Reused scratch for action sampling (one small forward per member per step).
-struct RolloutScratch {
-  std::vector<nn::MlpWorkspace<float>> member_ws;
-  Eigen::MatrixXf log_probs;  // A x B
-  std::vector<int> step_actions;  // B x n
+// Chooses every agent's action in every copy for one step.
+class ActionChooser {
+ public:
+  virtual ~ActionChooser() = default;
+  // states: state_dim x B (copy b in column b); actions: B x n row-major.
+  virtual void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) = 0;
+};
+
+// Sees the episodes as they are sampled (rollout recording). `ended[b]` says
+// whether copy b's episode was already over before this step.
+class StepObserver {
+ public:
+  virtual ~StepObserver() = default;
+  virtual void after_reset(const env::BatchedTask& task) = 0;
+  virtual void after_step(int h, const env::BatchedTask& task, std::span<const int> actions,
+                          const env::StepOutput& out, std::span<const std::uint8_t> ended) = 0;
+};
+
+// Reused per-step buffers of the loop (sized on first use).
+struct EpisodeScratch {
+  std::vector<int> step_actions;    // B x n
   std::vector<std::uint8_t> ended;  // B
   env::StepOutput step_out;
 };
 
-using util::mix_seed;
-using util::uniform01;
+// Reset the task and fill `out` (sized for the task) with B trajectories.
+void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuffer& out, EpisodeScratch& scratch,
+                     StepObserver* observer = nullptr);
 
 // Draw an action index from column `col` of log-probabilities (A x B).
 int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng);
 
-// Reset the task and fill `out` with B trajectories. member_params[j] points at
-// the parameters of team member j's policy network `net`.
-void collect_batch(env::BatchedTask& task, const nn::Mlp<float>& net,
-                   std::span<const float* const> member_params, std::mt19937_64& rng,
-                   RolloutBuffer& out, RolloutScratch& scratch);
+// Team member j acts from its own policy network parameters member_params[j]:
+// one batched forward per member, then one draw per copy, member by member.
+class SoftmaxPolicyChooser final : public ActionChooser {
+ public:
+  SoftmaxPolicyChooser(const nn::Mlp<float>& net, std::mt19937_64& rng) : net_(net), rng_(rng) {}
+  void set_members(std::span<const float* const> member_params);
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override;
+  // Member j's log-probabilities of the last step (A x B).
+  const Eigen::MatrixXf& log_probs(int member) const { return log_probs_[member]; }
+
+ private:
+  const nn::Mlp<float>& net_;
+  std::mt19937_64& rng_;
+  std::vector<const float*> members_;
+  std::vector<nn::MlpWorkspace<float>> ws_;  // per member
+  std::vector<Eigen::MatrixXf> log_probs_;   // per member, A x B
+};
 
 }  // namespace depaint::algo

@@ -4,11 +4,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "algo/cmix.hpp"
-#include "algo/depaint.hpp"
 #include "cli/commands.hpp"
 #include "io/config.hpp"
 #include "io/policy_file.hpp"
+#include "run/trainer.hpp"
 
 namespace depaint::cli {
 
@@ -21,10 +20,7 @@ int run_eval(const EvalArgs& args) {
     throw io::ConfigError(std::string("policy file ") + args.policy_path + ": " + e.what());
   }
   // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
-  const auto r = config.algorithm == "cmix"
-                     ? algo::evaluate_cmix(config.task, config.depaint, config.cmix, policy.theta, args.episodes,
-                                           args.seed)
-                     : algo::evaluate_team(config.task, config.depaint, policy.theta, args.episodes, args.seed);
+  const auto r = run::evaluate(config, policy.theta, args.episodes, args.seed);
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path},
                         {"episodes", r.episodes},

@@ -11,7 +11,7 @@ ProgressBar::ProgressBar(int total, bool enabled)
   start_ = last_print_ = std::chrono::steady_clock::now();
 }
 
-bool ProgressBar::update(const algo::IterationStats& s, bool force) {
+bool ProgressBar::update(const io::MetricsRow& s, bool force) {
   const auto now = std::chrono::steady_clock::now();
   const double since_print = std::chrono::duration<double>(now - last_print_).count();
   // A terminal gets ~5 redraws a second; a log file a line every 5 seconds.

@@ -4,7 +4,7 @@
 #include <chrono>
 #include <string>
 
-#include "algo/depaint.hpp"
+#include "io/metrics.hpp"
 
 namespace depaint::cli {
 
@@ -13,7 +13,7 @@ class ProgressBar {
   explicit ProgressBar(int total_iterations, bool enabled);
   // True when it printed (callers flush files at the same moments, so whatever
   // the screen reported is already on disk).
-  bool update(const algo::IterationStats& stats, bool force = false);
+  bool update(const io::MetricsRow& row, bool force = false);
   void finish();
 
  private:

@@ -188,4 +188,13 @@ int MpiCommunicator::min_over_ranks(int value) {
   return result;
 }
 
+bool MpiCommunicator::any_rank(bool stop) {
+  int mine = stop ? 1 : 0, result = 0;
+  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
+  MPI_Iallreduce(&mine, &result, 1, MPI_INT, MPI_MAX, world_, &request[0]);
+  audit(-1, "stop_agreement", 1);
+  wait_all(request, {-1}, "stop agreement");
+  return result != 0;
+}
+
 }  // namespace depaint::comm

@@ -58,6 +58,9 @@ class MpiCommunicator final : public Communicator {
   void gather_to_root(const float* mine, std::size_t len, float* all);
   // Coordination, not learning: the smallest `value` over all ranks (resume agreement).
   int min_over_ranks(int value);
+  // Coordination, not learning: true when `stop` is true on any rank (one int per rank
+  // after each iteration, so that a signal stops every rank after the same iteration).
+  bool any_rank(bool stop);
   // The iteration the next mix belongs to (for messages); the first mix is iteration 0.
   void set_iteration(int iteration) { iteration_ = iteration; }
   int rank() const { return rank_; }

@@ -86,7 +86,7 @@ case $CASE in
       bad=$(grep -E ' (logging|final_policy) ' "$file" | awk -v i="$i" '$1 != 0 || i == 0' | head -3 || true)
       [[ -z $bad ]] || fail "rank $i: logging/output message not to rank 0: $bad"
     }
-    EXTRA="logging final_policy"
+    EXTRA="logging final_policy stop_agreement"
     for i in $(seq 0 $((n - 1))); do check_rank "$i" $((d + 1)) $(neighbours_ring $n "$i"); done
     grep -q ' logging ' audit/rank1.txt || fail "the logging gather was not audited"
 
@@ -96,7 +96,7 @@ case $CASE in
     train_mpi $n --set agents=$n --set topology=bipartite --set private_dual=true --private-metrics \
       --out private --audit audit_private > private.log 2>&1 || { cat private.log; fail "private mpi run"; }
     rm -rf audit && mv audit_private audit
-    EXTRA="final_policy"
+    EXTRA="final_policy stop_agreement"
     check_rank 0 "$d" 2 3
     check_rank 1 "$d" 2 3
     check_rank 2 "$d" 0 1

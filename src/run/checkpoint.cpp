@@ -1,4 +1,4 @@
-#include "cli/checkpoint.hpp"
+#include "run/checkpoint.hpp"
 
 #include <unistd.h>
 
@@ -13,7 +13,7 @@
 
 #include "io/atomic_file.hpp"
 
-namespace depaint::cli {
+namespace depaint::run {
 
 namespace fs = std::filesystem;
 
@@ -44,7 +44,7 @@ std::string checkpoint_path(const std::string& out_dir, int agent, int iteration
   return (fs::path(agent_dir(out_dir, agent)) / ("iter" + std::to_string(iteration) + ".bin")).string();
 }
 
-void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, int local_index,
+void save_checkpoint(const std::string& out_dir, const algo::Learner& learner, int local_index,
                      std::uint64_t fingerprint, int keep) {
   const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
   fs::create_directories(agent_dir(out_dir, agent));
@@ -62,7 +62,7 @@ void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, i
   }
 }
 
-void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int local_index, int iteration,
+void load_checkpoint(const std::string& out_dir, algo::Learner& learner, int local_index, int iteration,
                      std::uint64_t fingerprint) {
   const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
   const std::string path = checkpoint_path(out_dir, agent, iteration);
@@ -170,4 +170,4 @@ void test_fault_hook(int iteration, int rank) {
     for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
 }
 
-}  // namespace depaint::cli
+}  // namespace depaint::run

@@ -2,7 +2,7 @@
 // agent i's state after iteration t lives in OUT/checkpoints/agent<i>/iter<t>.bin
 // (with MPI, agent i is rank i, and each rank writes only its own folder).
 // A checkpoint file is a text header line, the run's config fingerprint, and
-// the bytes of algo::Depaint::save_agent_state; written atomically.
+// the bytes of algo::Learner::save_agent_state; written atomically.
 #pragma once
 
 #include <cstdint>
@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
-#include "algo/depaint.hpp"
+#include "algo/learner.hpp"
 #include "io/config.hpp"
 #include "io/metrics.hpp"
 
-namespace depaint::cli {
+namespace depaint::run {
 
 // FNV-1a of the resolved config without the keys that cannot change results
 // (backend, threads, iterations, checkpoint_every, checkpoint_keep,
@@ -24,9 +24,9 @@ std::uint64_t config_fingerprint(const io::RunConfig& config);
 std::string checkpoint_path(const std::string& out_dir, int agent, int iteration);
 // Saves the agent's state after its current iteration, then deletes that
 // agent's checkpoints older than its newest `keep` (0: keeps all).
-void save_checkpoint(const std::string& out_dir, const algo::Depaint& learner, int local_index,
+void save_checkpoint(const std::string& out_dir, const algo::Learner& learner, int local_index,
                      std::uint64_t fingerprint, int keep);
-void load_checkpoint(const std::string& out_dir, algo::Depaint& learner, int local_index, int iteration,
+void load_checkpoint(const std::string& out_dir, algo::Learner& learner, int local_index, int iteration,
                      std::uint64_t fingerprint);
 // Iterations agent `agent` has a checkpoint of, ascending.
 std::vector<int> checkpoint_iterations(const std::string& out_dir, int agent);
@@ -47,4 +47,4 @@ std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last
 //   DEPAINT_TEST_FAULT_RANK=r         only on agent/rank r (default: every process).
 void test_fault_hook(int iteration, int rank);
 
-}  // namespace depaint::cli
+}  // namespace depaint::run

@@ -1,0 +1,84 @@
+// The figures every learner reports, and the one place they are computed:
+// per-agent figures of a sampled batch, combined into team figures for
+// training rows (IterationStats), evaluations (EvaluationResult) and CMIX.
+// Logging only: nothing here feeds back into learning. Definitions: docs/formats.md.
+#pragma once
+
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "algo/rollout.hpp"
+#include "env/task.hpp"
+
+namespace depaint::algo {
+
+// Extra columns: "<type>_return" when a task has several agent types, then
+// "capture_rate" (captures per episode) when it has captures.
+using NamedFigures = std::vector<std::pair<std::string, double>>;
+
+// Team-level numbers of one iteration, measured on the batches sampled in it.
+struct IterationStats {
+  int iteration = 0;
+  long long env_steps = 0;  // cumulative, all agents' environments
+  double objective_return = 0, utility_return = 0, constraint_violation = 0;
+  double peak_violation_rate = 0, consensus_error = 0, lambda_mean = 0;
+  NamedFigures per_type;
+};
+
+// Decentralized execution of a saved team: the same figures as training reports.
+struct EvaluationResult {
+  int episodes = 0;
+  double objective_return = 0, utility_return = 0, constraint_violation = 0;
+  double peak_violation_rate = 0;
+  NamedFigures per_type;
+};
+
+// A non-finite value appeared; the update that produced it was not applied.
+struct NonFiniteError : std::runtime_error {
+  NonFiniteError(int agent, int iteration, const std::string& quantity);
+  int agent, iteration;
+  std::string quantity;
+};
+
+// One agent's figures of one batch (private; gathered for logging only).
+struct AgentFigures {
+  double objective = 0;             // mean over trajectories of sum_h R_i
+  double utility = 0;               // mean over trajectories of sum_h C_i (before the peak penalty)
+  double constraint_violation = 0;  // max(0, c_i - Jhat_i^C), Jhat^C with the peak penalty
+  double peak_violations = 0, alive_steps = 0;
+  double lambda = 0;                // the agent's multiplier (0 for learners without one)
+  double captures = 0;              // mean over trajectories of the captures (a property of the copy)
+  double discounted_c = 0;          // Jhat_i^C (eq. lagrange_grad_lambda_est), the violation's input
+};
+
+// Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
+void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                       double peak_penalty, std::vector<double>& chat);
+
+// Figures of agent `agent` in `batch`; `chat` is its penalised utility (penalised_utility).
+AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                           double gamma, std::span<const double> chat);
+
+// Team figures from every agent's figures, agent 0 first.
+struct TeamFigures {
+  double objective_return = 0, utility_return = 0, constraint_violation = 0;
+  double peak_violation_rate = 0, lambda_mean = 0;
+  double alive_steps = 0;  // summed over agents
+  NamedFigures per_type;
+};
+// `types[i]` is agent i's type. `shared_environment`: every agent's figures come
+// from the same copies (evaluation, CMIX), so the capture rate is agent 0's;
+// otherwise (DePAint training: each agent its own copies) it is their mean.
+TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span<const std::string> types,
+                                 bool has_captures, bool shared_environment);
+
+// Every agent of `task` scored on one batch that all of them acted in (evaluation, CMIX).
+TeamFigures team_figures_of_batch(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
+                                  double gamma);
+
+EvaluationResult evaluation_result(const TeamFigures& team, int episodes);
+
+}  // namespace depaint::algo

@@ -1,0 +1,134 @@
+// backend = "mpi": one agent per MPI rank (docs/mpi.md).
+//
+// Rank i builds only agent i (its environment copies, critics, private
+// rewards, utilities and thresholds: the learner builds records for
+// comm.local_agents() = {i} alone) and talks to its graph neighbours only.
+// Rank 0 writes the team outputs; every rank writes its own checkpoints, and
+// with private metrics its own metrics.rank<i>.csv. The final policy file needs
+// every agent's theta, so it is gathered to rank 0 once at the end: output, not
+// learning. Stopping (a signal) is agreed on by all ranks after each
+// iteration, one integer each, so every rank stops after the same iteration.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "run/process.hpp"
+
+#ifdef DEPAINT_HAVE_MPI
+#include "comm/mpi.hpp"
+#include "graph/mixing.hpp"
+#endif
+
+namespace depaint::run {
+
+#ifndef DEPAINT_HAVE_MPI
+
+TrainResult train_mpi(const io::RunConfig&, const TrainOptions&, const IterationCallback&) {
+  throw io::ConfigError(
+      "backend: \"mpi\" is not available: this depaint was built without MPI (install openmpi-bin and "
+      "libopenmpi-dev, reconfigure and rebuild; see docs/mpi.md)");
+}
+
+#else
+
+namespace {
+
+// MPI_Init only for this backend, so a plain run never needs mpirun.
+struct MpiSession {
+  MpiSession() {
+    int initialized = 0;
+    MPI_Initialized(&initialized);
+    int provided = 0;
+    if (!initialized) MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);  // main thread only
+  }
+  ~MpiSession() {
+    int finalized = 0;
+    MPI_Finalized(&finalized);
+    if (!finalized) MPI_Finalize();
+  }
+};
+
+// Exit codes of the depaint tool (cli/commands.hpp), for MPI_Abort.
+int abort_code_of(const std::exception& e) {
+  if (dynamic_cast<const algo::NonFiniteError*>(&e) != nullptr) return 3;
+  if (dynamic_cast<const io::ConfigError*>(&e) != nullptr || dynamic_cast<const std::invalid_argument*>(&e) != nullptr)
+    return 2;
+  return 1;
+}
+
+}  // namespace
+
+TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration) {
+  MpiSession session;
+  int rank = 0, size = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  const bool root = rank == 0;
+
+  // Set-up is the same computation on every rank, so a bad config fails on all
+  // of them alike: rank 0 says why, the others exit with it silently.
+  auto fail_setup = [&](const std::string& message) -> TrainResult {
+    if (root) throw io::ConfigError(message);
+    throw ReportedError(message);
+  };
+  const int n = env::make_task(config.task, 1, 0, 0)->num_agents();
+  if (size != n)
+    return fail_setup("backend mpi: the job has " + std::to_string(size) + " ranks but the team has " +
+                      std::to_string(n) + " agents; start it with `mpirun -n " + std::to_string(n) +
+                      " depaint train ... --backend mpi`");
+  graph::Topology topology;
+  try {
+    topology = graph::make_topology(config.topology, n);
+  } catch (const std::exception& e) {
+    return fail_setup(std::string("topology: ") + e.what());
+  }
+
+  // From here on an error on one rank would leave its neighbours waiting: report it and abort the job.
+  try {
+    comm::MpiOptions mpi;
+    mpi.timeout_seconds = config.comm_timeout_seconds;
+    mpi.private_metrics = options.private_metrics;
+    if (!options.audit_dir.empty()) {
+      std::filesystem::create_directories(options.audit_dir);
+      mpi.audit_path = (std::filesystem::path(options.audit_dir) / ("rank" + std::to_string(rank) + ".txt")).string();
+    }
+    auto owned = std::make_unique<comm::MpiCommunicator>(topology.graph, topology.weights, MPI_COMM_WORLD, mpi);
+    comm::MpiCommunicator& comm = *owned;
+    Process process;
+    process.rank = rank;
+    process.root = root;
+    process.comm = std::move(owned);
+    process.min_over_all = [&comm](int v) { return comm.min_over_ranks(v); };
+    process.any_over_all = [&comm](bool v) { return comm.any_rank(v); };
+    process.continue_at_iteration = [&comm](int t) { comm.set_iteration(t); };
+    process.team_policy = [&comm, root, n](const algo::Learner& learner) {
+      const std::vector<float> mine = learner.policy_copy(0);
+      const std::size_t d = mine.size();
+      std::vector<float> all(root ? d * static_cast<std::size_t>(n) : 0);
+      comm.gather_to_root(mine.data(), d, all.data());
+      std::vector<std::vector<float>> thetas;
+      for (int i = 0; root && i < n; ++i)
+        thetas.emplace_back(all.begin() + static_cast<std::ptrdiff_t>(i * d),
+                            all.begin() + static_cast<std::ptrdiff_t>((i + 1) * d));
+      return thetas;
+    };
+    const int degree = topology.graph.degree(rank);
+    process.traffic_report = [&comm, rank, degree](const algo::Learner&, int ran) {
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "# rank %d: sent %zu floats of learning messages to %d neighbours in %d iterations (%zu per iteration)\n",
+                    rank, comm.floats_sent(), degree, ran, ran > 0 ? comm.floats_sent() / static_cast<std::size_t>(ran) : 0);
+      return std::string(line);
+    };
+    return run_training(config, options, on_iteration, process);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: rank %d: %s\n", rank, e.what());
+    std::fflush(stderr);
+    MPI_Abort(MPI_COMM_WORLD, abort_code_of(e));
+    throw;
+  }
+}
+
+#endif
+
+}  // namespace depaint::run

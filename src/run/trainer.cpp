@@ -1,0 +1,320 @@
+// The training run, top to bottom: build the learner and its communicator,
+// write the resolved config, run the iterations (resuming from checkpoints when
+// asked), keep metrics and checkpoints on disk as it goes, and end with the
+// policy, the final evaluation, summary.json and curves.png. Every backend and
+// learner goes through run_training; only Process differs.
+#include "run/trainer.hpp"
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <limits>
+
+#include "algo/learner.hpp"
+#include "comm/in_process.hpp"
+#include "graph/mixing.hpp"
+#include "io/atomic_file.hpp"
+#include "io/plot.hpp"
+#include "run/checkpoint.hpp"
+#include "run/process.hpp"
+
+namespace depaint::run {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void on_stop_signal(int) { g_stop_signal = 1; }
+
+// SIGINT and SIGTERM set a flag that the loop reads between iterations.
+struct SignalScope {
+  explicit SignalScope(bool active) : active_(active) {
+    g_stop_signal = 0;
+    if (!active_) return;
+    previous_int_ = std::signal(SIGINT, on_stop_signal);
+    previous_term_ = std::signal(SIGTERM, on_stop_signal);
+  }
+  ~SignalScope() {
+    if (!active_) return;
+    std::signal(SIGINT, previous_int_);
+    std::signal(SIGTERM, previous_term_);
+  }
+  SignalScope(const SignalScope&) = delete;
+  SignalScope& operator=(const SignalScope&) = delete;
+
+ private:
+  bool active_;
+  void (*previous_int_)(int) = SIG_DFL;
+  void (*previous_term_)(int) = SIG_DFL;
+};
+
+io::MetricsRow team_row(const algo::IterationStats& s, double wall) {
+  io::MetricsRow row;
+  row.iteration = s.iteration;
+  row.env_steps = s.env_steps;
+  row.objective_return = s.objective_return;
+  row.utility_return = s.utility_return;
+  row.constraint_violation = s.constraint_violation;
+  row.peak_violation_rate = s.peak_violation_rate;
+  row.consensus_error = s.consensus_error;
+  row.lambda_mean = s.lambda_mean;
+  row.wall_seconds = wall;
+  row.extra = s.per_type;
+  return row;
+}
+
+// One agent alone (--private-metrics). env_steps: the learner's counter, which
+// then sums only this process's entry (the others are zero without the gather).
+io::MetricsRow own_row(const algo::IterationStats& s, const algo::AgentFigures& f, double wall) {
+  io::MetricsRow r;
+  r.iteration = s.iteration;
+  r.env_steps = s.env_steps;
+  r.objective_return = f.objective;
+  r.utility_return = f.utility;
+  r.constraint_violation = f.constraint_violation;
+  r.peak_violation_rate = f.alive_steps > 0 ? f.peak_violations / f.alive_steps : 0.0;
+  r.consensus_error = std::numeric_limits<double>::quiet_NaN();  // needs the others' parameters
+  r.lambda_mean = f.lambda;
+  r.wall_seconds = wall;
+  return r;
+}
+
+nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
+  nlohmann::json j = {{"episodes", r.episodes},
+                      {"objective_return", r.objective_return},
+                      {"utility_return", r.utility_return},
+                      {"constraint_violation", r.constraint_violation},
+                      {"peak_violation_rate", r.peak_violation_rate}};
+  for (const auto& [name, value] : r.per_type) j[name] = value;
+  return j;
+}
+
+// First and last 100-iteration means of every column, and the evaluation.
+nlohmann::json summary_of(const std::vector<io::MetricsRow>& rows, int iterations_done,
+                          const algo::EvaluationResult& eval) {
+  auto mean_of = [&](auto field, std::size_t first, std::size_t last) {
+    double sum = 0;
+    for (std::size_t k = first; k < last; ++k) sum += field(rows[k]);
+    return last > first ? sum / static_cast<double>(last - first) : 0.0;
+  };
+  const std::size_t window = std::min<std::size_t>(100, rows.size());
+  nlohmann::json summary;
+  summary["iterations"] = iterations_done;
+  summary["env_steps"] = rows.back().env_steps;
+  summary["wall_seconds"] = rows.back().wall_seconds;
+  for (const auto& [name, field] :
+       std::vector<std::pair<std::string, double (*)(const io::MetricsRow&)>>{
+           {"objective_return", [](const io::MetricsRow& r) { return r.objective_return; }},
+           {"utility_return", [](const io::MetricsRow& r) { return r.utility_return; }},
+           {"constraint_violation", [](const io::MetricsRow& r) { return r.constraint_violation; }},
+           {"peak_violation_rate", [](const io::MetricsRow& r) { return r.peak_violation_rate; }},
+           {"lambda_mean", [](const io::MetricsRow& r) { return r.lambda_mean; }}}) {
+    summary["first_window"][name] = mean_of(field, 0, window);
+    summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
+  }
+  // Task-specific columns (capture_rate, per-type returns): same order in every row.
+  for (std::size_t e = 0; e < rows.front().extra.size(); ++e) {
+    const auto field = [e](const io::MetricsRow& r) { return r.extra[e].second; };
+    const std::string& name = rows.front().extra[e].first;
+    summary["first_window"][name] = mean_of(field, 0, window);
+    summary["last_window"][name] = mean_of(field, rows.size() - window, rows.size());
+  }
+  summary["window_iterations"] = window;
+  summary["evaluation"] = evaluation_json(eval);
+  return summary;
+}
+
+algo::LearnerSettings settings_of(const io::RunConfig& config) {
+  return {config.algorithm, config.depaint, config.cmix, config.task};
+}
+
+int team_size(const io::RunConfig& config) { return env::make_task(config.task, 1, 0, 0)->num_agents(); }
+
+// Metrics are rewritten atomically at most this often between checkpoints and the end.
+constexpr double kFlushSeconds = 1.0;
+
+}  // namespace
+
+algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
+                                int episodes, std::uint64_t seed) {
+  return algo::learner_kind(config.algorithm).evaluate(settings_of(config), thetas, episodes, seed);
+}
+
+TrainResult run_training(const io::RunConfig& config, const TrainOptions& options,
+                         const IterationCallback& on_iteration, Process& process) {
+  const algo::LearnerKind& kind = algo::learner_kind(config.algorithm);
+  const fs::path out(options.out_dir);
+  const auto log = [&](const std::string& line) {
+    if (options.log) options.log(line);
+  };
+  TrainResult result;
+  result.out_dir = options.out_dir;
+  result.writes_team_outputs = process.root;
+  result.config_path = (out / "config.toml").string();
+  result.metrics_path = (out / "metrics.csv").string();
+  result.policy_path = (out / "policy.bin").string();
+  result.summary_path = (out / "summary.json").string();
+
+  const std::string resolved = io::to_toml(config);
+  if (process.root) {
+    log("# resolved configuration\n" + resolved);
+    io::ensure_writable_dir(options.out_dir);
+    io::write_file_atomic(result.config_path, resolved);
+  }
+  std::unique_ptr<algo::Learner> learner = kind.make(settings_of(config), process.comm.get());
+  const int n = learner->num_agents();
+
+  // Team metrics on the root; with private metrics, each process's own figures instead.
+  std::unique_ptr<io::MetricsWriter> team, own;
+  const std::string own_path = (out / ("metrics.rank" + std::to_string(process.rank) + ".csv")).string();
+  if (options.private_metrics) {
+    fs::create_directories(out);
+    own = std::make_unique<io::MetricsWriter>(own_path);
+  } else if (process.root) {
+    team = std::make_unique<io::MetricsWriter>(result.metrics_path);
+  }
+  auto flush = [&] {
+    if (team) team->flush();
+    if (own) own->flush();
+  };
+  const auto start = std::chrono::steady_clock::now();
+  auto last_flush = start;
+  double wall_offset = 0;  // a resumed run continues the clock of the rows it keeps
+  auto wall = [&] {
+    return wall_offset + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  bool callback_stop = false;
+  auto record = [&](const algo::IterationStats& s) {
+    const double w = wall();
+    if (team) {
+      team->append(team_row(s, w));
+      if (on_iteration && !on_iteration(team->rows().back())) callback_stop = true;
+    }
+    if (own) own->append(own_row(s, learner->own_figures(0), w));
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_flush).count() >= kFlushSeconds) {
+      flush();
+      last_flush = now;
+    }
+  };
+  // Every process takes part (MPI gathers to the root); the root writes. Returns the team's copies.
+  auto save_policy = [&] {
+    io::PolicyFile policy;
+    policy.theta = process.team_policy(*learner);
+    if (!process.root) return policy.theta;
+    policy.num_agents = n;
+    policy.layer_sizes = learner->member_layer_sizes();
+    policy.config_toml = resolved;
+    io::write_policy_file(result.policy_path, policy);
+    return policy.theta;
+  };
+  const std::uint64_t fingerprint = config_fingerprint(config);
+  const auto& locals = learner->local_agents();
+  // Checkpoints (and the test-only fault hook) after an iteration; metrics
+  // first, so metrics.csv always covers every checkpoint on disk.
+  auto after = [&](int t) {
+    if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
+      flush();
+      for (std::size_t k = 0; k < locals.size(); ++k)
+        save_checkpoint(options.out_dir, *learner, static_cast<int>(k), fingerprint, config.checkpoint_keep);
+    }
+    test_fault_hook(t, process.rank);
+  };
+
+  SignalScope signals(options.catch_signals);
+  int first = 1;
+  try {
+    if (options.resume) {
+      std::vector<std::vector<int>> have;
+      for (int agent : locals) have.push_back(checkpoint_iterations(options.out_dir, agent));
+      const int t0 = common_checkpoint(have, process.min_over_all);
+      if (t0 < 0)
+        throw io::ConfigError("--resume " + options.out_dir + ": no iteration has a checkpoint of every agent");
+      for (std::size_t k = 0; k < locals.size(); ++k)
+        load_checkpoint(options.out_dir, *learner, static_cast<int>(k), t0, fingerprint);
+      process.continue_at_iteration(t0 + 1);
+      for (auto* m : {team.get(), own.get()}) {
+        if (m == nullptr) continue;
+        for (auto& row : metrics_rows_until(m == team.get() ? result.metrics_path : own_path, t0)) m->append(row);
+        if (!m->rows().empty()) wall_offset = m->rows().back().wall_seconds;
+      }
+      if (process.root) log("# resumed from the checkpoints of iteration " + std::to_string(t0) + "\n");
+      first = t0 + 1;
+    } else {
+      record(learner->initialise());
+      after(0);
+    }
+    for (int t = first; t <= config.depaint.iterations; ++t) {
+      if (process.any_over_all(g_stop_signal != 0 || callback_stop)) {
+        result.status = RunStatus::kStopped;
+        result.message = callback_stop ? "stopped by the callback" : "interrupted";
+        break;
+      }
+      record(learner->iterate());
+      after(t);
+    }
+  } catch (const algo::NonFiniteError& e) {
+    if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n)) throw;  // MPI: the others are waiting
+    result.status = RunStatus::kNonFinite;
+    result.message = e.what();
+  }
+  flush();
+  // After a non-finite update, the last good state: the failing update was not applied.
+  const std::vector<std::vector<float>> thetas = save_policy();
+  result.iterations_done = learner->iterations_done();
+  if (process.traffic_report) {
+    const int ran = learner->iterations_done() - first + 1 + (options.resume ? 0 : 1);
+    log(process.traffic_report(*learner, ran));
+  }
+  if (result.status != RunStatus::kCompleted || !team) return result;
+
+  // Final decentralized evaluation: every agent acts from its own copy.
+  const auto eval = evaluate(config, thetas, config.eval_episodes, config.depaint.seed + 1000003);
+  result.summary = summary_of(team->rows(), result.iterations_done, eval);
+  io::write_file_atomic(result.summary_path, result.summary.dump(2) + "\n");
+  if (options.plot) {
+    const std::string png = (out / "curves.png").string();
+    try {
+      io::PlotOptions plot;
+      plot.title = kind.label + ": " + config.task.name + ", " + std::to_string(n) + " agents, " + config.topology;
+      plot.smooth = std::max(1, config.depaint.iterations / 100);
+      io::plot_runs({options.out_dir}, png, plot);
+      result.plot_path = png;
+    } catch (const std::exception& e) {
+      result.plot_error = e.what();
+    }
+  }
+  return result;
+}
+
+TrainResult train(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration) {
+  const algo::LearnerKind& kind = algo::learner_kind(config.algorithm);
+  if (kind.centralized && config.backend != "in_process")
+    throw io::ConfigError("backend: " + kind.label + " is centralized; it runs with backend = \"in_process\" only");
+  if (!kind.checkpoints && (options.resume || config.checkpoint_every > 0))
+    throw io::ConfigError("algorithm = \"" + kind.name + "\": checkpoints and --resume are not supported (DePAint only)");
+  if (config.backend == "mpi") return train_mpi(config, options, on_iteration);
+
+  Process process;
+  if (!kind.centralized) {
+    const int n = team_size(config);
+    graph::Topology topology;
+    try {
+      topology = graph::make_topology(config.topology, n);
+    } catch (const std::exception& e) {
+      throw io::ConfigError(std::string("topology: ") + e.what());
+    }
+    process.comm = std::make_unique<comm::InProcessCommunicator>(topology.graph, topology.weights,
+                                                                 config.depaint.threads);
+  }
+  process.team_policy = [](const algo::Learner& learner) {
+    std::vector<std::vector<float>> thetas;
+    for (std::size_t k = 0; k < learner.local_agents().size(); ++k)
+      thetas.push_back(learner.policy_copy(static_cast<int>(k)));
+    return thetas;
+  };
+  return run_training(config, options, on_iteration, process);
+}
+
+}  // namespace depaint::run
