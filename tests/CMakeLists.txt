@@ -15,6 +15,10 @@ foreach(src IN LISTS test_sources)
   target_compile_definitions(${name} PRIVATE
     DEPAINT_BIN="$<TARGET_FILE:depaint>"
     DEPAINT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  if(room STREQUAL "run" AND MPI_FOUND)
+    target_compile_definitions(${name} PRIVATE DEPAINT_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+    add_dependencies(${name} depaint)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 

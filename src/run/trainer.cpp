@@ -223,7 +223,11 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
   };
 
   SignalScope signals(options.catch_signals);
+  // Agreed right after an iteration's own messages, so that a rank that hangs
+  // between iterations is still named by its neighbours' timeout in the next mix.
+  auto stop_agreed = [&] { return process.any_over_all(g_stop_signal != 0 || callback_stop); };
   int first = 1;
+  bool stopping = false;
   try {
     if (options.resume) {
       std::vector<std::vector<int>> have;
@@ -243,15 +247,17 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
       first = t0 + 1;
     } else {
       record(learner->initialise());
+      stopping = stop_agreed();
       after(0);
     }
     for (int t = first; t <= config.depaint.iterations; ++t) {
-      if (process.any_over_all(g_stop_signal != 0 || callback_stop)) {
+      if (stopping) {
         result.status = RunStatus::kStopped;
         result.message = callback_stop ? "stopped by the callback" : "interrupted";
         break;
       }
       record(learner->iterate());
+      stopping = stop_agreed();
       after(t);
     }
   } catch (const algo::NonFiniteError& e) {
