@@ -24,25 +24,7 @@ Result run(const std::string& args) { return depaint::testing::run_command(DEPAI
 
 using depaint::testing::slurp;
 
-// metrics.csv without its wall_seconds column (the only one allowed to differ).
-std::string metrics_without_wall(const fs::path& p) {
-  std::istringstream in(slurp(p));
-  std::string line, out;
-  int wall_col = -1;
-  while (std::getline(in, line)) {
-    std::vector<std::string> cells;
-    std::stringstream ls(line);
-    std::string cell;
-    while (std::getline(ls, cell, ',')) cells.push_back(cell);
-    if (wall_col < 0)
-      for (std::size_t k = 0; k < cells.size(); ++k)
-        if (cells[k] == "wall_seconds") wall_col = static_cast<int>(k);
-    for (std::size_t k = 0; k < cells.size(); ++k)
-      if (static_cast<int>(k) != wall_col) out += cells[k] + ",";
-    out += "\n";
-  }
-  return out;
-}
+using depaint::testing::metrics_without_wall;
 
 class CliTest : public ::testing::Test {
  protected:

@@ -14,6 +14,7 @@ struct TrainArgs {
   bool quiet = false;                  // no progress bar
   bool plot = true;                    // write DIR/curves.png at the end
   std::string resume_dir;              // continue the run in this folder from its checkpoints (= out_dir)
+  bool force = false;                  // replace a run already in out_dir
   bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
   std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
 };

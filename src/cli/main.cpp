@@ -26,8 +26,9 @@ int main(int argc, char** argv) {
   train_cmd->add_option("--backend", backend, "communication backend, overrides the config: in_process | mpi "
                                               "(mpi: under `mpirun -n <agents>`, docs/mpi.md)");
   train_cmd->add_option("--resume", train.resume_dir,
-                        "continue the run in DIR from the latest iteration every agent has a checkpoint of "
-                        "(outputs stay in DIR)");
+                        "continue the run in DIR from the latest iteration every agent has a checkpoint of, "
+                        "with DIR's own settings (outputs stay in DIR; raise iterations to extend a finished run)");
+  train_cmd->add_flag("--force", train.force, "replace the run already in --out (without it, that is an error)");
   train_cmd->add_flag("--private-metrics", train.private_metrics,
                       "mpi: gather nothing for logging; each rank writes only its own metrics.rank<i>.csv");
   train_cmd->add_option("--audit", train.audit_dir, "mpi, for tests: each rank lists every message it sends in DIR");

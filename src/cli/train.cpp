@@ -51,10 +51,14 @@ void print_results(const run::TrainResult& r) {
 }  // namespace
 
 int run_train(const TrainArgs& args) {
-  const io::RunConfig config = io::load_config(args.config_path, args.overrides);
+  const bool resume = !args.resume_dir.empty();
+  // A resumed run takes its settings from its own config.toml.
+  const io::RunConfig config = resume ? run::resume_config(args.resume_dir, args.config_path, args.overrides)
+                                      : io::load_config(args.config_path, args.overrides);
   run::TrainOptions options;
   options.out_dir = args.out_dir;
-  options.resume = !args.resume_dir.empty();
+  options.resume = resume;
+  options.force = args.force;
   options.plot = args.plot;
   options.private_metrics = args.private_metrics;
   options.audit_dir = args.audit_dir;

@@ -489,7 +489,8 @@ std::string manifest_json(const SweepSpec& spec, const std::vector<PlannedRun>& 
 }
 
 std::vector<std::string> train_arguments(const PlannedRun& run) {
-  std::vector<std::string> args{"train", "--quiet", "--no-plot", "--out", run.dir};
+  // --force: an unfinished run of the sweep is redone from scratch in its own folder.
+  std::vector<std::string> args{"train", "--quiet", "--no-plot", "--force", "--out", run.dir};
   for (const auto& o : run.overrides) {
     args.push_back("--set");
     args.push_back(o);

@@ -3,6 +3,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
+#include <map>
+#include <sstream>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -18,14 +21,22 @@ namespace depaint::run {
 namespace fs = std::filesystem;
 
 namespace {
-constexpr const char* kMagic = "DEPAINT-CHECKPOINT 1\n";
+constexpr const char* kMagic = "DEPAINT-CHECKPOINT 2\n";  // 2: an FNV-1a checksum of the state follows the fingerprint
+
+std::uint64_t checksum(std::string_view bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char ch : bytes) h = (h ^ ch) * 0x100000001b3ULL;
+  return h;
+}
 
 std::string agent_dir(const std::string& out_dir, int agent) {
   return (fs::path(out_dir) / "checkpoints" / ("agent" + std::to_string(agent))).string();
 }
 }  // namespace
 
-std::uint64_t config_fingerprint(const io::RunConfig& config) {
+namespace {
+// The config with every key that cannot change results set to its default.
+io::RunConfig result_part(const io::RunConfig& config) {
   io::RunConfig c = config;
   const io::RunConfig defaults;
   c.backend = defaults.backend;
@@ -35,9 +46,46 @@ std::uint64_t config_fingerprint(const io::RunConfig& config) {
   c.checkpoint_keep = defaults.checkpoint_keep;
   c.comm_timeout_seconds = defaults.comm_timeout_seconds;
   c.eval_episodes = defaults.eval_episodes;
+  return c;
+}
+
+// "section.key" -> "value" of a resolved config's TOML (every key is on its own line).
+std::map<std::string, std::string> toml_values(const std::string& toml) {
+  std::map<std::string, std::string> values;
+  std::string section, line;
+  std::istringstream in(toml);
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line[0] == '[') {
+      section = line.substr(1, line.find(']') - 1) + ".";
+      continue;
+    }
+    const auto eq = line.find(" = ");
+    if (eq == std::string::npos) continue;
+    const auto comment = line.find("  # ", eq);
+    values[section + line.substr(0, eq)] = line.substr(eq + 3, comment == std::string::npos ? std::string::npos : comment - eq - 3);
+  }
+  return values;
+}
+}  // namespace
+
+std::uint64_t config_fingerprint(const io::RunConfig& config) {
   std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (unsigned char ch : io::to_toml(c)) h = (h ^ ch) * 0x100000001b3ULL;
+  for (unsigned char ch : io::to_toml(result_part(config))) h = (h ^ ch) * 0x100000001b3ULL;
   return h;
+}
+
+std::vector<std::string> differing_result_keys(const io::RunConfig& a, const io::RunConfig& b) {
+  const auto va = toml_values(io::to_toml(result_part(a)));
+  const auto vb = toml_values(io::to_toml(result_part(b)));
+  std::vector<std::string> keys;
+  for (const auto& [key, value] : va) {
+    const auto it = vb.find(key);
+    if (it == vb.end() || it->second != value) keys.push_back(key + " (" + value + " vs " + (it == vb.end() ? "absent" : it->second) + ")");
+  }
+  for (const auto& [key, value] : vb)
+    if (!va.count(key)) keys.push_back(key + " (absent vs " + value + ")");
+  return keys;
 }
 
 std::string checkpoint_path(const std::string& out_dir, int agent, int iteration) {
@@ -48,9 +96,12 @@ void save_checkpoint(const std::string& out_dir, const algo::Learner& learner, i
                      std::uint64_t fingerprint, int keep) {
   const int agent = learner.local_agents().at(static_cast<std::size_t>(local_index));
   fs::create_directories(agent_dir(out_dir, agent));
+  const std::string state = learner.save_agent_state(local_index);
+  const std::uint64_t sum = checksum(state);
   std::string bytes = kMagic;
   bytes.append(reinterpret_cast<const char*>(&fingerprint), sizeof fingerprint);
-  bytes += learner.save_agent_state(local_index);
+  bytes.append(reinterpret_cast<const char*>(&sum), sizeof sum);
+  bytes += state;
   io::write_file_atomic(checkpoint_path(out_dir, agent, learner.iterations_done()), bytes);
   if (keep <= 0) return;
   // Only after the new file is in place; a resumed run's later iterations sort last too.
@@ -68,17 +119,20 @@ void load_checkpoint(const std::string& out_dir, algo::Learner& learner, int loc
   const std::string path = checkpoint_path(out_dir, agent, iteration);
   const std::string bytes = io::read_file(path);
   const std::size_t magic = std::char_traits<char>::length(kMagic);
-  std::uint64_t stored = 0;
-  if (bytes.size() < magic + sizeof stored || bytes.compare(0, magic, kMagic) != 0)
-    throw std::runtime_error(path + ": not a DePAint checkpoint");
+  std::uint64_t stored = 0, sum = 0;
+  if (bytes.size() < magic + sizeof stored + sizeof sum || bytes.compare(0, magic, kMagic) != 0)
+    throw io::ConfigError(path + ": not a DePAint checkpoint (or one of an older format)");
   std::memcpy(&stored, bytes.data() + magic, sizeof stored);
+  std::memcpy(&sum, bytes.data() + magic + sizeof stored, sizeof sum);
+  const std::string_view state = std::string_view(bytes).substr(magic + sizeof stored + sizeof sum);
+  if (checksum(state) != sum) throw io::ConfigError(path + ": damaged (its checksum does not match its contents)");
   if (stored != fingerprint)
-    throw std::runtime_error(path + ": made with a different configuration (only backend, threads, iterations, "
+    throw io::ConfigError(path + ": made with a different configuration (only backend, threads, iterations, "
                              "checkpoint_every, checkpoint_keep, comm_timeout_seconds and eval_episodes may change on resume)");
   try {
-    learner.load_agent_state(local_index, std::string_view(bytes).substr(magic + sizeof stored));
+    learner.load_agent_state(local_index, state);
   } catch (const std::exception& e) {
-    throw std::runtime_error(path + ": " + e.what());
+    throw io::ConfigError(path + ": " + e.what());
   }
 }
 
@@ -123,10 +177,16 @@ int common_checkpoint(const std::vector<std::vector<int>>& mine, const std::func
 }
 
 std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last) {
-  std::vector<io::MetricsRow> rows;
   std::error_code ec;
-  if (!fs::exists(path, ec)) return rows;
-  const auto columns = io::read_metrics_csv(path);
+  if (!fs::exists(path, ec))
+    throw io::ConfigError("--resume: " + path + " is missing; the checkpoints of iteration " + std::to_string(last) +
+                          " need the metrics rows 0.." + std::to_string(last) + " beside them");
+  std::map<std::string, std::vector<double>> columns;
+  try {
+    columns = io::read_metrics_csv(path);
+  } catch (const std::exception& e) {
+    throw io::ConfigError(std::string("--resume: ") + e.what());
+  }
   // The map is sorted by name; the header gives the order of the extra columns.
   const std::string text = io::read_file(path);
   std::vector<std::string> order;
@@ -139,22 +199,43 @@ std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last
       start = comma + 1;
     }
   }
+  static const char* const kColumns[] = {"iteration", "env_steps", "objective_return", "utility_return",
+                                         "constraint_violation", "peak_violation_rate", "consensus_error",
+                                         "lambda_mean", "wall_seconds"};
+  for (std::size_t c = 0; c < std::size(kColumns); ++c)
+    if (c >= order.size() || order[c] != kColumns[c])
+      throw io::ConfigError("--resume: " + path + ": column " + std::to_string(c + 1) + " must be " + kColumns[c]);
+  auto bad_row = [&](std::size_t k, const std::string& what) {
+    return io::ConfigError("--resume: " + path + ":" + std::to_string(k + 2) + ": " + what);
+  };
+  std::vector<io::MetricsRow> rows;
   const auto& it = columns.at("iteration");
   for (std::size_t k = 0; k < it.size(); ++k) {
+    // Rows are iterations 0, 1, 2, ... in order; anything else is not a file this program wrote.
+    if (it[k] != static_cast<double>(k)) throw bad_row(k, "iteration must be " + std::to_string(k));
     if (it[k] > last) break;
+    const double steps = columns.at("env_steps")[k];
+    if (!(steps >= 0 && steps <= 0x1p62 && steps == std::floor(steps)))
+      throw bad_row(k, "env_steps must be a whole number in [0, 2^62]");
     io::MetricsRow r;
     r.iteration = static_cast<int>(it[k]);
-    r.env_steps = static_cast<long long>(columns.at("env_steps")[k]);
+    r.env_steps = static_cast<long long>(steps);
     r.objective_return = columns.at("objective_return")[k];
     r.utility_return = columns.at("utility_return")[k];
     r.constraint_violation = columns.at("constraint_violation")[k];
     r.peak_violation_rate = columns.at("peak_violation_rate")[k];
-    r.consensus_error = columns.at("consensus_error")[k];
+    r.consensus_error = columns.at("consensus_error")[k];  // NaN with private metrics
     r.lambda_mean = columns.at("lambda_mean")[k];
     r.wall_seconds = columns.at("wall_seconds")[k];
+    if (!(r.wall_seconds >= 0 && std::isfinite(r.wall_seconds))) throw bad_row(k, "wall_seconds must be finite and >= 0");
+    for (double v : {r.objective_return, r.utility_return, r.constraint_violation, r.peak_violation_rate, r.lambda_mean})
+      if (!std::isfinite(v)) throw bad_row(k, "a figure is not finite");
     for (std::size_t c = 9; c < order.size(); ++c) r.extra.emplace_back(order[c], columns.at(order[c])[k]);
     rows.push_back(std::move(r));
   }
+  if (static_cast<int>(rows.size()) != last + 1)
+    throw io::ConfigError("--resume: " + path + " holds iterations 0.." + std::to_string(static_cast<int>(rows.size()) - 1) +
+                          " but the checkpoints are of iteration " + std::to_string(last));
   return rows;
 }
 

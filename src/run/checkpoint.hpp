@@ -21,6 +21,9 @@ namespace depaint::run {
 // comm_timeout_seconds, eval_episodes): a checkpoint resumes only a run with the same fingerprint.
 std::uint64_t config_fingerprint(const io::RunConfig& config);
 
+// Keys whose values differ between two configs, ignoring those the fingerprint ignores.
+std::vector<std::string> differing_result_keys(const io::RunConfig& a, const io::RunConfig& b);
+
 std::string checkpoint_path(const std::string& out_dir, int agent, int iteration);
 // Saves the agent's state after its current iteration, then deletes that
 // agent's checkpoints older than its newest `keep` (0: keeps all).

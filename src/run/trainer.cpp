@@ -5,8 +5,14 @@
 // learner goes through run_training; only Process differs.
 #include "run/trainer.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <chrono>
 #include <csignal>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 
@@ -28,26 +34,77 @@ volatile std::sig_atomic_t g_stop_signal = 0;
 extern "C" void on_stop_signal(int) { g_stop_signal = 1; }
 
 // SIGINT and SIGTERM set a flag that the loop reads between iterations.
+// SIGHUP (the terminal or ssh session went away) is treated like SIGTERM.
 struct SignalScope {
-  explicit SignalScope(bool active) : active_(active) {
+  SignalScope(bool active, bool hangup) : active_(active), hangup_(active && hangup) {
     g_stop_signal = 0;
     if (!active_) return;
     previous_int_ = std::signal(SIGINT, on_stop_signal);
     previous_term_ = std::signal(SIGTERM, on_stop_signal);
+    if (hangup_) previous_hup_ = std::signal(SIGHUP, on_stop_signal);
   }
   ~SignalScope() {
     if (!active_) return;
     std::signal(SIGINT, previous_int_);
     std::signal(SIGTERM, previous_term_);
+    if (hangup_) std::signal(SIGHUP, previous_hup_);
   }
   SignalScope(const SignalScope&) = delete;
   SignalScope& operator=(const SignalScope&) = delete;
 
  private:
-  bool active_;
+  bool active_, hangup_;
   void (*previous_int_)(int) = SIG_DFL;
   void (*previous_term_)(int) = SIG_DFL;
+  void (*previous_hup_)(int) = SIG_DFL;
 };
+
+// An exclusive flock on OUT/.depaint.lock for the run's lifetime, so two runs
+// cannot write one folder. The kernel drops it when the process dies, however it
+// dies, so a killed run never leaves the folder locked (the file itself stays).
+class OutDirLock {
+ public:
+  explicit OutDirLock(const fs::path& dir) {
+    const std::string path = (dir / ".depaint.lock").string();
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw io::ConfigError("cannot create the lock file " + path + ": " + std::strerror(errno));
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      char holder[32] = {0};
+      const ssize_t got = ::pread(fd_, holder, sizeof holder - 1, 0);
+      ::close(fd_);
+      throw io::ConfigError(dir.string() + " is in use by another depaint run" +
+                            (got > 0 ? std::string(" (pid ") + std::string(holder, std::strcspn(holder, "\n")) + ")" : "") +
+                            "; wait for it to finish or choose another --out");
+    }
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) { /* the pid is only a hint */ }
+  }
+  ~OutDirLock() {
+    if (fd_ >= 0) ::close(fd_);  // releases the flock
+  }
+  OutDirLock(const OutDirLock&) = delete;
+  OutDirLock& operator=(const OutDirLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+// Files a killed atomic write left behind (NAME.tmp.<pid>): nobody else writes
+// this folder while we hold its lock, so every one of them is stale.
+void remove_stale_temporaries(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    const auto tmp = name.rfind(".tmp.");
+    if (tmp == std::string::npos || tmp + 5 >= name.size()) continue;
+    if (name.find_first_not_of("0123456789", tmp + 5) != std::string::npos) continue;
+    fs::remove(entry.path(), ec);
+  }
+}
+
+// What a run leaves in its folder; one of them means the folder holds a run.
+constexpr const char* kRunFiles[] = {"config.toml", "metrics.csv", "policy.bin", "summary.json"};
 
 io::MetricsRow team_row(const algo::IterationStats& s, double wall) {
   io::MetricsRow row;
@@ -156,10 +213,19 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
   result.policy_path = (out / "policy.bin").string();
   result.summary_path = (out / "summary.json").string();
 
+  SignalScope signals(options.catch_signals, options.catch_hangup);  // from the start: set-up may take a while
   const std::string resolved = io::to_toml(config);
+  std::unique_ptr<OutDirLock> lock;
   if (process.root) {
-    log("# resolved configuration\n" + resolved);
     io::ensure_writable_dir(options.out_dir);
+    lock = std::make_unique<OutDirLock>(out);
+    if (!options.resume && !options.force)
+      for (const char* name : kRunFiles)
+        if (fs::exists(out / name))
+          throw io::ConfigError("--out " + options.out_dir + " already holds a run (" + name +
+                                "); give --force to replace it, or --resume " + options.out_dir + " to continue it");
+    remove_stale_temporaries(out);
+    log("# resolved configuration\n" + resolved);
     io::write_file_atomic(result.config_path, resolved);
   }
   std::unique_ptr<algo::Learner> learner = kind.make(settings_of(config), process.comm.get());
@@ -211,18 +277,21 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
   };
   const std::uint64_t fingerprint = config_fingerprint(config);
   const auto& locals = learner->local_agents();
+  for (int agent : locals) remove_stale_temporaries(fs::path(checkpoint_path(options.out_dir, agent, 0)).parent_path());
   // Checkpoints (and the test-only fault hook) after an iteration; metrics
   // first, so metrics.csv always covers every checkpoint on disk.
+  int last_checkpoint = -1;
+  auto checkpoint = [&] {
+    flush();
+    for (std::size_t k = 0; k < locals.size(); ++k)
+      save_checkpoint(options.out_dir, *learner, static_cast<int>(k), fingerprint, config.checkpoint_keep);
+    last_checkpoint = learner->iterations_done();
+  };
   auto after = [&](int t) {
-    if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) {
-      flush();
-      for (std::size_t k = 0; k < locals.size(); ++k)
-        save_checkpoint(options.out_dir, *learner, static_cast<int>(k), fingerprint, config.checkpoint_keep);
-    }
+    if (config.checkpoint_every > 0 && t % config.checkpoint_every == 0) checkpoint();
     test_fault_hook(t, process.rank);
   };
 
-  SignalScope signals(options.catch_signals);
   // Agreed right after an iteration's own messages, so that a rank that hangs
   // between iterations is still named by its neighbours' timeout in the next mix.
   auto stop_agreed = [&] { return process.any_over_all(g_stop_signal != 0 || callback_stop); };
@@ -238,12 +307,16 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
       for (std::size_t k = 0; k < locals.size(); ++k)
         load_checkpoint(options.out_dir, *learner, static_cast<int>(k), t0, fingerprint);
       process.continue_at_iteration(t0 + 1);
+      last_checkpoint = t0;
       for (auto* m : {team.get(), own.get()}) {
         if (m == nullptr) continue;
         for (auto& row : metrics_rows_until(m == team.get() ? result.metrics_path : own_path, t0)) m->append(row);
         if (!m->rows().empty()) wall_offset = m->rows().back().wall_seconds;
       }
-      if (process.root) log("# resumed from the checkpoints of iteration " + std::to_string(t0) + "\n");
+      if (process.root) {
+        fs::remove(result.summary_path);  // the run is not finished until it finishes again
+        log("# resumed from the checkpoints of iteration " + std::to_string(t0) + "\n");
+      }
       first = t0 + 1;
     } else {
       record(learner->initialise());
@@ -260,6 +333,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
       stopping = stop_agreed();
       after(t);
     }
+    // The last iteration reached is always resumable (to extend the run, or after a stop).
+    if (config.checkpoint_every > 0 && last_checkpoint != learner->iterations_done()) checkpoint();
   } catch (const algo::NonFiniteError& e) {
     if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n)) throw;  // MPI: the others are waiting
     result.status = RunStatus::kNonFinite;
@@ -292,6 +367,40 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
     }
   }
   return result;
+}
+
+io::RunConfig resume_config(const std::string& out_dir, const std::string& config_path,
+                            const std::vector<std::string>& overrides) {
+  const fs::path out(out_dir);
+  const std::string own_path = (out / "config.toml").string();
+  if (!fs::exists(own_path)) throw io::ConfigError("--resume " + out_dir + ": no run here (no config.toml)");
+  const std::string own_text = io::read_file(own_path);
+  const io::RunConfig own = io::parse_config(own_text, own_path, {});
+  io::RunConfig resumed = io::parse_config(own_text, own_path, overrides);
+  auto refuse_changes = [&](const io::RunConfig& given, const std::string& what) {
+    const auto keys = differing_result_keys(own, given);
+    if (keys.empty()) return;
+    std::string list;
+    for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
+    throw io::ConfigError("--resume " + out_dir + ": " + what + " changes settings of the run that cannot change on " +
+                          "resume: " + list + " (only iterations, threads, backend, checkpoint_every, checkpoint_keep, " +
+                          "comm_timeout_seconds and eval_episodes may)");
+  };
+  refuse_changes(resumed, "--set");
+  if (!config_path.empty()) refuse_changes(io::load_config(config_path, overrides), "--config " + config_path);
+  const fs::path summary = out / "summary.json";
+  if (fs::exists(summary)) {
+    int done = own.depaint.iterations;
+    try {
+      done = nlohmann::json::parse(io::read_file(summary.string())).at("iterations").get<int>();
+    } catch (const std::exception&) {
+      // an unreadable summary: fall back on the configured length
+    }
+    if (resumed.depaint.iterations <= done)
+      throw io::ConfigError("--resume " + out_dir + ": the run is finished (" + std::to_string(done) +
+                            " iterations); give --set iterations=N with N > " + std::to_string(done) + " to extend it");
+  }
+  return resumed;
 }
 
 TrainResult train(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration) {

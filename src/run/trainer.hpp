@@ -20,11 +20,13 @@ namespace depaint::run {
 
 struct TrainOptions {
   std::string out_dir = "runs/train";  // config.toml, metrics.csv, policy.bin, summary.json, curves.png
-  bool resume = false;                 // continue the run in out_dir from its checkpoints
+  bool resume = false;                 // continue the run in out_dir from its checkpoints (see resume_config)
+  bool force = false;                  // replace a run already in out_dir (without it, that is an error)
   bool plot = true;                    // curves.png at the end
   bool catch_signals = true;           // SIGINT/SIGTERM stop the run between iterations (and keep it)
   bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
   std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
+  bool catch_hangup = true;             // SIGHUP (terminal or ssh closed) too, when catch_signals
   // Progress lines ("# resumed from ...", the resolved config) go here; empty: nowhere.
   std::function<void(const std::string&)> log;
 };
@@ -55,6 +57,16 @@ struct TrainResult {
 // checkpoint to resume from, wrong MPI rank count) before anything is trained.
 TrainResult train(const io::RunConfig& config, const TrainOptions& options = {},
                   const IterationCallback& on_iteration = {});
+
+// The configuration that continues the run in `out_dir`: its own config.toml,
+// then `overrides` ("key=value", as --set). A setting given again must agree
+// with the run's; only those that cannot change its numbers may differ
+// (iterations, threads, backend, checkpoint_every, checkpoint_keep,
+// comm_timeout_seconds, eval_episodes). `config_path` (may be empty), when
+// given, must agree likewise. A finished run (summary.json) continues only when
+// iterations is raised above what it ran. Throws io::ConfigError naming the keys.
+io::RunConfig resume_config(const std::string& out_dir, const std::string& config_path,
+                            const std::vector<std::string>& overrides);
 
 // Decentralized evaluation of a saved team with the learner that made it
 // (config.algorithm): member j acts from agent j's own copy.

@@ -95,6 +95,26 @@ inline std::string slurp(const std::filesystem::path& path) {
   return ss.str();
 }
 
+// metrics.csv without its wall_seconds column (the only one allowed to differ).
+inline std::string metrics_without_wall(const std::filesystem::path& p) {
+  std::istringstream in(slurp(p));
+  std::string line, out;
+  int wall_col = -1;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) cells.push_back(cell);
+    if (wall_col < 0)
+      for (std::size_t k = 0; k < cells.size(); ++k)
+        if (cells[k] == "wall_seconds") wall_col = static_cast<int>(k);
+    for (std::size_t k = 0; k < cells.size(); ++k)
+      if (static_cast<int>(k) != wall_col) out += cells[k] + ",";
+    out += "\n";
+  }
+  return out;
+}
+
 // A gtest fixture with a fresh folder per test and a helper to write a file into it.
 class FileFixture : public ::testing::Test {
  protected:
