@@ -3,7 +3,7 @@
 add_library(depaint_util INTERFACE)  # header-only: random streams, byte serialisation
 target_include_directories(depaint_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 add_library(depaint_env STATIC
-  env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/make_task.cpp)
+  env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/registry.cpp)
 target_include_directories(depaint_env PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_env PUBLIC depaint_util Eigen3::Eigen)
 

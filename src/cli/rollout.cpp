@@ -20,22 +20,36 @@ namespace depaint::cli {
 namespace {
 
 // --set may change how the task runs (horizon, box, thresholds) but not which
-// bodies learn: the policy's networks are sized for its own team.
+// bodies learn: the policy's networks are sized for its own team. Whatever
+// task it is, a key that on its own changes the task's shape is refused.
 void check_same_team(const env::TaskConfig& trained, const env::TaskConfig& asked, const std::string& path) {
   const auto refuse = [&](const std::string& key, const std::string& was, const std::string& now) {
     throw io::ConfigError("--set " + key + "=" + now + ": the policy " + path + " was trained with " + key + " = " +
                           was + "; a policy cannot run a different team (train one for it)");
   };
   if (asked.name != trained.name) refuse("env.name", trained.name, asked.name);
-  if (trained.name == "cooperative_navigation" && asked.num_agents != trained.num_agents)
-    refuse("env.agents", std::to_string(trained.num_agents), std::to_string(asked.num_agents));
-  if (trained.name == "predator_prey") {
-    if (asked.predators != trained.predators)
-      refuse("env.predators", std::to_string(trained.predators), std::to_string(asked.predators));
-    if (asked.prey != trained.prey) refuse("env.prey", std::to_string(trained.prey), std::to_string(asked.prey));
-    if (asked.scripted_prey != trained.scripted_prey)
-      refuse("env.scripted_prey", trained.scripted_prey ? "true" : "false", asked.scripted_prey ? "true" : "false");
+  const env::TaskShape shape = env::task_shape(trained);
+  const auto same_team = [&](const env::TaskShape& other) {
+    return other.num_agents == shape.num_agents && other.state_dim == shape.state_dim &&
+           other.agent_types == shape.agent_types;
+  };
+  for (const auto& [key, value] : asked.options.values()) {
+    if (trained.options.has(key) && trained.options.value(key) == value) continue;
+    env::TaskConfig one_change = trained;
+    one_change.set(key, value);
+    bool same = false;
+    try {
+      same = same_team(env::task_shape(one_change));
+    } catch (const std::invalid_argument&) {
+      same = false;  // valid only together with other changes: still not the trained team
+    }
+    if (!same)
+      refuse("env." + key, trained.options.has(key) ? env::option_text(trained.options.value(key)) : "(default)",
+             env::option_text(value));
   }
+  if (!same_team(env::task_shape(asked)))
+    throw io::ConfigError("--set: together these [env] changes give another team than the policy " + path +
+                          " was trained for; a policy cannot run a different team (train one for it)");
 }
 
 int run_rollout(const VizArgs& a) {
@@ -74,7 +88,7 @@ int run_rollout(const VizArgs& a) {
       throw io::ConfigError("rollout: " + a.policy_path + " is a " + trained.algorithm +
                             " policy; rollout records DePAint teams only");
     check_same_team(trained.task, config.task, a.policy_path);
-    const int state_dim = env::make_task(config.task, 1, 0, 0)->state_dim();
+    const int state_dim = env::task_shape(config.task).state_dim;
     if (policy.layer_sizes != algo::policy_layer_sizes(state_dim))
       throw viz::RolloutError("policy file " + a.policy_path + ": layer_sizes do not fit the task's state (size " +
                               std::to_string(state_dim) + ")");

@@ -10,10 +10,38 @@
 
 namespace depaint::env {
 
+TaskSpec cooperative_navigation_spec() {
+  TaskSpec spec;
+  spec.name = "cooperative_navigation";
+  spec.options = {int_option("agents", 3, at_least(2), "n: agents (and landmarks) of cooperative navigation")};
+  for (auto& o : constraint_options()) spec.options.push_back(std::move(o));
+  spec.shape = [](const TaskOptions& o) {
+    const int n = o.integer("agents");
+    return TaskShape{n, 4 * n, std::vector<std::string>(static_cast<std::size_t>(n), "agent"), false};
+  };
+  spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
+    return std::unique_ptr<BatchedTask>(std::make_unique<CooperativeNavigation>(c, num_envs, seed, stream));
+  };
+  return spec;
+}
+
+namespace {
+
+TaskOptions complete_options(const TaskConfig& config) {
+  static const TaskSpec spec = cooperative_navigation_spec();
+  return spec.complete(config.options);
+}
+
+}  // namespace
+
 CooperativeNavigation::CooperativeNavigation(const TaskConfig& config, int num_envs,
                                              std::uint64_t seed, std::uint64_t stream)
-    : n_(config.num_agents), box_(config.box) {
-  if (n_ < 1) throw std::invalid_argument("env.num_agents must be >= 1, got " + std::to_string(n_));
+    : CooperativeNavigation(complete_options(config), num_envs, seed, stream) {}
+
+CooperativeNavigation::CooperativeNavigation(const TaskOptions& options, int num_envs, std::uint64_t seed,
+                                             std::uint64_t stream)
+    : n_(options.integer("agents")), box_(options.number("box")) {
+  if (n_ < 1) throw std::invalid_argument("env.agents must be >= 1, got " + std::to_string(n_));
   if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
 
   const int ne = 2 * n_;
@@ -35,8 +63,8 @@ CooperativeNavigation::CooperativeNavigation(const TaskConfig& config, int num_e
   // A lone agent has no one to keep distance from: no average constraint (as in predator-prey).
   AgentConstraint c;
   c.has_average = n_ > 1;
-  c.average_threshold = n_ > 1 ? config.average_threshold : 0.0;
-  c.peak_threshold = config.peak_threshold;
+  c.average_threshold = n_ > 1 ? options.number("average_threshold") : 0.0;
+  c.peak_threshold = options.number("peak_threshold");
   constraints_.assign(n_, c);
 
   rng_.reserve(num_envs);
@@ -179,6 +207,18 @@ void CooperativeNavigation::set_landmark(int b, int i, double x, double y) {
   data_.pos[k] = x;
   data_.pos[k + 1] = y;
 }
+
+TaskView CooperativeNavigation::view() const {
+  TaskView v;
+  for (int i = 0; i < n_; ++i) v.bodies.push_back({"agent", model_.size[i], true});
+  for (int i = 0; i < n_; ++i) v.landmark_sizes.push_back(model_.size[n_ + i]);
+  v.goal_radius = kGoalRadius;
+  v.box = box_;
+  v.physics = model_.constants;
+  return v;
+}
+
+void CooperativeNavigation::snapshot(int b, WorldSnapshot& out) const { snapshot_world(model_, data_, b, n_, out); }
 
 // Positions and velocities are redrawn by every reset, but saving them makes a
 // checkpoint exact even if a caller ever steps without resetting.

@@ -11,9 +11,13 @@
 #include <vector>
 
 #include "env/particle_world.hpp"
+#include "env/registry.hpp"
 #include "env/task.hpp"
 
 namespace depaint::env {
+
+// Its options ([env] agents, box, average_threshold, peak_threshold), sizes and factory.
+TaskSpec cooperative_navigation_spec();
 
 class CooperativeNavigation : public BatchedTask {
  public:
@@ -22,8 +26,9 @@ class CooperativeNavigation : public BatchedTask {
   static constexpr double kGoalRadius = 0.15;     // agent done when |p_i - l_i| < this
   static constexpr double kMinLandmarkGap = 0.25; // reset: |l_i - p_i| >= this
 
-  // Uses config.num_agents, box, average_threshold, peak_threshold. Throws
-  // std::invalid_argument for num_agents < 1 or num_envs < 1. Resets every copy.
+  // Reads the options of cooperative_navigation_spec (missing ones take their
+  // defaults). Throws std::invalid_argument for agents < 1 or num_envs < 1
+  // (make_task and the config also refuse a single agent; tests build one). Resets every copy.
   CooperativeNavigation(const TaskConfig& config, int num_envs, std::uint64_t seed,
                         std::uint64_t stream);
 
@@ -39,6 +44,8 @@ class CooperativeNavigation : public BatchedTask {
   void step(const int* actions, StepOutput& out) override;
   std::string save_state() const override;
   void load_state(std::string_view bytes) override;
+  TaskView view() const override;
+  void snapshot(int b, WorldSnapshot& out) const override;
 
   // --- Beyond BatchedTask: state access for tests and rollouts. ---
   // Redraw copy b only (continues b's random stream).
@@ -60,6 +67,7 @@ class CooperativeNavigation : public BatchedTask {
   std::mt19937_64& generator(int b) { return rng_[static_cast<std::size_t>(b)]; }
 
  private:
+  CooperativeNavigation(const TaskOptions& complete_options, int num_envs, std::uint64_t seed, std::uint64_t stream);
   std::size_t at(int b, int entity) const {
     return (static_cast<std::size_t>(b) * model_.num_entities + entity) * 2;
   }

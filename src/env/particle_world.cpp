@@ -97,6 +97,23 @@ void WorldData::resize(const WorldModel& model, int envs) {
   force.assign(len, 0.0);
 }
 
+void snapshot_world(const WorldModel& model, const WorldData& data, int b, int bodies, WorldSnapshot& out) {
+  if (b < 0 || b >= data.num_envs || bodies < 0 || bodies > model.num_entities)
+    throw std::out_of_range("snapshot_world: index out of range");
+  out.pos.clear();
+  out.vel.clear();
+  out.landmarks.clear();
+  for (int e = 0; e < model.num_entities; ++e) {
+    const std::size_t k = (static_cast<std::size_t>(b) * model.num_entities + e) * 2;
+    if (e < bodies) {
+      out.pos.push_back({data.pos[k], data.pos[k + 1]});
+      out.vel.push_back({data.vel[k], data.vel[k + 1]});
+    } else {
+      out.landmarks.push_back({data.pos[k], data.pos[k + 1]});
+    }
+  }
+}
+
 double contact_penetration(double dist, double dist_min, double margin) {
   const double x = -(dist - dist_min) / margin;
   // softplus(x) = log(1 + e^x): for x > 0 write it as x + log1p(e^-x) so e^x never overflows.

@@ -3,6 +3,7 @@
 // `WorldData` is what a step changes (positions, velocities), B copies long.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -37,6 +38,14 @@ struct WorldData {
   std::vector<double> force;  // scratch, same layout
   void resize(const WorldModel& model, int num_envs);
 };
+
+// Positions of one copy for a rollout file: the moving bodies, then the static landmarks.
+struct WorldSnapshot {
+  std::vector<std::array<double, 2>> pos, vel;  // per body
+  std::vector<std::array<double, 2>> landmarks;
+};
+// Entities 0..bodies-1 of copy b as bodies, the rest as landmarks.
+void snapshot_world(const WorldModel& model, const WorldData& data, int b, int bodies, WorldSnapshot& out);
 
 // Overflow-safe k * log(1 + exp(-(dist - dist_min) / k)).
 double contact_penetration(double dist, double dist_min, double margin);

@@ -16,13 +16,71 @@ namespace {
 // turn the learners' actions into forces when scripted prey add their own.
 constexpr double kDir[kNumActions][2] = {{-1, 0}, {1, 0}, {0, -1}, {0, 1}, {0, 0}};
 
+void check_options(const TaskOptions& o) {
+  const double inset = o.number("scripted_prey_inset"), box = o.number("box");
+  if (inset != 0.0 && !o.boolean("scripted_prey"))
+    throw std::invalid_argument("env.scripted_prey_inset = " + option_text(inset) +
+                                " only applies to scripted prey (env.scripted_prey = true)");
+  if (inset >= box)
+    throw std::invalid_argument("env.scripted_prey_inset = " + option_text(inset) + " must be < env.box = " +
+                                option_text(box) + " (the prey's square would be empty)");
+}
+
+TaskShape shape_of(const TaskOptions& o) {
+  const int predators = o.integer("predators"), prey = o.integer("prey");
+  const bool scripted = o.boolean("scripted_prey");
+  TaskShape s;
+  s.num_agents = scripted ? predators : predators + prey;
+  s.state_dim = 4 * (predators + prey);  // the global state holds every body, scripted or not
+  s.agent_types.assign(static_cast<std::size_t>(predators), "predator");
+  s.agent_types.resize(static_cast<std::size_t>(s.num_agents), "prey");
+  s.has_captures = true;
+  return s;
+}
+
 }  // namespace
 
-PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t seed,
-                           std::uint64_t stream)
-    : predators_(config.predators), prey_(config.prey), scripted_(config.scripted_prey), box_(config.box),
-      prey_wall_(config.box - config.scripted_prey_inset),
-      pursuit_shaping_(config.pursuit_shaping) {
+TaskSpec predator_prey_spec() {
+  TaskSpec spec;
+  spec.name = "predator_prey";
+  TaskOption prey = int_option("prey", 1, at_least(1),
+                               "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping"
+                               " the prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
+  prey.word = "scripted";
+  prey.word_sets = "scripted_prey";
+  spec.options = {
+      int_option("predators", 1, at_least(1), "predators (predator_prey)"),
+      prey,
+      bool_option("scripted_prey", false, "predator_prey: prey flee the nearest predator and are not learners"),
+      float_option("scripted_prey_inset", 0.0, at_least(0),
+                   "predator_prey, scripted prey: they keep to [-(b - inset), b - inset]^2, inside the peak box (< b)"),
+      float_option("pursuit_shaping", 0.0, at_least(0),
+                   "predator_prey: each step a predator's reward also gets -s x its distance to the nearest prey"
+                   " (MPE simple_tag's shape = 0.1; 0 = the paper's task)"),
+  };
+  for (auto& o : constraint_options()) spec.options.push_back(std::move(o));
+  spec.check = check_options;
+  spec.shape = shape_of;
+  spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
+    return std::unique_ptr<BatchedTask>(std::make_unique<PredatorPrey>(c, num_envs, seed, stream));
+  };
+  return spec;
+}
+
+PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t seed, std::uint64_t stream)
+    : PredatorPrey(
+          [&] {
+            static const TaskSpec spec = predator_prey_spec();
+            return spec.complete(config.options);
+          }(),
+          num_envs, seed, stream) {}
+
+PredatorPrey::PredatorPrey(const TaskOptions& options, int num_envs, std::uint64_t seed, std::uint64_t stream)
+    : predators_(options.integer("predators")), prey_(options.integer("prey")),
+      scripted_(options.boolean("scripted_prey")), box_(options.number("box")),
+      prey_wall_(options.number("box") - options.number("scripted_prey_inset")),
+      prey_inset_(scripted_ && options.number("scripted_prey_inset") > 0),
+      pursuit_shaping_(options.number("pursuit_shaping")) {
   if (predators_ < 1)
     throw std::invalid_argument("env.predators must be >= 1, got " + std::to_string(predators_));
   if (prey_ < 1) throw std::invalid_argument("env.prey must be >= 1, got " + std::to_string(prey_));
@@ -52,8 +110,8 @@ PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t
     const bool teammate = i < predators_ ? predators_ > 1 : prey_ > 1;
     AgentConstraint& c = constraints_[static_cast<std::size_t>(i)];
     c.has_average = teammate;
-    c.average_threshold = teammate ? config.average_threshold : 0.0;
-    c.peak_threshold = config.peak_threshold;
+    c.average_threshold = teammate ? options.number("average_threshold") : 0.0;
+    c.peak_threshold = options.number("peak_threshold");
   }
 
   rng_.reserve(num_envs);
@@ -264,6 +322,21 @@ void PredatorPrey::set_body(int b, int body, double x, double y, double vx, doub
   data_.pos[k + 1] = y;
   data_.vel[k] = vx;
   data_.vel[k + 1] = vy;
+}
+
+TaskView PredatorPrey::view() const {
+  TaskView v;
+  const int n = num_agents();
+  for (int e = 0; e < model_.num_entities; ++e)
+    v.bodies.push_back({e < predators_ ? "predator" : "prey", model_.size[e], e < n});
+  v.box = box_;
+  v.prey_wall = prey_inset_ ? prey_wall_ : 0.0;
+  v.physics = model_.constants;
+  return v;
+}
+
+void PredatorPrey::snapshot(int b, WorldSnapshot& out) const {
+  snapshot_world(model_, data_, b, model_.num_entities, out);
 }
 
 // Checkpoints: random streams plus the world state (exact even mid-episode).

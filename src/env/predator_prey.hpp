@@ -14,9 +14,14 @@
 #include <vector>
 
 #include "env/particle_world.hpp"
+#include "env/registry.hpp"
 #include "env/task.hpp"
 
 namespace depaint::env {
+
+// Its options ([env] predators, prey, scripted_prey, scripted_prey_inset,
+// pursuit_shaping and the constraint keys), their cross-key checks, sizes and factory.
+TaskSpec predator_prey_spec();
 
 class PredatorPrey : public BatchedTask {
  public:
@@ -30,9 +35,8 @@ class PredatorPrey : public BatchedTask {
   // they stop fleeing out through it (see flee_force and step).
   static constexpr double kPreyWallMargin = 0.1;
 
-  // Uses config.predators, prey, scripted_prey, box, average_threshold,
-  // peak_threshold. Throws std::invalid_argument for predators < 1, prey < 1 or
-  // num_envs < 1. Resets every copy.
+  // Reads the options of predator_prey_spec (missing ones take their defaults).
+  // Throws std::invalid_argument for predators < 1, prey < 1 or num_envs < 1. Resets every copy.
   PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t seed, std::uint64_t stream);
 
   std::string name() const override { return "predator_prey"; }
@@ -49,6 +53,8 @@ class PredatorPrey : public BatchedTask {
   void step(const int* actions, StepOutput& out) override;
   std::string save_state() const override;
   void load_state(std::string_view bytes) override;
+  TaskView view() const override;
+  void snapshot(int b, WorldSnapshot& out) const override;
 
   // --- Beyond BatchedTask: state access for tests. ---
   int num_predators() const { return predators_; }
@@ -77,6 +83,7 @@ class PredatorPrey : public BatchedTask {
   std::mt19937_64& generator(int b) { return rng_[static_cast<std::size_t>(b)]; }
 
  private:
+  PredatorPrey(const TaskOptions& complete_options, int num_envs, std::uint64_t seed, std::uint64_t stream);
   std::size_t at(int b, int body) const {
     return (static_cast<std::size_t>(b) * model_.num_entities + body) * 2;
   }
@@ -86,6 +93,7 @@ class PredatorPrey : public BatchedTask {
   bool scripted_;
   double box_;
   double prey_wall_;  // scripted prey keep to [-prey_wall_, prey_wall_]^2
+  bool prey_inset_;   // prey_wall_ < box_: a rollout draws the inner wall
   double pursuit_shaping_;
   WorldModel model_;
   WorldData data_;

@@ -7,14 +7,19 @@
 // which is exactly what the networks consume (one sample per column).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <variant>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include "env/particle_world.hpp"
 
 namespace depaint::env {
 
@@ -38,6 +43,22 @@ struct AgentConstraint {
   bool has_average = true;   // false: no teammate to keep distance from (C_i = 0, c_i = 0)
   double average_threshold = 10.0;  // c_i: J_i^C >= c_i
   double peak_threshold = 0.0;      // k_i: K_i >= k_i
+};
+
+// What a rollout file says about a task besides its steps: every moving body
+// (learners first), the static landmarks, the goal and walls, the physics.
+struct BodyView {
+  std::string type;  // "agent", "predator", "prey", ...
+  double size = 0;   // radius
+  bool learner = true;
+};
+struct TaskView {
+  std::vector<BodyView> bodies;
+  std::vector<double> landmark_sizes;  // in the order of WorldSnapshot::landmarks
+  double goal_radius = 0;  // an agent is done within this of its landmark (0: no goal)
+  double box = 1;          // peak constraint: |x|, |y| <= box
+  double prey_wall = 0;    // bodies that are not learners keep to |x|, |y| <= prey_wall (0: no inner wall)
+  PhysicsConstants physics;
 };
 
 class BatchedTask {
@@ -72,26 +93,76 @@ class BatchedTask {
   virtual void load_state(std::string_view /*bytes*/) {
     throw std::logic_error(name() + ": checkpoints are not supported by this task");
   }
+
+  // Rollout files (viz): the task's fixed description, and copy b's world now.
+  virtual TaskView view() const { throw std::logic_error(name() + ": rollouts are not supported by this task"); }
+  virtual void snapshot(int /*b*/, WorldSnapshot& /*out*/) const {
+    throw std::logic_error(name() + ": rollouts are not supported by this task");
+  }
 };
 
-// Everything that fixes a task (MuJoCo's "model": what a step never changes).
+// The value of one task option ([env] key): its type is the option's type.
+using OptionValue = std::variant<int, double, bool>;
+std::string option_text(const OptionValue& value);  // 3, 0.25, true (shortest exact spelling)
+
+// A numeric interval of allowed values; infinite ends are open.
+struct OptionRange {
+  double lo = -HUGE_VAL, hi = HUGE_VAL;
+  bool lo_open = true, hi_open = true;
+  bool contains(double v) const { return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi); }
+  bool unbounded() const { return std::isinf(lo) && std::isinf(hi); }
+};
+inline OptionRange at_least(double lo) { return {lo, HUGE_VAL, false, true}; }
+inline OptionRange above(double lo) { return {lo, HUGE_VAL, true, true}; }
+inline OptionRange closed(double lo, double hi) { return {lo, hi, false, false}; }
+inline OptionRange half_open_above(double lo, double hi) { return {lo, hi, true, false}; }  // (lo, hi]
+
+// A task's options by key (the leaf under [env]). Only what was given is held;
+// the task's spec supplies the defaults (see TaskSpec::complete in registry.hpp).
+class TaskOptions {
+ public:
+  void set(const std::string& key, OptionValue value) { values_[key] = value; }
+  bool has(const std::string& key) const { return values_.count(key) != 0; }
+  // Typed reads; a missing key or another type is a std::invalid_argument naming env.KEY.
+  int integer(const std::string& key) const;
+  double number(const std::string& key) const;  // an int value reads as a double too
+  bool boolean(const std::string& key) const;
+  const OptionValue& value(const std::string& key) const;
+  const std::map<std::string, OptionValue>& values() const { return values_; }
+  bool operator==(const TaskOptions&) const = default;
+
+ private:
+  std::map<std::string, OptionValue> values_;
+};
+
+// Everything that fixes a task (MuJoCo's "model": what a step never changes):
+// the task's name and its own options.
 struct TaskConfig {
-  std::string name = "cooperative_navigation";  // or "predator_prey"
-  int num_agents = 3;        // cooperative navigation: n agents and n landmarks
-  int predators = 1;         // predator-prey only
-  int prey = 1;              // predator-prey only
-  bool scripted_prey = false;  // predator-prey: prey flee and are not learners
-  double scripted_prey_inset = 0.0;  // predator-prey: scripted prey keep to [-(box - inset), box - inset]^2
-  double pursuit_shaping = 0.0;  // predator-prey: predator reward -= this x distance to nearest prey
-  double box = 1.0;          // bounding box [-box, box]^2 of the peak constraint
-  double average_threshold = 10.0;  // c_i for every agent with an average constraint
-  double peak_threshold = 0.0;      // k_i
+  std::string name = "cooperative_navigation";  // a registered task (env/registry.hpp)
+  TaskOptions options;
+  TaskConfig& set(const std::string& key, OptionValue value) {
+    options.set(key, value);
+    return *this;
+  }
+  bool operator==(const TaskConfig&) const = default;
+};
+
+// What the learners need to know of a task before building one.
+struct TaskShape {
+  int num_agents = 0;  // learners
+  int state_dim = 0;
+  std::vector<std::string> agent_types;  // per learner, as BatchedTask::agent_type
+  bool has_captures = false;
 };
 
 // Build B copies of the configured task. Copy b of agent-environment `stream`
 // draws from a generator seeded by (seed, stream, b), so any agent's
 // environment is reproducible on its own (the MPI backend relies on this).
+// Options missing from `config` take the task's defaults; bad options (unknown
+// task or key, out of range, cross-key checks) are std::invalid_argument naming the key.
 std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs,
                                        std::uint64_t seed, std::uint64_t stream);
+// The same task's sizes and agent types, without building a world.
+TaskShape task_shape(const TaskConfig& config);
 
 }  // namespace depaint::env

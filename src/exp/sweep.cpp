@@ -395,17 +395,24 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
   for (const Point& p : expand(spec)) {
     // Order: threads first (anything may override it), base, the point, the sweep's --set, the seed.
     std::vector<std::string> ov{"threads=" + std::to_string(options.threads_per_run)};
-    ov.insert(ov.end(), spec.base.begin(), spec.base.end());
-    ov.insert(ov.end(), p.overrides.begin(), p.overrides.end());
-    ov.insert(ov.end(), options.extra_overrides.begin(), options.extra_overrides.end());
     io::RunConfig resolved;
     try {
+      // The base's [env] keys are its task's: a run that picks another task (env.name in
+      // its grid point or --set) keeps only those its own task also has (e.g. env.box).
+      std::vector<std::string> all = spec.base;
+      all.insert(all.end(), p.overrides.begin(), p.overrides.end());
+      all.insert(all.end(), options.extra_overrides.begin(), options.extra_overrides.end());
+      const std::string run_task = io::task_chosen_by(all);
+      for (const auto& b : spec.base)
+        if (!io::is_option_of_other_task(b, run_task)) ov.push_back(b);
+      ov.insert(ov.end(), p.overrides.begin(), p.overrides.end());
+      ov.insert(ov.end(), options.extra_overrides.begin(), options.extra_overrides.end());
       resolved = resolve(ov);
       if (spec.match_cmix_budget && resolved.algorithm == "cmix") {
         // DePAint logs n*B*H agent-environment steps per iteration (T+1 iterations with the
         // initialisation), CMIX E*H joint steps: give CMIX the iterations whose nominal
         // env_steps equal DePAint's at the same `iterations`.
-        const long long n = env::make_task(resolved.task, 1, 0, 0)->num_agents();
+        const long long n = env::task_shape(resolved.task).num_agents;
         const long long t = resolved.depaint.iterations, b = resolved.depaint.batch, e = resolved.cmix.episodes;
         const long long iters = (n * (t + 1) * b + e - 1) / e - 1;
         ov.push_back("iterations=" + std::to_string(iters));

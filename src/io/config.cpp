@@ -6,12 +6,15 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <limits>
 #include <optional>
 #include <sstream>
+#include <variant>
 
 #include <toml++/toml.h>
 
+#include "env/registry.hpp"
 #include "io/metrics.hpp"  // format_double: one canonical spelling of a double
 
 namespace depaint::io {
@@ -20,24 +23,18 @@ namespace {
 
 enum class Kind { kInt, kSeed, kFloat, kBool, kString };
 
-// A numeric interval; infinite ends are open by construction.
-struct Range {
-  double lo = -HUGE_VAL, hi = HUGE_VAL;
-  bool lo_open = true, hi_open = true;
-  bool contains(double v) const {
-    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
-  }
-  bool unbounded() const { return std::isinf(lo) && std::isinf(hi); }
-  std::string text() const {
-    auto num = [](double v) { return std::isinf(v) ? std::string(v > 0 ? "inf" : "-inf") : format_double(v); };
-    return std::string(lo_open ? "(" : "[") + num(lo) + ", " + num(hi) + (hi_open ? ")" : "]");
-  }
-};
-Range at_least(double lo) { return {lo, HUGE_VAL, false, true}; }
-Range above(double lo) { return {lo, HUGE_VAL, true, true}; }
-Range closed(double lo, double hi) { return {lo, hi, false, false}; }
-Range half_open_above(double lo, double hi) { return {lo, hi, true, false}; }  // (lo, hi]
+// A numeric interval (the tasks' options use the same one); infinite ends are open.
+using Range = env::OptionRange;
+using env::above;
+using env::at_least;
+using env::closed;
+using env::half_open_above;
 const Range kAny{};
+
+std::string range_text(const Range& r) {
+  auto num = [](double v) { return std::isinf(v) ? std::string(v > 0 ? "inf" : "-inf") : format_double(v); };
+  return std::string(r.lo_open ? "(" : "[") + num(r.lo) + ", " + num(r.hi) + (r.hi_open ? ")" : "]");
+}
 
 // One configuration key. Accessors return a reference into a RunConfig, so the
 // table below is the single place that maps file keys to struct fields.
@@ -55,10 +52,13 @@ struct Spec {
   // Strings go through get/set so an enum (advantage) can look like one.
   std::string (*get_string)(const RunConfig&) = nullptr;
   void (*set_string)(RunConfig&, const std::string&) = nullptr;
-  // An integer key may also take one word (env.prey = "scripted"), which sets
-  // something else instead of the integer.
-  const char* int_word = nullptr;
-  void (*set_int_word)(RunConfig&) = nullptr;
+  // A task's option (env.agents, env.box, ...): its values go to RunConfig::task.options,
+  // once env.name is known (see resolve_task). The key's type, range and meaning are the
+  // first registered task's; each task checks its own range.
+  bool task_option = false;
+  // An integer task option may also take one word (env.prey = "scripted").
+  std::string int_word;
+  std::string range_note;  // appended to out-of-range messages (" for predator_prey")
 };
 
 Spec make_spec(std::string key, Kind kind, std::string meaning, Range r = kAny) {
@@ -91,6 +91,19 @@ Spec string_key(std::string key, std::vector<std::string> choices, std::string (
   s.choices = std::move(choices);
   s.get_string = get;
   s.set_string = set;
+  return s;
+}
+
+Kind kind_of(const env::OptionValue& v) {
+  return std::holds_alternative<int>(v) ? Kind::kInt : std::holds_alternative<bool>(v) ? Kind::kBool : Kind::kFloat;
+}
+
+// The config key of a task's option; `task` names the task in range messages ("" for the key table).
+Spec option_spec(const env::TaskOption& o, const std::string& task) {
+  Spec s = make_spec("env." + o.key, kind_of(o.default_value), o.meaning, o.range);
+  s.task_option = true;
+  s.int_word = o.word;
+  if (!task.empty()) s.range_note = " for " + task;
   return s;
 }
 
@@ -130,35 +143,13 @@ std::vector<Spec> build_specs() {
                       "episodes of the final evaluation"));
   // [env]
   v.push_back(string_key(
-      "env.name", {"cooperative_navigation", "predator_prey"}, [](const RunConfig& c) { return c.task.name; },
+      "env.name", env::task_names(), [](const RunConfig& c) { return c.task.name; },
       [](RunConfig& c, const std::string& s) { c.task.name = s; }, "task"));
-  // >= 2 only matters for cooperative_navigation (checked in validate, once env.name is known).
-  v.push_back(int_key("env.agents", at_least(1), [](RunConfig& c) { return &c.task.num_agents; },
-                      "n: agents (and landmarks) of cooperative navigation (>= 2)"));
-  v.push_back(int_key("env.predators", at_least(1), [](RunConfig& c) { return &c.task.predators; },
-                      "predators (predator_prey)"));
-  {
-    Spec prey = int_key("env.prey", at_least(0), [](RunConfig& c) { return &c.task.prey; },
-                        "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping the"
-                        " prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
-    prey.int_word = "scripted";
-    prey.set_int_word = [](RunConfig& c) { c.task.scripted_prey = true; };
-    v.push_back(prey);
-  }
-  v.push_back(bool_key("env.scripted_prey", [](RunConfig& c) { return &c.task.scripted_prey; },
-                       "predator_prey: prey flee the nearest predator and are not learners"));
-  v.push_back(float_key("env.scripted_prey_inset", at_least(0),
-                        [](RunConfig& c) { return &c.task.scripted_prey_inset; },
-                        "predator_prey, scripted prey: they keep to [-(b - inset), b - inset]^2, inside the peak box (< b)"));
-  v.push_back(float_key("env.pursuit_shaping", at_least(0), [](RunConfig& c) { return &c.task.pursuit_shaping; },
-                        "predator_prey: each step a predator's reward also gets -s x its distance to the nearest prey"
-                        " (MPE simple_tag's shape = 0.1; 0 = the paper's task)"));
-  v.push_back(float_key("env.box", above(0), [](RunConfig& c) { return &c.task.box; },
-                        "b: half-width of the bounding box [-b, b]^2 of the peak constraint"));
-  v.push_back(float_key("env.average_threshold", kAny, [](RunConfig& c) { return &c.task.average_threshold; },
-                        "c_i: average-constraint threshold, J_i^C >= c_i"));
-  v.push_back(float_key("env.peak_threshold", kAny, [](RunConfig& c) { return &c.task.peak_threshold; },
-                        "k_i: peak-constraint threshold, K_i >= k_i"));
+  // Every registered task's options, each leaf once (a leaf shared by tasks is one key).
+  for (const auto& name : env::task_names())
+    for (const auto& o : env::find_task(name).options)
+      if (std::none_of(v.begin(), v.end(), [&](const Spec& s) { return s.key == "env." + o.key; }))
+        v.push_back(option_spec(o, ""));
   // [depaint]
   v.push_back(int_key("depaint.batch", at_least(1), [](RunConfig& c) { return &c.depaint.batch; },
                       "B: trajectories per agent per iteration"));
@@ -274,8 +265,14 @@ std::vector<Spec> build_specs() {
   return v;
 }
 
+// Rebuilt when a task is registered later (a test's own task), so its keys are known.
 const std::vector<Spec>& specs() {
-  static const std::vector<Spec> table = build_specs();
+  static std::vector<Spec> table;
+  static std::size_t tasks_seen = 0;
+  if (const std::size_t tasks = env::task_names().size(); tasks != tasks_seen) {
+    table = build_specs();
+    tasks_seen = tasks;
+  }
   return table;
 }
 
@@ -360,7 +357,27 @@ std::string describe(const toml::node& node) {
   return "a date/time";
 }
 
+// The value of task option `key` in `config`: given, else the chosen task's default, else the first task's.
+env::OptionValue option_value(const RunConfig& config, const std::string& key) {
+  if (config.task.options.has(key)) return config.task.options.value(key);
+  for (const auto& name : {config.task.name, env::tasks_with_option(key).front()}) {
+    const env::TaskSpec* task = nullptr;
+    try {
+      task = &env::find_task(name);
+    } catch (const std::invalid_argument&) {
+      continue;
+    }
+    if (const env::TaskOption* o = task->option(key)) return o->default_value;
+  }
+  throw std::logic_error("config: no task has option " + key);
+}
+
 std::string value_text(const Spec& s, const RunConfig& config) {
+  if (s.task_option) {
+    const env::OptionValue v = option_value(config, s.key.substr(4));
+    if (const double* d = std::get_if<double>(&v)) return toml_float(*d);
+    return env::option_text(v);
+  }
   RunConfig c = config;  // accessors hand out mutable pointers; work on a copy
   switch (s.kind) {
     case Kind::kInt: return std::to_string(*s.int_ref(c));
@@ -376,8 +393,8 @@ std::string type_text(const Spec& s) {
   switch (s.kind) {
     case Kind::kInt:
     case Kind::kSeed:
-      return "integer " + s.range.text() + (s.int_word != nullptr ? " or \"" + std::string(s.int_word) + "\"" : "");
-    case Kind::kFloat: return s.range.unbounded() ? "float" : "float " + s.range.text();
+      return "integer " + range_text(s.range) + (!s.int_word.empty() ? " or \"" + s.int_word + "\"" : "");
+    case Kind::kFloat: return s.range.unbounded() ? "float" : "float " + range_text(s.range);
     case Kind::kBool: return "boolean";
     case Kind::kString: {
       if (s.choices.empty()) return "string";
@@ -406,57 +423,101 @@ std::string check_string(const Spec& s, const std::string& v) {
   return "";
 }
 
-// Assign `node` to key `s` of `c`, type- and range-checked. `where` prefixes messages.
-void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::string& where) {
-  auto fail = [&](const std::string& what) -> void { throw ConfigError(where + s.key + what); };
+// A checked value of key `s`: Word when an integer key got its word.
+struct Word {};
+using Value = std::variant<long long, double, bool, std::string, Word>;
+
+// Read `node` as a value of key `s`, type- and range-checked. `where` prefixes messages.
+Value read_value(const Spec& s, const toml::node& node, const std::string& where) {
+  auto fail = [&](const std::string& what) { return ConfigError(where + s.key + what); };
   switch (s.kind) {
     case Kind::kInt:
     case Kind::kSeed: {
-      if (s.int_word != nullptr && node.as_string() && node.as_string()->get() == s.int_word) {
-        s.set_int_word(c);
-        return;
-      }
+      if (!s.int_word.empty() && node.as_string() && node.as_string()->get() == s.int_word) return Word{};
       auto i = node.as_integer();
       if (!i)
-        return fail(s.int_word != nullptr
-                        ? ": expected an integer or \"" + std::string(s.int_word) + "\", got " + describe(node)
-                        : ": expected an integer, got " + describe(node));
+        throw fail(!s.int_word.empty() ? ": expected an integer or \"" + s.int_word + "\", got " + describe(node)
+                                       : ": expected an integer, got " + describe(node));
       const long long v = i->get();
       if (!s.range.contains(static_cast<double>(v)))
-        return fail(" = " + std::to_string(v) + " is out of range " + s.range.text());
-      if (s.kind == Kind::kInt) {
-        if (v > INT_MAX) return fail(" = " + std::to_string(v) + " is too large (at most " + std::to_string(INT_MAX) + ")");
-        *s.int_ref(c) = static_cast<int>(v);
-      } else {
-        *s.seed_ref(c) = static_cast<std::uint64_t>(v);  // range guarantees v >= 0
-      }
-      return;
+        throw fail(" = " + std::to_string(v) + " is out of range " + range_text(s.range) + s.range_note);
+      if (s.kind == Kind::kInt && v > INT_MAX)
+        throw fail(" = " + std::to_string(v) + " is too large (at most " + std::to_string(INT_MAX) + ")");
+      return v;  // for a seed the range guarantees v >= 0
     }
     case Kind::kFloat: {
       double v;
       if (auto f = node.as_floating_point()) v = f->get();
       else if (auto i = node.as_integer()) v = static_cast<double>(i->get());  // `beta = 1` means 1.0
-      else return fail(": expected a number, got " + describe(node));
+      else throw fail(": expected a number, got " + describe(node));
       // Messages use the plain spelling (0, not 0.0): it matches what the user typed.
-      if (!std::isfinite(v)) return fail(" = " + format_double(v) + " is not finite");
-      if (!s.range.contains(v)) return fail(" = " + format_double(v) + " is out of range " + s.range.text());
-      *s.float_ref(c) = v;
-      return;
+      if (!std::isfinite(v)) throw fail(" = " + format_double(v) + " is not finite");
+      if (!s.range.contains(v))
+        throw fail(" = " + format_double(v) + " is out of range " + range_text(s.range) + s.range_note);
+      return v;
     }
     case Kind::kBool: {
       auto b = node.as_boolean();
-      if (!b) return fail(": expected a boolean (true or false), got " + describe(node));
-      *s.bool_ref(c) = b->get();
-      return;
+      if (!b) throw fail(": expected a boolean (true or false), got " + describe(node));
+      return b->get();
     }
     case Kind::kString: {
       auto str = node.as_string();
-      if (!str) return fail(": expected a string, got " + describe(node));
+      if (!str) throw fail(": expected a string, got " + describe(node));
       const std::string problem = check_string(s, str->get());
-      if (!problem.empty()) return fail(": " + problem);
-      s.set_string(c, str->get());
-      return;
+      if (!problem.empty()) throw fail(": " + problem);
+      return str->get();
     }
+  }
+  throw std::logic_error("config: unknown kind");
+}
+
+// Assign `node` to key `s` (not a task option) of `c`.
+void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::string& where) {
+  const Value v = read_value(s, node, where);
+  switch (s.kind) {
+    case Kind::kInt: *s.int_ref(c) = static_cast<int>(std::get<long long>(v)); return;
+    case Kind::kSeed: *s.seed_ref(c) = static_cast<std::uint64_t>(std::get<long long>(v)); return;
+    case Kind::kFloat: *s.float_ref(c) = std::get<double>(v); return;
+    case Kind::kBool: *s.bool_ref(c) = std::get<bool>(v); return;
+    case Kind::kString: s.set_string(c, std::get<std::string>(v)); return;
+  }
+}
+
+// A task option met in the file or in --set, applied once env.name is final.
+struct PendingOption {
+  std::string key;  // leaf under [env]
+  const toml::node* node;
+  std::string where;
+};
+struct PendingOptions {
+  std::vector<PendingOption> items;
+  std::deque<toml::table> holders;  // --set values (file nodes live in the parsed file)
+};
+
+// Apply the pending options to the chosen task: each must be one of its keys,
+// in its range; then fill in the task's defaults and run its cross-key checks.
+void resolve_task(RunConfig& c, const PendingOptions& pending) {
+  const env::TaskSpec& task = env::find_task(c.task.name);  // env.name's choices are the registered names
+  env::TaskOptions options;
+  for (const auto& p : pending.items) {
+    const env::TaskOption* o = task.option(p.key);
+    if (o == nullptr) {
+      std::string owners;
+      for (const auto& t : env::tasks_with_option(p.key)) owners += (owners.empty() ? "" : ", ") + t;
+      throw ConfigError(p.where + "env." + p.key + " belongs to " + owners + ", not " + task.name);
+    }
+    const Value v = read_value(option_spec(*o, task.name), *p.node, p.where);
+    if (std::holds_alternative<Word>(v)) options.set(o->word_sets, true);
+    else if (const auto* i = std::get_if<long long>(&v)) options.set(o->key, static_cast<int>(*i));
+    else if (const auto* d = std::get_if<double>(&v)) options.set(o->key, *d);
+    else options.set(o->key, std::get<bool>(v));
+  }
+  try {
+    c.task.options = task.complete(options);
+    task.validate(c.task.options);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(e.what());
   }
 }
 
@@ -467,25 +528,28 @@ std::string location(const std::string& source, const toml::node& node) {
 }
 
 // Walk the parsed file; every leaf must be a known key in its canonical place.
-void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c) {
+void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c,
+                 PendingOptions& pending) {
   for (auto&& [k, node] : table) {
     const std::string key = prefix + std::string(k.str());
     if (const Spec* s = find_spec(key, false)) {
-      assign(*s, node, c, location(source, node));
+      if (s->task_option) pending.items.push_back({s->key.substr(4), &node, location(source, node)});
+      else assign(*s, node, c, location(source, node));
       continue;
     }
     const bool is_section = prefix.empty() && (key == "env" || key == "depaint" || key == "cmix");
     if (is_section) {
       auto sub = node.as_table();
       if (!sub) throw ConfigError(location(source, node) + key + ": expected a table ([" + key + "]), got " + describe(node));
-      apply_table(*sub, key + ".", source, c);
+      apply_table(*sub, key + ".", source, c, pending);
       continue;
     }
     throw ConfigError(location(source, node) + "unknown key " + key + suggestion(key));
   }
 }
 
-void apply_override(const std::string& text, RunConfig& c) {
+// The key of "key=value" (full or alias) and the value text.
+const Spec& override_key(const std::string& text, std::string& value) {
   const auto eq = text.find('=');
   auto trim = [](std::string s) {
     const auto b = s.find_first_not_of(" \t");
@@ -494,10 +558,16 @@ void apply_override(const std::string& text, RunConfig& c) {
   };
   if (eq == std::string::npos) throw ConfigError("--set " + text + ": expected key=value");
   const std::string name = trim(text.substr(0, eq));
-  const std::string value = trim(text.substr(eq + 1));
+  value = trim(text.substr(eq + 1));
   if (name.empty()) throw ConfigError("--set " + text + ": expected key=value");
   const Spec* s = find_spec(name, true);
   if (s == nullptr) throw ConfigError("--set " + text + ": unknown key " + name + suggestion(name));
+  return *s;
+}
+
+void apply_override(const std::string& text, RunConfig& c, PendingOptions& pending) {
+  std::string value;
+  const Spec* s = &override_key(text, value);
 
   // Read the value as TOML (1, 0.5, true, "x"); anything that is not a single TOML
   // value (e.g. dense, file:graph.txt) is taken as a bare string.
@@ -515,7 +585,13 @@ void apply_override(const std::string& text, RunConfig& c) {
     holder = toml::table{};
     holder.insert_or_assign("v", value);
   }
-  assign(*s, *holder.get("v"), c, "--set " + text + ": ");
+  const std::string where = "--set " + text + ": ";
+  if (s->task_option) {
+    pending.holders.push_back(std::move(holder));
+    pending.items.push_back({s->key.substr(4), pending.holders.back().get("v"), where});
+  } else {
+    assign(*s, *holder.get("v"), c, where);
+  }
 }
 
 // Checks that involve more than one key; run once everything is applied.
@@ -523,23 +599,7 @@ void validate(const RunConfig& c) {
   if (c.depaint.omega_max < c.depaint.omega_min)
     throw ConfigError("depaint.omega_max = " + format_double(c.depaint.omega_max) +
                       " must be >= depaint.omega_min = " + format_double(c.depaint.omega_min));
-  // Team sizes per task; the other task's size keys are ignored.
-  if (c.task.name == "cooperative_navigation" && c.task.num_agents < 2)
-    throw ConfigError("env.agents = " + std::to_string(c.task.num_agents) +
-                      " is out of range [2, inf) for cooperative_navigation");
-  // predators >= 1 is the key's range; with prey >= 1 the team has >= 2 bodies unless scripted.
-  if (c.task.name == "predator_prey" && c.task.prey < 1)
-    throw ConfigError("env.prey = " + std::to_string(c.task.prey) + " must be >= 1 for predator_prey");
-  if (c.task.scripted_prey_inset != 0.0 && !(c.task.name == "predator_prey" && c.task.scripted_prey))
-    throw ConfigError("env.scripted_prey_inset = " + format_double(c.task.scripted_prey_inset) +
-                      " only applies to scripted prey (env.name = \"predator_prey\" with env.scripted_prey = true)");
-  if (c.task.scripted_prey_inset >= c.task.box)
-    throw ConfigError("env.scripted_prey_inset = " + format_double(c.task.scripted_prey_inset) +
-                      " must be < env.box = " + format_double(c.task.box) + " (the prey's square would be empty)");
-  // A reward change must not be silently dropped (unlike a size key of the other task).
-  if (c.task.name != "predator_prey" && c.task.pursuit_shaping != 0.0)
-    throw ConfigError("env.pursuit_shaping = " + format_double(c.task.pursuit_shaping) +
-                      " only applies to env.name = \"predator_prey\" (this run is " + c.task.name + ")");
+  // The task's own checks ran in resolve_task.
 }
 
 }  // namespace
@@ -556,17 +616,39 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
                       ": TOML syntax error: " + std::string(e.description()));
   }
   // `prey = "scripted"` beside `scripted_prey = false` in one file says two things;
-  // which would win depends on key order, so refuse it.
+  // which would win depends on key order, so refuse it (any task's word key alike).
   if (const auto* env = table["env"].as_table()) {
-    const auto prey = (*env)["prey"].value<std::string>();
-    const auto scripted = (*env)["scripted_prey"].value<bool>();
-    if (prey && *prey == "scripted" && scripted && !*scripted)
-      throw ConfigError(source_name + ": env.prey = \"scripted\" contradicts env.scripted_prey = false");
+    for (const auto& name : env::task_names())
+      for (const auto& o : env::find_task(name).options) {
+        if (o.word.empty()) continue;
+        const auto word = (*env)[o.key].value<std::string>();
+        const auto flag = (*env)[o.word_sets].value<bool>();
+        if (word && *word == o.word && flag && !*flag)
+          throw ConfigError(source_name + ": env." + o.key + " = \"" + o.word + "\" contradicts env." + o.word_sets +
+                            " = false");
+      }
   }
-  apply_table(table, "", source_name, config);
-  for (const auto& o : overrides) apply_override(o, config);
+  PendingOptions pending;
+  apply_table(table, "", source_name, config, pending);
+  for (const auto& o : overrides) apply_override(o, config, pending);
+  resolve_task(config, pending);
   validate(config);
   return config;
+}
+
+std::string task_chosen_by(const std::vector<std::string>& overrides) {
+  RunConfig c;
+  PendingOptions ignored;
+  std::string value;
+  for (const auto& o : overrides)
+    if (override_key(o, value).key == "env.name") apply_override(o, c, ignored);
+  return c.task.name;
+}
+
+bool is_option_of_other_task(const std::string& override_text, const std::string& task_name) {
+  std::string value;
+  const Spec& s = override_key(override_text, value);
+  return s.task_option && env::find_task(task_name).option(s.key.substr(4)) == nullptr;
 }
 
 RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides) {
@@ -588,7 +670,10 @@ std::string to_toml(const RunConfig& config) {
   std::ostringstream out;
   out << "# DePAint run configuration (every key; see docs/config.md)\n";
   std::string section;
+  const env::TaskSpec& task = env::find_task(config.task.name);
   for (const auto& s : specs()) {
+    // [env] holds the chosen task's keys only, in the task's order, after env.name.
+    if (s.task_option) continue;
     const auto dot = s.key.find('.');
     const std::string sec = dot == std::string::npos ? "" : s.key.substr(0, dot);
     const std::string leaf = dot == std::string::npos ? s.key : s.key.substr(dot + 1);
@@ -597,6 +682,9 @@ std::string to_toml(const RunConfig& config) {
       section = sec;
     }
     out << leaf << " = " << value_text(s, config) << "  # " << s.meaning << "\n";
+    if (s.key == "env.name")
+      for (const auto& o : task.options)
+        out << o.key << " = " << value_text(option_spec(o, task.name), config) << "  # " << o.meaning << "\n";
   }
   return out.str();
 }
@@ -604,7 +692,15 @@ std::string to_toml(const RunConfig& config) {
 std::vector<KeyDoc> config_reference() {
   std::vector<KeyDoc> docs;
   const RunConfig defaults;
-  for (const auto& s : specs()) docs.push_back({s.key, s.alias, type_text(s), value_text(s, defaults), s.meaning});
+  for (const auto& s : specs()) {
+    std::string meaning = s.meaning;
+    if (s.task_option) {  // which tasks have it, since each task has its own keys
+      std::string owners;
+      for (const auto& t : env::tasks_with_option(s.key.substr(4))) owners += (owners.empty() ? "" : ", ") + t;
+      meaning += " [" + owners + "]";
+    }
+    docs.push_back({s.key, s.alias, type_text(s), value_text(s, defaults), meaning});
+  }
   return docs;
 }
 

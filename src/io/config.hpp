@@ -37,7 +37,18 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
 RunConfig parse_config(const std::string& toml_text, const std::string& source_name,
                        const std::vector<std::string>& overrides);
 
-// The resolved configuration as TOML, every key present; parse_config(to_toml(c)) == c.
+// [env] keys belong to tasks (env/registry.hpp): only the chosen task's keys
+// may be given (another task's key is an error naming the task it belongs to),
+// and the resolved config holds every key of the chosen task.
+
+// For sweeps, whose base config may set one task's keys while a run picks
+// another task: the task `overrides` choose (their last env.name, else the
+// default), and whether override "key=value" sets an [env] key that task
+// `task_name` does not have. Unknown keys are ConfigErrors.
+std::string task_chosen_by(const std::vector<std::string>& overrides);
+bool is_option_of_other_task(const std::string& override_text, const std::string& task_name);
+
+// The resolved configuration as TOML, every key present (of [env], the chosen task's); parse_config(to_toml(c)) == c.
 std::string to_toml(const RunConfig& config);
 
 // One row per key: full key, short alias (or empty), type, default, meaning. For docs and --help.

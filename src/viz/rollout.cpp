@@ -11,8 +11,6 @@
 #include "algo/depaint.hpp"
 #include "algo/rollout.hpp"
 #include "comm/in_process.hpp"
-#include "env/cooperative_navigation.hpp"
-#include "env/predator_prey.hpp"
 #include "graph/mixing.hpp"
 #include "graph/topology.hpp"
 #include "io/atomic_file.hpp"
@@ -25,34 +23,13 @@ namespace {
 
 using json = nlohmann::ordered_json;  // keys in the documented order
 
-// The world behind a task: bodies are the moving entities, landmarks the rest
-// (cooperative navigation only). Only the concrete classes expose it.
-struct WorldView {
-  const env::WorldModel* model = nullptr;
-  const env::WorldData* data = nullptr;
-  int bodies = 0, landmarks = 0;
-};
-
-WorldView world_view(const env::BatchedTask& task) {
-  if (const auto* cn = dynamic_cast<const env::CooperativeNavigation*>(&task))
-    return {&cn->world_model(), &cn->world_data(), cn->num_agents(), cn->num_agents()};
-  if (const auto* pp = dynamic_cast<const env::PredatorPrey*>(&task))
-    return {&pp->world_model(), &pp->world_data(), pp->num_predators() + pp->num_prey(), 0};
-  throw RolloutError("rollout: task " + task.name() + " does not expose its world state");
-}
-
-WorldState snapshot(const WorldView& w, int b) {
+// JSON has no inf/nan (coop-nav's utility is +inf for a lone agent): write them as strings.
+WorldState snapshot(const env::BatchedTask& task, int b) {
   WorldState s;
-  const auto at = [&](int e) { return (static_cast<std::size_t>(b) * w.model->num_entities + e) * 2; };
-  for (int e = 0; e < w.bodies; ++e) {
-    s.pos.push_back({w.data->pos[at(e)], w.data->pos[at(e) + 1]});
-    s.vel.push_back({w.data->vel[at(e)], w.data->vel[at(e) + 1]});
-  }
-  for (int l = 0; l < w.landmarks; ++l) s.landmarks.push_back({w.data->pos[at(w.bodies + l)], w.data->pos[at(w.bodies + l) + 1]});
+  task.snapshot(b, s);
   return s;
 }
 
-// JSON has no inf/nan (coop-nav's utility is +inf for a lone agent): write them as strings.
 json num(double v) {
   if (std::isfinite(v)) return v;
   return std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf");
@@ -177,6 +154,16 @@ RolloutHeader parse_header(const Line& l) {
     l.fail("key 'seed' must be a non-negative integer");
   h.seed = seed.get<std::uint64_t>();
   h.dt = l.number_of("dt");
+  h.physics.dt = h.dt;
+  if (l.j.contains("physics")) {  // optional: files from before it was written hold the defaults
+    const json& p = l.field("physics");
+    if (!p.is_object()) l.fail("key 'physics' must be an object");
+    const Line pl{l.source, l.number, p};
+    h.physics.damping = pl.number_of("damping");
+    h.physics.contact_force = pl.number_of("contact_force");
+    h.physics.contact_margin = pl.number_of("contact_margin");
+    h.physics.default_sensitivity = pl.number_of("default_sensitivity");
+  }
   h.policy = l.string("policy");
   h.config_toml = l.string("config");
   return h;
@@ -202,25 +189,29 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
                          " parameters, expected " + std::to_string(p * n));
     members[j] = thetas[j].data() + j * p;  // decentralized execution: own block of own copy
   }
-  const WorldView world = world_view(*task);
+  env::TaskView view;
+  try {
+    view = task->view();
+  } catch (const std::logic_error& e) {
+    throw RolloutError(std::string("rollout: ") + e.what());
+  }
   const int horizon = config.depaint.horizon;
 
   Rollout r;
   RolloutHeader& h = r.header;
   h.task = task->name();
   h.num_agents = n;
-  for (int e = 0; e < world.bodies; ++e)
-    h.bodies.push_back({e < n ? task->agent_type(e) : std::string("prey"), world.model->size[e], e < n});
-  for (int l = 0; l < world.landmarks; ++l) h.landmark_sizes.push_back(world.model->size[world.bodies + l]);
-  h.goal_radius = world.landmarks > 0 ? env::CooperativeNavigation::kGoalRadius : 0.0;
-  h.box = config.task.box;
-  if (config.task.name == "predator_prey" && config.task.scripted_prey && config.task.scripted_prey_inset > 0)
-    h.prey_wall = config.task.box - config.task.scripted_prey_inset;
+  h.bodies = view.bodies;
+  h.landmark_sizes = view.landmark_sizes;
+  h.goal_radius = view.goal_radius;
+  h.box = view.box;
+  h.prey_wall = view.prey_wall;
   for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task->constraint(i).peak_threshold);
   h.horizon = horizon;
   h.episodes = episodes;
   h.seed = seed;
-  h.dt = world.model->constants.dt;
+  h.dt = view.physics.dt;
+  h.physics = view.physics;
   h.policy = policy_label;
   h.config_toml = io::to_toml(config);
 
@@ -236,7 +227,7 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
 
   task->reset();  // as collect_batch does
   r.episodes.resize(episodes);
-  for (int b = 0; b < episodes; ++b) r.episodes[b].initial = snapshot(world, b);
+  for (int b = 0; b < episodes; ++b) r.episodes[b].initial = snapshot(*task, b);
   for (int t = 0; t < horizon; ++t) {
     task->observe(states);
     // Same draw order as collect_batch: member by member, then copy by copy.
@@ -264,7 +255,7 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
       s.episode_done = out.episode_done[b] != 0;
       s.truncated = !s.episode_done && t == horizon - 1;
       s.capture_count = out.capture_count[b];
-      s.state = snapshot(world, b);
+      s.state = snapshot(*task, b);
       r.episodes[b].steps.push_back(std::move(s));
       if (out.episode_done[b]) ended[b] = 1;
     }
@@ -279,7 +270,7 @@ std::vector<std::vector<float>> untrained_team(const io::RunConfig& config) {
   options.batch = 1;
   options.horizon = 1;
   options.threads = 1;
-  const int n = env::make_task(config.task, 1, options.seed, 0)->num_agents();
+  const int n = env::task_shape(config.task).num_agents;
   const graph::Graph g = graph::dense(n);
   comm::InProcessCommunicator comm(g, graph::metropolis_hastings(g), 1);
   const algo::Depaint learner(options, config.task, comm);
@@ -310,6 +301,11 @@ std::string to_jsonl(const Rollout& r) {
                        {"episodes", h.episodes},
                        {"seed", h.seed},
                        {"dt", h.dt},
+                       {"physics",
+                        {{"damping", h.physics.damping},
+                         {"contact_force", h.physics.contact_force},
+                         {"contact_margin", h.physics.contact_margin},
+                         {"default_sensitivity", h.physics.default_sensitivity}}},
                        {"policy", h.policy},
                        {"config", h.config_toml}};
   if (h.prey_wall > 0) header["prey_wall"] = h.prey_wall;

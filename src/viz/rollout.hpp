@@ -24,12 +24,9 @@ struct RolloutError : std::invalid_argument {
 };
 
 // One moving body. Bodies 0..num_agents-1 are the learners (they act from the
-// policy); further bodies are scripted (predator-prey's fleeing prey).
-struct BodyInfo {
-  std::string type;  // "agent", "predator", "prey"
-  double size = 0;   // radius
-  bool learner = true;
-};
+// policy); further bodies are scripted (predator-prey's fleeing prey). The
+// task describes its own (env::BatchedTask::view).
+using BodyInfo = env::BodyView;
 
 struct RolloutHeader {
   int version = 1;
@@ -45,14 +42,14 @@ struct RolloutHeader {
   int episodes = 0;
   std::uint64_t seed = 0;
   double dt = 0.1;
+  // The other physics constants (dt above is authoritative; physics.dt mirrors it).
+  env::PhysicsConstants physics;
   std::string policy;                  // policy file path, or "random"
   std::string config_toml;             // resolved config of the recorded run
 };
 
-struct WorldState {
-  std::vector<Vec2> pos, vel;  // per body
-  std::vector<Vec2> landmarks;
-};
+// Per body pos and vel, then the landmarks (as the task's snapshot gives them).
+using WorldState = env::WorldSnapshot;
 
 // Step t of an episode: the actions taken in the state before it (the previous
 // step's `state`, or the episode's initial state), and what followed.

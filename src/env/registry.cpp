@@ -1,0 +1,198 @@
+// The task registry and the factory on top of it, task options, and
+// StepOutput's sizing (shared by every task).
+#include "env/registry.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <deque>
+#include <stdexcept>
+
+#include "env/cooperative_navigation.hpp"
+#include "env/predator_prey.hpp"
+
+namespace depaint::env {
+
+void StepOutput::resize(int num_envs, int num_agents) {
+  const std::size_t nb = static_cast<std::size_t>(num_envs) * num_agents;
+  reward.assign(nb, 0.0);
+  utility.assign(nb, 0.0);
+  peak_margin.assign(nb, 0.0);
+  agent_done.assign(nb, 0);
+  episode_done.assign(static_cast<std::size_t>(num_envs), 0);
+  // Every task fills it (zeros when it has no captures), so per-type logs need no special case.
+  capture_count.assign(static_cast<std::size_t>(num_envs), 0.0);
+}
+
+// --- Options ---
+
+std::string option_text(const OptionValue& value) {
+  if (const int* i = std::get_if<int>(&value)) return std::to_string(*i);
+  if (const bool* b = std::get_if<bool>(&value)) return *b ? "true" : "false";
+  char buf[32];
+  const auto end = std::to_chars(buf, buf + sizeof buf, std::get<double>(value)).ptr;  // shortest exact
+  return std::string(buf, end);
+}
+
+namespace {
+
+std::string range_text(const OptionRange& r) {
+  const auto end = [](double v) { return std::isinf(v) ? std::string(v > 0 ? "inf" : "-inf") : option_text(v); };
+  return std::string(r.lo_open ? "(" : "[") + end(r.lo) + ", " + end(r.hi) + (r.hi_open ? ")" : "]");
+}
+
+const char* type_name(const OptionValue& v) {
+  return std::holds_alternative<int>(v) ? "an integer" : std::holds_alternative<bool>(v) ? "a boolean" : "a number";
+}
+
+}  // namespace
+
+const OptionValue& TaskOptions::value(const std::string& key) const {
+  const auto it = values_.find(key);
+  if (it == values_.end()) throw std::invalid_argument("env." + key + ": not set");
+  return it->second;
+}
+
+int TaskOptions::integer(const std::string& key) const {
+  const OptionValue& v = value(key);
+  if (const int* i = std::get_if<int>(&v)) return *i;
+  throw std::invalid_argument("env." + key + ": expected an integer, got " + option_text(v));
+}
+
+double TaskOptions::number(const std::string& key) const {
+  const OptionValue& v = value(key);
+  if (const double* d = std::get_if<double>(&v)) return *d;
+  if (const int* i = std::get_if<int>(&v)) return *i;
+  throw std::invalid_argument("env." + key + ": expected a number, got " + option_text(v));
+}
+
+bool TaskOptions::boolean(const std::string& key) const {
+  const OptionValue& v = value(key);
+  if (const bool* b = std::get_if<bool>(&v)) return *b;
+  throw std::invalid_argument("env." + key + ": expected a boolean, got " + option_text(v));
+}
+
+TaskOption int_option(std::string key, int default_value, OptionRange range, std::string meaning) {
+  return {std::move(key), default_value, range, std::move(meaning), {}, {}};
+}
+TaskOption float_option(std::string key, double default_value, OptionRange range, std::string meaning) {
+  return {std::move(key), default_value, range, std::move(meaning), {}, {}};
+}
+TaskOption bool_option(std::string key, bool default_value, std::string meaning) {
+  return {std::move(key), default_value, {}, std::move(meaning), {}, {}};
+}
+
+std::vector<TaskOption> constraint_options() {
+  return {float_option("box", 1.0, above(0), "b: half-width of the bounding box [-b, b]^2 of the peak constraint"),
+          float_option("average_threshold", 10.0, {}, "c_i: average-constraint threshold, J_i^C >= c_i"),
+          float_option("peak_threshold", 0.0, {}, "k_i: peak-constraint threshold, K_i >= k_i")};
+}
+
+const TaskOption* TaskSpec::option(const std::string& key) const {
+  for (const auto& o : options)
+    if (o.key == key) return &o;
+  return nullptr;
+}
+
+TaskOptions TaskSpec::complete(const TaskOptions& given) const {
+  TaskOptions out;
+  for (const auto& [key, value] : given.values()) {
+    const TaskOption* o = option(key);
+    if (o == nullptr) throw std::invalid_argument("env." + key + " is not an option of " + name);
+    OptionValue v = value;
+    // An integer given for a float key is that number (box = 1).
+    if (std::holds_alternative<double>(o->default_value) && std::holds_alternative<int>(v))
+      v = static_cast<double>(std::get<int>(v));
+    if (v.index() != o->default_value.index())
+      throw std::invalid_argument("env." + key + ": expected " + type_name(o->default_value) + ", got " +
+                                  option_text(v));
+    out.set(key, v);
+  }
+  for (const auto& o : options)
+    if (!out.has(o.key)) out.set(o.key, o.default_value);
+  return out;
+}
+
+void TaskSpec::validate(const TaskOptions& complete_options) const {
+  for (const auto& o : options) {
+    const OptionValue& v = complete_options.value(o.key);
+    if (std::holds_alternative<bool>(v)) continue;
+    const double x = complete_options.number(o.key);
+    if (!o.range.contains(x))
+      throw std::invalid_argument("env." + o.key + " = " + option_text(v) + " is out of range " + range_text(o.range) +
+                                  " for " + name);
+  }
+  if (check) check(complete_options);
+}
+
+// --- Registry ---
+
+namespace {
+
+std::deque<TaskSpec> built_in_tasks() {
+  std::deque<TaskSpec> tasks;
+  // One line per built-in task; each spec lives in the task's own file.
+  tasks.push_back(cooperative_navigation_spec());
+  tasks.push_back(predator_prey_spec());
+  return tasks;
+}
+
+// A deque: references handed out by find_task stay valid when a task is added.
+std::deque<TaskSpec>& registry() {
+  static std::deque<TaskSpec> tasks = built_in_tasks();
+  return tasks;
+}
+
+}  // namespace
+
+void register_task(TaskSpec spec) {
+  auto& tasks = registry();
+  if (spec.name.empty() || !spec.shape || !spec.make)
+    throw std::logic_error("register_task: a task needs a name, a shape and a make function");
+  for (const auto& t : tasks) {
+    if (t.name == spec.name) throw std::logic_error("register_task: task " + spec.name + " is already registered");
+    for (const auto& o : spec.options)
+      if (const TaskOption* same = t.option(o.key); same && same->default_value.index() != o.default_value.index())
+        throw std::logic_error("register_task: env." + o.key + " of " + spec.name + " has another type than " +
+                               t.name + "'s (a shared key is one key)");
+  }
+  tasks.push_back(std::move(spec));
+}
+
+const TaskSpec& find_task(const std::string& name) {
+  for (const auto& t : registry())
+    if (t.name == name) return t;
+  std::string known;
+  for (const auto& n : task_names()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("env.name: unknown task '" + name + "' (expected one of " + known + ")");
+}
+
+std::vector<std::string> task_names() {
+  std::vector<std::string> names;
+  for (const auto& t : registry()) names.push_back(t.name);
+  return names;
+}
+
+std::vector<std::string> tasks_with_option(const std::string& key) {
+  std::vector<std::string> names;
+  for (const auto& t : registry())
+    if (t.option(key) != nullptr) names.push_back(t.name);
+  return names;
+}
+
+std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs,
+                                       std::uint64_t seed, std::uint64_t stream) {
+  const TaskSpec& spec = find_task(config.name);
+  TaskConfig complete{config.name, spec.complete(config.options)};
+  spec.validate(complete.options);
+  if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
+  return spec.make(complete, num_envs, seed, stream);
+}
+
+TaskShape task_shape(const TaskConfig& config) {
+  const TaskSpec& spec = find_task(config.name);
+  const TaskOptions complete = spec.complete(config.options);
+  spec.validate(complete);
+  return spec.shape(complete);
+}
+
+}  // namespace depaint::env
