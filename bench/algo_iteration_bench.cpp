@@ -22,7 +22,7 @@ void BM_DepaintIteration(benchmark::State& state) {
   options.threads = threads;
   options.beta = momentum ? 0.2 : 1.0;
   env::TaskConfig task;
-  task.num_agents = agents;
+  task.set("agents", agents);
   auto topology = graph::make_topology("ring", agents);
   comm::InProcessCommunicator comm(topology.graph, topology.weights, threads);
   algo::Depaint learner(options, task, comm);

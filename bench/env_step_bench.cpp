@@ -14,7 +14,7 @@ void BM_CoopNavStep(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const int envs = static_cast<int>(state.range(1));
   TaskConfig config;
-  config.num_agents = n;
+  config.set("agents", n);
   auto task = make_task(config, envs, 1, 0);
   // A few precomputed action sets, cycled, so that the bench measures the env only.
   constexpr int kSets = 16;
@@ -42,7 +42,7 @@ void BM_CoopNavStepObserve(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const int envs = static_cast<int>(state.range(1));
   TaskConfig config;
-  config.num_agents = n;
+  config.set("agents", n);
   auto task = make_task(config, envs, 1, 0);
   std::mt19937_64 rng(7);
   std::vector<int> actions(static_cast<std::size_t>(envs) * n);
@@ -62,7 +62,7 @@ void BM_CoopNavReset(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const int envs = static_cast<int>(state.range(1));
   TaskConfig config;
-  config.num_agents = n;
+  config.set("agents", n);
   auto task = make_task(config, envs, 1, 0);
   for (auto _ : state) task->reset();
   state.SetItemsProcessed(state.iterations() * envs);

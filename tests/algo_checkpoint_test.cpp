@@ -21,7 +21,7 @@ struct Team {
 
 Team make_team(const DepaintOptions& o, int agents) {
   env::TaskConfig task;
-  task.num_agents = agents;
+  task.set("agents", agents);
   auto topo = graph::make_topology("ring", agents);
   Team t;
   t.comm = std::make_unique<comm::InProcessCommunicator>(topo.graph, topo.weights, 1);
@@ -85,7 +85,7 @@ TEST(Checkpoint, RejectsAnotherAgentsState) {
 
 TEST(Checkpoint, EnvironmentStateRoundTrips) {
   env::TaskConfig config;
-  config.num_agents = 3;
+  config.set("agents", 3);
   env::CooperativeNavigation a(config, 2, 5, 1), b(config, 2, 99, 7);
   a.reset();
   const std::string state = a.save_state();

@@ -34,8 +34,8 @@ DepaintOptions small_options() {
 TeamRun start(const DepaintOptions& o, int agents = 3, const std::string& topology = "ring",
           double average_threshold = 10.0) {
   env::TaskConfig task;
-  task.num_agents = agents;
-  task.average_threshold = average_threshold;
+  task.set("agents", agents);
+  task.set("average_threshold", average_threshold);
   auto topo = graph::make_topology(topology, agents);
   TeamRun run;
   run.comm = std::make_unique<comm::InProcessCommunicator>(topo.graph, topo.weights, o.threads);
@@ -201,7 +201,7 @@ TEST(Depaint, EvaluationUsesEachAgentsOwnCopyAndRejectsAWrongTeamSize) {
   std::vector<std::vector<float>> thetas;
   for (int k = 0; k < 3; ++k) thetas.push_back(copy(r.learner->theta(k)));
   env::TaskConfig task;
-  task.num_agents = 3;
+  task.set("agents", 3);
   const auto e1 = evaluate_team(task, o, thetas, 16, 5);
   const auto e2 = evaluate_team(task, o, thetas, 16, 5);
   EXPECT_EQ(e1.objective_return, e2.objective_return);

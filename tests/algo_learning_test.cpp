@@ -22,7 +22,7 @@ TEST(DepaintLearning, ThreeAgentsOnARingImproveTheObjectiveAndStopViolating) {
   DepaintOptions options;  // paper defaults: B = 10, H = 20, eta1 3e-4, eta2 1e-3, beta 0.2
   options.seed = 0;
   env::TaskConfig task;
-  task.num_agents = 3;
+  task.set("agents", 3);
   auto topology = graph::make_topology("ring", 3);
   comm::InProcessCommunicator comm(topology.graph, topology.weights, 0);
   Depaint learner(options, task, comm);

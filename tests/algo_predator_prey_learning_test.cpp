@@ -17,9 +17,9 @@ namespace {
 env::TaskConfig scripted_task(int predators, int prey) {
   env::TaskConfig t;
   t.name = "predator_prey";
-  t.predators = predators;
-  t.prey = prey;
-  t.scripted_prey = true;
+  t.set("predators", predators);
+  t.set("prey", prey);
+  t.set("scripted_prey", true);
   return t;
 }
 

@@ -35,7 +35,7 @@ namespace {
 
 TaskConfig config_with(int n) {
   TaskConfig c;
-  c.num_agents = n;
+  c.set("agents", n);
   return c;
 }
 
@@ -55,8 +55,8 @@ bool same_bits(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b) {
 
 TEST(EnvCoopNav, ShapesNamesAndConstraints) {
   TaskConfig c = config_with(5);
-  c.average_threshold = 7.5;
-  c.peak_threshold = 0.1;
+  c.set("average_threshold", 7.5);
+  c.set("peak_threshold", 0.1);
   CooperativeNavigation task(c, 3, 1, 2);
   EXPECT_EQ(task.name(), "cooperative_navigation");
   EXPECT_EQ(task.num_agents(), 5);
@@ -179,7 +179,7 @@ TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {
 
 TEST(EnvCoopNav, BoxComesFromConfig) {
   TaskConfig c = config_with(2);
-  c.box = 2.0;
+  c.set("box", 2.0);
   CooperativeNavigation task(c, 1, 0, 0);
   task.set_agent(0, 0, 1.5, -0.5);
   task.set_agent(0, 1, -1.0, 1.0);

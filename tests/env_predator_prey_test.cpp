@@ -21,9 +21,9 @@ namespace {
 TaskConfig pp_config(int predators, int prey, bool scripted = false) {
   TaskConfig c;
   c.name = "predator_prey";
-  c.predators = predators;
-  c.prey = prey;
-  c.scripted_prey = scripted;
+  c.set("predators", predators);
+  c.set("prey", prey);
+  c.set("scripted_prey", scripted);
   return c;
 }
 
@@ -216,9 +216,9 @@ TEST(EnvPredatorPrey, RewardsUtilitiesAndMarginsOnAHandBuiltState) {
 
 TEST(EnvPredatorPrey, BoxAndThresholdsComeFromConfig) {
   TaskConfig cfg = pp_config(2, 2);
-  cfg.box = 2.0;
-  cfg.average_threshold = 3.5;
-  cfg.peak_threshold = 0.25;
+  cfg.set("box", 2.0);
+  cfg.set("average_threshold", 3.5);
+  cfg.set("peak_threshold", 0.25);
   PredatorPrey task(cfg, 1, 0, 0);
   for (int i = 0; i < 4; ++i) {
     EXPECT_EQ(task.constraint(i).average_threshold, 3.5);
@@ -375,7 +375,7 @@ TEST(EnvPredatorPrey, ScriptedPreyStayInsideTheBox) {
 TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
   for (const bool scripted : {false, true}) {
     TaskConfig cfg = pp_config(2, 2, scripted);
-    cfg.pursuit_shaping = 0.5;
+    cfg.set("pursuit_shaping", 0.5);
     PredatorPrey shaped(cfg, 1, 0, 0);
     PredatorPrey plain(pp_config(2, 2, scripted), 1, 0, 0);
     for (PredatorPrey* t : {&shaped, &plain}) {
@@ -405,7 +405,7 @@ TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
 
 TEST(EnvPredatorPrey, ScriptedPreyKeepToTheInsetSquare) {
   TaskConfig cfg = pp_config(1, 1, true);
-  cfg.scripted_prey_inset = 0.3;
+  cfg.set("scripted_prey_inset", 0.3);
   PredatorPrey task(cfg, 1, 0, 0);
   const double wall = 0.7, m = PredatorPrey::kPreyWallMargin;
   // Within the margin of the inner +x wall, fleeing outward keeps only the along-wall part.

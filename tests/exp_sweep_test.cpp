@@ -101,7 +101,7 @@ TEST_F(SweepTest, EveryRunResolvesToItsPointSeedAndTheExtraOverrides) {
   EXPECT_EQ(fs::path(r.dir), dir_ / "pp_dense_b1" / "seed4");
   const io::RunConfig c = io::load_config("", r.overrides);
   EXPECT_EQ(c.task.name, "predator_prey");
-  EXPECT_EQ(c.task.predators, 2);
+  EXPECT_EQ(c.task.options.integer("predators"), 2);
   EXPECT_EQ(c.topology, "dense");
   EXPECT_DOUBLE_EQ(c.depaint.beta, 1.0);
   EXPECT_EQ(c.depaint.seed, 4u);

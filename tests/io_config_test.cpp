@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "env/registry.hpp"
+
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -26,16 +28,10 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.checkpoint_keep, b.checkpoint_keep);
   EXPECT_EQ(a.eval_episodes, b.eval_episodes);
   EXPECT_EQ(a.task.name, b.task.name);
-  EXPECT_EQ(a.task.num_agents, b.task.num_agents);
-  EXPECT_EQ(a.task.predators, b.task.predators);
-  EXPECT_EQ(a.task.prey, b.task.prey);
-  EXPECT_EQ(a.task.scripted_prey, b.task.scripted_prey);
-  EXPECT_EQ(a.task.scripted_prey_inset, b.task.scripted_prey_inset);
-  EXPECT_EQ(a.task.pursuit_shaping, b.task.pursuit_shaping);
+  // Options with the task's defaults filled in (a hand-built config holds only what it sets).
   // Doubles compared with ==: the round trip must be exact, not approximate.
-  EXPECT_EQ(a.task.box, b.task.box);
-  EXPECT_EQ(a.task.average_threshold, b.task.average_threshold);
-  EXPECT_EQ(a.task.peak_threshold, b.task.peak_threshold);
+  const auto& task = depaint::env::find_task(a.task.name);
+  EXPECT_TRUE(task.complete(a.task.options) == task.complete(b.task.options));
   const auto &x = a.depaint, &y = b.depaint;
   EXPECT_EQ(x.iterations, y.iterations);
   EXPECT_EQ(x.batch, y.batch);
@@ -89,10 +85,10 @@ TEST(Config, DefaultsAreThePapers) {
   EXPECT_EQ(c.topology, "ring");
   EXPECT_EQ(c.backend, "in_process");
   EXPECT_EQ(c.task.name, "cooperative_navigation");
-  EXPECT_EQ(c.task.num_agents, 3);
-  EXPECT_EQ(c.task.average_threshold, 10.0);  // paper's c_i (reference code: 20)
-  EXPECT_EQ(c.task.peak_threshold, 0.0);
-  EXPECT_EQ(c.task.box, 1.0);
+  EXPECT_EQ(c.task.options.integer("agents"), 3);
+  EXPECT_EQ(c.task.options.number("average_threshold"), 10.0);  // paper's c_i (reference code: 20)
+  EXPECT_EQ(c.task.options.number("peak_threshold"), 0.0);
+  EXPECT_EQ(c.task.options.number("box"), 1.0);
   EXPECT_EQ(c.depaint.gamma, 0.99);
   EXPECT_EQ(c.depaint.eta1, 3e-4);
   EXPECT_EQ(c.depaint.eta2, 1e-3);
@@ -118,7 +114,7 @@ TEST(Config, ShortAliasesInSet) {
       "", "t", {"iterations=2000", "seed=3", "agents=5", "topology=dense", "beta=1", "private_dual=true"});
   EXPECT_EQ(c.depaint.iterations, 2000);
   EXPECT_EQ(c.depaint.seed, 3u);
-  EXPECT_EQ(c.task.num_agents, 5);
+  EXPECT_EQ(c.task.options.integer("agents"), 5);
   EXPECT_EQ(c.topology, "dense");
   EXPECT_EQ(c.depaint.beta, 1.0);  // integer promoted for a float key
   EXPECT_TRUE(c.depaint.private_dual);
@@ -149,8 +145,17 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     }
     EXPECT_FALSE(k.type.empty()) << k.key;
     EXPECT_FALSE(k.meaning.empty()) << k.key;
-    // Setting a key to its documented default changes nothing.
-    expect_same(parse_config("", "t", {k.key + "=" + k.default_value}), defaults);
+    // Setting a key to its documented default changes nothing (a task's key, for its first task).
+    const std::string leaf = k.key.substr(k.key.rfind('.') + 1);
+    const auto owners = depaint::env::tasks_with_option(leaf);
+    RunConfig expected = defaults;
+    std::vector<std::string> sets{k.key + "=" + k.default_value};
+    if (k.key.rfind("env.", 0) == 0 && k.key != "env.name") {
+      ASSERT_FALSE(owners.empty()) << k.key;
+      expected.task.name = owners.front();
+      sets.insert(sets.begin(), "env.name=" + owners.front());
+    }
+    expect_same(parse_config("", "t", sets), expected);
   }
   EXPECT_EQ(ref.size(), 38u + 24u);  // 24: the [cmix] section
 }
@@ -172,9 +177,9 @@ TEST(Config, FileSectionsAndDottedKeys) {
   EXPECT_EQ(c.eval_episodes, 3);
   EXPECT_EQ(c.topology, "bipartite");
   EXPECT_EQ(c.task.name, "predator_prey");
-  EXPECT_EQ(c.task.predators, 3);
-  EXPECT_EQ(c.task.prey, 2);
-  EXPECT_TRUE(c.task.scripted_prey);
+  EXPECT_EQ(c.task.options.integer("predators"), 3);
+  EXPECT_EQ(c.task.options.integer("prey"), 2);
+  EXPECT_TRUE(c.task.options.boolean("scripted_prey"));
   EXPECT_EQ(c.depaint.omega_min, 0.5);
   EXPECT_EQ(c.depaint.omega_max, 2.0);
   // TOML's own dotted-key syntax reaches the same place.
@@ -239,8 +244,6 @@ TEST(Config, OutOfRange) {
       {"iterations=0", "iterations = 0 is out of range [1, inf)"},
       {"threads=-2", "threads = -2 is out of range [0, inf)"},
       {"eval_episodes=0", "eval_episodes = 0 is out of range [1, inf)"},
-      {"predators=0", "env.predators = 0 is out of range [1, inf)"},
-      {"prey=-1", "env.prey = -1 is out of range [0, inf)"},
       {"box=0", "env.box = 0 is out of range (0, inf)"},
       {"omega_min=0", "depaint.omega_min = 0 is out of range (0, inf)"},
       {"critic_epochs=0", "depaint.critic_epochs = 0 is out of range [1, inf)"},
@@ -253,10 +256,15 @@ TEST(Config, OutOfRange) {
   EXPECT_CONTAINS(set_error("beta=nan"), "not finite");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"omega_min=3", "omega_max=2"}); }),
                   "depaint.omega_max = 2 must be >= depaint.omega_min = 3");
-  EXPECT_CONTAINS(set_error("pursuit_shaping=-1"), "env.pursuit_shaping");
+  const auto pp_error = [](const std::string& set) {
+    return error_of([&] { parse_config("", "t", {"name=predator_prey", set}); });
+  };
+  EXPECT_CONTAINS(pp_error("predators=0"), "env.predators = 0 is out of range [1, inf) for predator_prey");
+  EXPECT_CONTAINS(pp_error("prey=-1"), "env.prey = -1 is out of range [1, inf) for predator_prey");
+  EXPECT_CONTAINS(pp_error("pursuit_shaping=-1"), "env.pursuit_shaping = -1 is out of range [0, inf)");
   // The pursuit settings are refused where they would change nothing or leave no room.
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"pursuit_shaping=1"}); }),
-                  "env.pursuit_shaping = 1 only applies to env.name = \"predator_prey\"");
+                  "env.pursuit_shaping belongs to predator_prey, not cooperative_navigation");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=1"}); }),
                   "env.scripted_prey_inset = 1 must be < env.box = 1");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=0.3"}); }),
@@ -303,7 +311,7 @@ TEST(Config, LoadFromFile) {
   const RunConfig c = depaint::io::load_config(path.string(), {"agents=4"});
   EXPECT_EQ(c.topology, "dense");
   EXPECT_EQ(c.depaint.horizon, 7);
-  EXPECT_EQ(c.task.num_agents, 4);
+  EXPECT_EQ(c.task.options.integer("agents"), 4);
   // Errors in a file name the file.
   {
     std::ofstream out(path);
@@ -326,15 +334,10 @@ TEST(Config, RoundTripEveryFieldChanged) {
   c.checkpoint_every = 7;
   c.checkpoint_keep = 0;
   c.task.name = "predator_prey";
-  c.task.num_agents = 6;
-  c.task.predators = 3;
-  c.task.prey = 2;
-  c.task.scripted_prey = true;
-  c.task.scripted_prey_inset = 0.1;
-  c.task.pursuit_shaping = 0.7;
-  c.task.box = 1.0 / 3.0;  // needs all 17 digits
-  c.task.average_threshold = -2.5e-7;
-  c.task.peak_threshold = 0.1;
+  c.task.set("predators", 3).set("prey", 2).set("scripted_prey", true).set("scripted_prey_inset", 0.1);
+  c.task.set("pursuit_shaping", 0.7);
+  c.task.set("box", 1.0 / 3.0);  // needs all 17 digits
+  c.task.set("average_threshold", -2.5e-7).set("peak_threshold", 0.1);
   auto& d = c.depaint;
   d.iterations = 123;
   d.batch = 4;
@@ -360,10 +363,13 @@ TEST(Config, RoundTripEveryFieldChanged) {
   d.threads = 2;
   const std::string text = depaint::io::to_toml(c);
   expect_same(parse_config(text, "roundtrip", {}), c);
-  // Every key is written.
+  // Every key is written; of [env], the chosen task's keys only.
+  const auto& task = depaint::env::find_task("predator_prey");
   for (const auto& k : depaint::io::config_reference()) {
     const std::string leaf = k.key.substr(k.key.rfind('.') == std::string::npos ? 0 : k.key.rfind('.') + 1);
-    EXPECT_CONTAINS(text, "\n" + leaf + " = ");
+    const bool other_task = k.key.rfind("env.", 0) == 0 && k.key != "env.name" && task.option(leaf) == nullptr;
+    if (other_task) EXPECT_EQ(text.find("\n" + leaf + " = "), std::string::npos) << leaf;
+    else EXPECT_CONTAINS(text, "\n" + leaf + " = ");
   }
   // And writing twice gives the same bytes.
   EXPECT_EQ(depaint::io::to_toml(parse_config(text, "roundtrip", {})), text);
@@ -402,17 +408,31 @@ TEST(Config, CmixSection) {
   EXPECT_THROW(parse_config("[cmix]\nepsilon_end = 0.0\n", "t", {}), depaint::io::ConfigError);
 }
 
-// Team sizes are checked per task: env.agents only binds cooperative navigation.
-TEST(Config, TeamSizesPerTask) {
-  const RunConfig lone = parse_config("", "t", {"name=predator_prey", "agents=1", "predators=1", "prey=1",
-                                                "scripted_prey=true"});
-  EXPECT_EQ(lone.task.predators, 1);
-  EXPECT_TRUE(lone.task.scripted_prey);
+// Each task has its own [env] keys: another task's key is an error naming the task it belongs to.
+TEST(Config, TaskKeysBelongToTheirTask) {
+  const RunConfig lone = parse_config("", "t", {"name=predator_prey", "predators=1", "prey=1", "scripted_prey=true"});
+  EXPECT_EQ(lone.task.options.integer("predators"), 1);
+  EXPECT_TRUE(lone.task.options.boolean("scripted_prey"));
+  EXPECT_FALSE(lone.task.options.has("agents"));
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "agents=1"}); }),
+                  "--set agents=1: env.agents belongs to cooperative_navigation, not predator_prey");
+  EXPECT_CONTAINS(set_error("predators=2"), "env.predators belongs to predator_prey, not cooperative_navigation");
+  EXPECT_CONTAINS(text_error("[env]\nprey = 2\n"), "test.toml:2: env.prey belongs to predator_prey");
+  // The order of env.name and the keys does not matter: keys are checked against the final task.
+  EXPECT_EQ(parse_config("[env]\npredators = 2\n", "t", {"name=predator_prey"}).task.options.integer("predators"), 2);
+  // A shared key is one key, valid for every task that has it.
+  EXPECT_EQ(parse_config("", "t", {"name=predator_prey", "box=2"}).task.options.number("box"), 2.0);
+  EXPECT_EQ(parse_config("", "t", {"box=2"}).task.options.number("box"), 2.0);
   EXPECT_CONTAINS(set_error("agents=1"), "env.agents = 1 is out of range [2, inf) for cooperative_navigation");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=0"}); }),
-                  "env.prey = 0 must be >= 1 for predator_prey");
-  // prey = 0 is harmless for cooperative navigation, which ignores it.
-  EXPECT_EQ(parse_config("", "t", {"prey=0"}).task.prey, 0);
+                  "env.prey = 0 is out of range [1, inf) for predator_prey");
+  // The resolved config lists the chosen task's keys only.
+  const std::string text = depaint::io::to_toml(parse_config("", "t", {}));
+  EXPECT_CONTAINS(text, "\nagents = 3");
+  EXPECT_EQ(text.find("predators"), std::string::npos);
+  // The reference names the tasks of every [env] key.
+  for (const auto& k : depaint::io::config_reference())
+    if (k.key == "env.box") EXPECT_CONTAINS(k.meaning, "[cooperative_navigation, predator_prey]");
 }
 
 }  // namespace
@@ -431,9 +451,9 @@ TEST(Config, ShippedRunConfigsLoad) {
   }
   EXPECT_GE(loaded, 6);
   const RunConfig p = depaint::io::load_config(std::string(DEPAINT_SOURCE_DIR) + "/configs/predator_prey_pursuit_3v2.toml", {});
-  EXPECT_TRUE(p.task.scripted_prey);
-  EXPECT_EQ(p.task.scripted_prey_inset, 0.3);
-  EXPECT_EQ(p.task.pursuit_shaping, 1.0);
+  EXPECT_TRUE(p.task.options.boolean("scripted_prey"));
+  EXPECT_EQ(p.task.options.number("scripted_prey_inset"), 0.3);
+  EXPECT_EQ(p.task.options.number("pursuit_shaping"), 1.0);
   EXPECT_EQ(p.depaint.eta1, 0.001);
   EXPECT_EQ(p.depaint.lambda_max, 0.5);
 }
@@ -441,13 +461,14 @@ TEST(Config, ShippedRunConfigsLoad) {
 // The spec's spelling: env.prey = "scripted" turns the prey into scripted ones.
 TEST(Config, PreyScriptedIsTheSpecsSpellingOfScriptedPrey) {
   const RunConfig f = parse_config("[env]\nname = \"predator_prey\"\npredators = 3\nprey = \"scripted\"\n", "t", {});
-  EXPECT_TRUE(f.task.scripted_prey);
-  EXPECT_EQ(f.task.prey, 1);  // the count is left as it was
+  EXPECT_TRUE(f.task.options.boolean("scripted_prey"));
+  EXPECT_EQ(f.task.options.integer("prey"), 1);  // the count is left as it was
   const RunConfig s = parse_config("", "t", {"name=predator_prey", "prey=2", "prey=scripted"});
-  EXPECT_TRUE(s.task.scripted_prey);
-  EXPECT_EQ(s.task.prey, 2);
-  EXPECT_FALSE(parse_config("", "t", {"name=predator_prey", "prey=2"}).task.scripted_prey);
-  EXPECT_CONTAINS(set_error("prey=dog"), "env.prey: expected an integer or \"scripted\", got string \"dog\"");
+  EXPECT_TRUE(s.task.options.boolean("scripted_prey"));
+  EXPECT_EQ(s.task.options.integer("prey"), 2);
+  EXPECT_FALSE(parse_config("", "t", {"name=predator_prey", "prey=2"}).task.options.boolean("scripted_prey"));
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=dog"}); }),
+                  "env.prey: expected an integer or \"scripted\", got string \"dog\"");
   EXPECT_CONTAINS(set_error("agents=scripted"), "env.agents: expected an integer, got string");
   EXPECT_CONTAINS(error_of([] {
                     parse_config("[env]\nname = \"predator_prey\"\nprey = \"scripted\"\nscripted_prey = false\n", "f.toml", {});

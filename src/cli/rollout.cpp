@@ -83,6 +83,11 @@ int run_rollout(const VizArgs& a) {
     }
     const std::string source = a.policy_path + " (embedded config)";
     const io::RunConfig trained = io::parse_config(policy.config_toml, source, {});
+    // Another task first: its keys would not fit the embedded config's [env].
+    std::vector<std::string> naming{"env.name=" + trained.task.name};
+    naming.insert(naming.end(), a.overrides.begin(), a.overrides.end());
+    if (const std::string asked = io::task_chosen_by(naming); asked != trained.task.name)
+      check_same_team(trained.task, env::TaskConfig{asked, {}}, a.policy_path);
     config = io::parse_config(policy.config_toml, source, a.overrides);
     if (trained.algorithm != "depaint")
       throw io::ConfigError("rollout: " + a.policy_path + " is a " + trained.algorithm +
