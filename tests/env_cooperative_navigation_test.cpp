@@ -102,6 +102,40 @@ TEST(EnvCoopNav, FactoryNamesAndErrors) {
   EXPECT_THROW(make_task(config_with(3), 0, 0, 0), std::invalid_argument);
 }
 
+// task_shape gives what a built task says, without building one; view() describes the bodies.
+TEST(EnvTasks, ShapeWithoutAWorldMatchesTheBuiltTaskAndViewDescribesIt) {
+  std::vector<TaskConfig> configs = {config_with(4), TaskConfig{"predator_prey", {}}.set("predators", 2).set("prey", 3),
+                                     TaskConfig{"predator_prey", {}}.set("predators", 2).set("scripted_prey", true)};
+  configs[2].set("scripted_prey_inset", 0.25);
+  for (const auto& c : configs) {
+    const TaskShape shape = task_shape(c);
+    const auto task = make_task(c, 2, 1, 0);
+    EXPECT_EQ(shape.num_agents, task->num_agents()) << c.name;
+    EXPECT_EQ(shape.state_dim, task->state_dim()) << c.name;
+    EXPECT_EQ(shape.has_captures, task->has_captures()) << c.name;
+    ASSERT_EQ(shape.agent_types.size(), static_cast<std::size_t>(task->num_agents()));
+    for (int i = 0; i < task->num_agents(); ++i) EXPECT_EQ(shape.agent_types[i], task->agent_type(i));
+    const TaskView view = task->view();
+    WorldSnapshot snap;
+    task->snapshot(1, snap);
+    EXPECT_EQ(snap.pos.size(), view.bodies.size());
+    EXPECT_EQ(snap.landmarks.size(), view.landmark_sizes.size());
+    for (std::size_t e = 0; e < view.bodies.size(); ++e)
+      EXPECT_EQ(view.bodies[e].learner, static_cast<int>(e) < task->num_agents());
+    EXPECT_EQ(view.physics.dt, 0.1);
+  }
+  const TaskView cn = make_task(configs[0], 1, 0, 0)->view();
+  EXPECT_EQ(cn.landmark_sizes.size(), 4u);
+  EXPECT_EQ(cn.goal_radius, CooperativeNavigation::kGoalRadius);
+  EXPECT_EQ(make_task(configs[1], 1, 0, 0)->view().bodies[4].type, "prey");
+  EXPECT_EQ(make_task(configs[2], 1, 0, 0)->view().prey_wall, 0.75);
+  EXPECT_EQ(make_task(configs[1], 1, 0, 0)->view().prey_wall, 0.0);
+  // Bad options name the key, whether the task is built or only sized.
+  EXPECT_THROW(task_shape(config_with(1)), std::invalid_argument);
+  EXPECT_THROW(task_shape(TaskConfig{"predator_prey", {}}.set("agents", 3)), std::invalid_argument);
+  EXPECT_THROW(task_shape(TaskConfig{"predator_prey", {}}.set("scripted_prey_inset", 0.5)), std::invalid_argument);
+}
+
 TEST(EnvCoopNav, ObservationLayout) {
   CooperativeNavigation task(config_with(2), 2, 0, 0);
   task.set_agent(1, 0, 0.5, -0.25);

@@ -110,6 +110,35 @@ TEST_F(SweepTest, EveryRunResolvesToItsPointSeedAndTheExtraOverrides) {
   for (const auto& run : runs) EXPECT_FALSE(run.complete);
 }
 
+// The base's [env] keys are its task's: a run that switches env.name keeps only
+// the base keys its own task has; a point's or --set's key of another task is an error.
+TEST_F(SweepTest, BaseKeysOfAnotherTaskAreLeftOutOfRunsThatSwitchTask) {
+  const auto spec = exp::parse_sweep(
+      "[env]\nagents = 4\nbox = 2.0\n[sweep]\nname = \"s\"\nseeds = [0]\n[[sweep.axis]]\nname = \"task\"\n"
+      "values = [ { label = \"cn\", set = { env.average_threshold = 5.0 } },\n"
+      "  { label = \"pp\", set = { env.name = \"predator_prey\", env.predators = 2 } } ]\n",
+      "s.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  const auto runs = exp::plan_runs(spec, options);
+  ASSERT_EQ(runs.size(), 2u);
+  const io::RunConfig cn = io::load_config("", runs[0].overrides);
+  EXPECT_EQ(cn.task.options.integer("agents"), 4);
+  const io::RunConfig pp = io::load_config("", runs[1].overrides);
+  EXPECT_EQ(pp.task.options.integer("predators"), 2);
+  EXPECT_EQ(pp.task.options.number("box"), 2.0);  // shared: kept
+  for (const auto& o : runs[1].overrides) EXPECT_EQ(o.find("agents"), std::string::npos) << o;
+  options.extra_overrides = {"agents=5"};
+  try {
+    exp::plan_runs(spec, options);
+    FAIL() << "a --set key of another task was accepted";
+  } catch (const io::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("env.agents belongs to cooperative_navigation, not predator_prey"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST_F(SweepTest, CmixBudgetMatchesDepaintEnvSteps) {
   const auto spec = exp::parse_sweep(R"(
 iterations = 9
