@@ -8,6 +8,7 @@
 #include <cstring>
 #include <deque>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <variant>
@@ -261,14 +262,21 @@ std::vector<Spec> build_specs() {
                           return (d == std::string::npos ? o.key : o.key.substr(d + 1)) == last;
                         }) == 1;
     if (unique) s.alias = last;
+    // A task's key must stay reachable by its leaf: refuse a registered option that clashes.
+    if (s.task_option && !unique)
+      throw std::logic_error("config: " + s.key + " shares its last component with another key, so --set " + last +
+                             " would be ambiguous; rename the task's option");
   }
   return v;
 }
 
 // Rebuilt when a task is registered later (a test's own task), so its keys are known.
+// Registration itself is not concurrent (env/registry.hpp); the lock covers parallel first use.
 const std::vector<Spec>& specs() {
+  static std::mutex mutex;
   static std::vector<Spec> table;
   static std::size_t tasks_seen = 0;
+  const std::lock_guard<std::mutex> lock(mutex);
   if (const std::size_t tasks = env::task_names().size(); tasks != tasks_seen) {
     table = build_specs();
     tasks_seen = tasks;
