@@ -437,6 +437,27 @@ TEST(Config, TaskKeysBelongToTheirTask) {
 
 }  // namespace
 
+// Resolved configs written before tasks owned their keys list every task's keys
+// (policy files and checkpoints embed them): they still read, when the other
+// tasks' keys hold their defaults.
+TEST(Config, LegacyResolvedConfigsStillRead) {
+  const std::string legacy =
+      "# DePAint run configuration (every key; see docs/config.md)\n\n[env]\nname = \"cooperative_navigation\"  # task\n"
+      "agents = 4\npredators = 1\nprey = 1\nscripted_prey = false\nscripted_prey_inset = 0.0\n"
+      "pursuit_shaping = 0.0\nbox = 2.0\naverage_threshold = 10.0\npeak_threshold = 0.0\n";
+  const RunConfig c = parse_config(legacy, "policy.bin", {});
+  EXPECT_EQ(c.task.options.integer("agents"), 4);
+  EXPECT_EQ(c.task.options.number("box"), 2.0);
+  EXPECT_FALSE(c.task.options.has("predators"));
+  std::string changed = legacy;
+  changed.replace(changed.find("predators = 1"), 13, "predators = 2");
+  EXPECT_CONTAINS(error_of([&] { parse_config(changed, "policy.bin", {}); }),
+                  "policy.bin:6: env.predators belongs to predator_prey, not cooperative_navigation");
+  // A file the user wrote gets no such leniency, and new resolved configs hold no foreign keys.
+  EXPECT_CONTAINS(text_error(legacy.substr(legacy.find('\n') + 1)), "env.predators belongs to predator_prey");
+  EXPECT_EQ(depaint::io::to_toml(c).find("predators"), std::string::npos);
+}
+
 // Every shipped run config loads (sweep files are checked by the sweep tests),
 // and the pursuit config holds the settings docs/predator_prey.md measured.
 TEST(Config, ShippedRunConfigsLoad) {

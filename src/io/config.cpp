@@ -11,6 +11,7 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
+#include <string_view>
 #include <variant>
 
 #include <toml++/toml.h>
@@ -492,16 +493,36 @@ void assign(const Spec& s, const toml::node& node, RunConfig& c, const std::stri
   }
 }
 
+// The first line of resolved configs written before tasks owned their [env] keys:
+// they list every task's keys, the other tasks' at their defaults (policy files,
+// checkpoints and finished runs embed them).
+constexpr std::string_view kLegacyResolvedHeader = "# DePAint run configuration (every key; see docs/config.md)\n";
+
 // A task option met in the file or in --set, applied once env.name is final.
 struct PendingOption {
   std::string key;  // leaf under [env]
   const toml::node* node;
   std::string where;
+  bool from_legacy_file = false;  // from a file that starts with kLegacyResolvedHeader
 };
 struct PendingOptions {
   std::vector<PendingOption> items;
   std::deque<toml::table> holders;  // --set values (file nodes live in the parsed file)
+  bool legacy_file = false;
 };
+
+// A legacy resolved file's key of another task is skipped when it holds that
+// task's default (it was written, not chosen); any other value is still refused.
+bool is_legacy_default(const PendingOption& p) {
+  if (!p.from_legacy_file) return false;
+  const auto owners = env::tasks_with_option(p.key);
+  if (owners.empty()) return false;
+  const env::TaskOption& o = *env::find_task(owners.front()).option(p.key);
+  const toml::node& n = *p.node;
+  if (std::holds_alternative<int>(o.default_value)) return n.as_integer() && n.as_integer()->get() == std::get<int>(o.default_value);
+  if (std::holds_alternative<bool>(o.default_value)) return n.as_boolean() && n.as_boolean()->get() == std::get<bool>(o.default_value);
+  return n.as_floating_point() && n.as_floating_point()->get() == std::get<double>(o.default_value);
+}
 
 // Apply the pending options to the chosen task: each must be one of its keys,
 // in its range; then fill in the task's defaults and run its cross-key checks.
@@ -510,6 +531,7 @@ void resolve_task(RunConfig& c, const PendingOptions& pending) {
   env::TaskOptions options;
   for (const auto& p : pending.items) {
     const env::TaskOption* o = task.option(p.key);
+    if (o == nullptr && is_legacy_default(p)) continue;
     if (o == nullptr) {
       std::string owners;
       for (const auto& t : env::tasks_with_option(p.key)) owners += (owners.empty() ? "" : ", ") + t;
@@ -541,7 +563,8 @@ void apply_table(const toml::table& table, const std::string& prefix, const std:
   for (auto&& [k, node] : table) {
     const std::string key = prefix + std::string(k.str());
     if (const Spec* s = find_spec(key, false)) {
-      if (s->task_option) pending.items.push_back({s->key.substr(4), &node, location(source, node)});
+      if (s->task_option)
+        pending.items.push_back({s->key.substr(4), &node, location(source, node), pending.legacy_file});
       else assign(*s, node, c, location(source, node));
       continue;
     }
@@ -637,6 +660,7 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
       }
   }
   PendingOptions pending;
+  pending.legacy_file = toml_text.rfind(kLegacyResolvedHeader, 0) == 0;
   apply_table(table, "", source_name, config, pending);
   for (const auto& o : overrides) apply_override(o, config, pending);
   resolve_task(config, pending);
@@ -676,7 +700,7 @@ RunConfig load_config(const std::string& path, const std::vector<std::string>& o
 
 std::string to_toml(const RunConfig& config) {
   std::ostringstream out;
-  out << "# DePAint run configuration (every key; see docs/config.md)\n";
+  out << "# DePAint run configuration (every key; [env]: the chosen task's; see docs/config.md)\n";
   std::string section;
   const env::TaskSpec& task = env::find_task(config.task.name);
   for (const auto& s : specs()) {
