@@ -33,6 +33,40 @@ endif()
 # single-threaded GEMM is what keeps results bit-identical for any thread count.
 add_compile_definitions(EIGEN_DONT_PARALLELIZE)
 
+# Python package `depaint` (python/, docs/python.md): a pybind11 module over the
+# libraries, for Debian's /usr/bin/python3 by default (-DPython3_EXECUTABLE=...
+# picks another). ON when pybind11 and a Python with numpy are found.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python the depaint package is built for")
+endif()
+find_package(Python3 COMPONENTS Interpreter Development.Module NumPy QUIET)
+set(depaint_python_default OFF)
+if(Python3_FOUND AND Python3_NumPy_FOUND)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pybind11; print(pybind11.get_cmake_dir())"
+                  OUTPUT_VARIABLE depaint_pybind11_dir OUTPUT_STRIP_TRAILING_WHITESPACE
+                  RESULT_VARIABLE depaint_pybind11_rc ERROR_QUIET)
+  if(depaint_pybind11_rc EQUAL 0)
+    list(APPEND CMAKE_PREFIX_PATH ${depaint_pybind11_dir})
+  endif()
+  find_package(pybind11 CONFIG QUIET)
+  if(pybind11_FOUND)
+    set(depaint_python_default ON)
+  endif()
+endif()
+option(DEPAINT_BUILD_PYTHON "Build the Python package depaint (pybind11)" ${depaint_python_default})
+if(DEPAINT_BUILD_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "DEPAINT_BUILD_PYTHON needs pybind11 (pybind11-dev) and a Python with numpy (${Python3_EXECUTABLE})")
+  endif()
+  # The module links the static libraries, so they are compiled position-independent;
+  # no semantic interposition keeps their code generation as without -fPIC.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    add_compile_options(-fno-semantic-interposition)
+  endif()
+  message(STATUS "depaint Python package: ${Python3_EXECUTABLE} (${Python3_VERSION})")
+endif()
+
 add_subdirectory(src)
 if(DEPAINT_BUILD_TESTS)
   enable_testing()
@@ -42,4 +76,8 @@ endif()
 if(DEPAINT_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+# After the tests: its pytest run is a CTest test (needs enable_testing above).
+if(DEPAINT_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()

@@ -305,12 +305,13 @@ View episode_view(const Rollout& r, int episode, int size) {
   return {half, size};
 }
 
-std::string render_frame_png(const Rollout& r, int episode, int frame, int size) {
+namespace {
+
+void draw_frame(Canvas& canvas, const Rollout& r, int episode, int frame, int size) {
   const RolloutEpisode& ep = episode_of(r, episode);
   if (frame < 0 || frame > static_cast<int>(ep.steps.size()))
     throw RolloutError("frame " + std::to_string(frame) + " is out of range (0.." + std::to_string(ep.steps.size()) + ")");
   const View v = episode_view(r, episode, size);
-  Canvas canvas(size);
   cairo_t* cr = canvas.cr.get();
   const WorldState& s = state_at(ep, frame);
   draw_arena(cr, r, v);
@@ -328,7 +329,35 @@ std::string render_frame_png(const Rollout& r, int episode, int frame, int size)
       "team return " + fixed(team_return(ep, static_cast<std::size_t>(frame))),
       per_agent_returns(r.header, ep, static_cast<std::size_t>(frame))};
   draw_caption(cr, v, lines);
+}
+
+}  // namespace
+
+std::string render_frame_png(const Rollout& r, int episode, int frame, int size) {
+  Canvas canvas(size);
+  draw_frame(canvas, r, episode, frame, size);
   return canvas.png();
+}
+
+std::vector<std::uint8_t> render_frame_rgb(const Rollout& r, int episode, int frame, int size) {
+  Canvas canvas(size);
+  draw_frame(canvas, r, episode, frame, size);
+  cairo_surface_t* surface = canvas.surface.get();
+  cairo_surface_flush(surface);
+  const unsigned char* data = cairo_image_surface_get_data(surface);
+  const int stride = cairo_image_surface_get_stride(surface);
+  std::vector<std::uint8_t> rgb(static_cast<std::size_t>(size) * size * 3);
+  for (int y = 0; y < size; ++y) {
+    const auto* row = reinterpret_cast<const std::uint32_t*>(data + static_cast<std::ptrdiff_t>(y) * stride);
+    for (int x = 0; x < size; ++x) {
+      const std::uint32_t px = row[x];  // CAIRO_FORMAT_RGB24: 0x00RRGGBB in native order
+      std::uint8_t* out = &rgb[(static_cast<std::size_t>(y) * size + x) * 3];
+      out[0] = static_cast<std::uint8_t>(px >> 16);
+      out[1] = static_cast<std::uint8_t>(px >> 8);
+      out[2] = static_cast<std::uint8_t>(px);
+    }
+  }
+  return rgb;
 }
 
 std::string render_summary_png(const Rollout& r, int episode, int size) {

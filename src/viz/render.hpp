@@ -34,6 +34,8 @@ View episode_view(const Rollout& rollout, int episode, int size);
 
 // Frame `frame` of an episode (0: the initial state, t: after step t), as PNG bytes.
 std::string render_frame_png(const Rollout& rollout, int episode, int frame, int size);
+// The same frame as raw pixels: size x size x 3 bytes, row-major RGB, top row first.
+std::vector<std::uint8_t> render_frame_rgb(const Rollout& rollout, int episode, int frame, int size);
 // Every trail of an episode on one picture, as PNG bytes.
 std::string render_summary_png(const Rollout& rollout, int episode, int size);
 // All frames of an episode as one animated PNG (APNG), `delay_ms` per frame

@@ -184,6 +184,32 @@ RolloutHeader parse_header(const Line& l) {
 
 }  // namespace
 
+RolloutHeader rollout_header(const io::RunConfig& config, const env::BatchedTask& task, int episodes,
+                             std::uint64_t seed, const std::string& policy_label) {
+  const WorldView world = world_view(task);
+  const int n = task.num_agents();
+  RolloutHeader h;
+  h.task = task.name();
+  h.num_agents = n;
+  for (int e = 0; e < world.bodies; ++e)
+    h.bodies.push_back({e < n ? task.agent_type(e) : std::string("prey"), world.model->size[e], e < n});
+  for (int l = 0; l < world.landmarks; ++l) h.landmark_sizes.push_back(world.model->size[world.bodies + l]);
+  h.goal_radius = world.landmarks > 0 ? env::CooperativeNavigation::kGoalRadius : 0.0;
+  h.box = config.task.box;
+  if (config.task.name == "predator_prey" && config.task.scripted_prey && config.task.scripted_prey_inset > 0)
+    h.prey_wall = config.task.box - config.task.scripted_prey_inset;
+  for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task.constraint(i).peak_threshold);
+  h.horizon = config.depaint.horizon;
+  h.episodes = episodes;
+  h.seed = seed;
+  h.dt = world.model->constants.dt;
+  h.policy = policy_label;
+  h.config_toml = io::to_toml(config);
+  return h;
+}
+
+WorldState world_state(const env::BatchedTask& task, int b) { return snapshot(world_view(task), b); }
+
 Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                        int episodes, std::uint64_t seed, const std::string& policy_label) {
   if (episodes < 1) throw RolloutError("--episodes must be at least 1");
@@ -206,23 +232,7 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
   const int horizon = config.depaint.horizon;
 
   Rollout r;
-  RolloutHeader& h = r.header;
-  h.task = task->name();
-  h.num_agents = n;
-  for (int e = 0; e < world.bodies; ++e)
-    h.bodies.push_back({e < n ? task->agent_type(e) : std::string("prey"), world.model->size[e], e < n});
-  for (int l = 0; l < world.landmarks; ++l) h.landmark_sizes.push_back(world.model->size[world.bodies + l]);
-  h.goal_radius = world.landmarks > 0 ? env::CooperativeNavigation::kGoalRadius : 0.0;
-  h.box = config.task.box;
-  if (config.task.name == "predator_prey" && config.task.scripted_prey && config.task.scripted_prey_inset > 0)
-    h.prey_wall = config.task.box - config.task.scripted_prey_inset;
-  for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task->constraint(i).peak_threshold);
-  h.horizon = horizon;
-  h.episodes = episodes;
-  h.seed = seed;
-  h.dt = world.model->constants.dt;
-  h.policy = policy_label;
-  h.config_toml = io::to_toml(config);
+  r.header = rollout_header(config, *task, episodes, seed, policy_label);
 
   std::mt19937_64 rng(algo::mix_seed(seed, 0xe7a1));
   std::vector<nn::MlpWorkspace<float>> ws(n);

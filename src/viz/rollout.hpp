@@ -85,6 +85,13 @@ struct Rollout {
 Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                        int episodes, std::uint64_t seed, const std::string& policy_label);
 
+// The header record_rollout writes for `episodes` episodes of `task` (built from
+// `config`), and the world state of its copy `b`: for recording one's own
+// rollouts step by step (the Python package's render()).
+RolloutHeader rollout_header(const io::RunConfig& config, const env::BatchedTask& task, int episodes,
+                             std::uint64_t seed, const std::string& policy_label);
+WorldState world_state(const env::BatchedTask& task, int b);  // throws RolloutError for other tasks
+
 // The untrained team of a config: every agent's theta^0, as DePAint draws it from the run seed.
 std::vector<std::vector<float>> untrained_team(const io::RunConfig& config);
 

@@ -1,0 +1,33 @@
+# The Python package `depaint` (docs/python.md): the pybind11 module `depaint._core`
+# plus the pure-Python files of python/depaint, laid out together in
+# ${CMAKE_BINARY_DIR}/python so that PYTHONPATH=build/python imports the build tree.
+set(DEPAINT_PYTHON_DIR ${CMAKE_BINARY_DIR}/python CACHE INTERNAL "")
+
+pybind11_add_module(depaint_python MODULE core.cpp)
+target_link_libraries(depaint_python PRIVATE depaint_viz)
+set_target_properties(depaint_python PROPERTIES
+  OUTPUT_NAME _core
+  LIBRARY_OUTPUT_DIRECTORY ${DEPAINT_PYTHON_DIR}/depaint)
+# depaint.train (src/run/trainer.hpp): bound only once the lead's depaint_run library exists.
+if(TARGET depaint_run)
+  target_sources(depaint_python PRIVATE train_binding.cpp)
+  target_link_libraries(depaint_python PRIVATE depaint_run)
+  target_compile_definitions(depaint_python PRIVATE DEPAINT_HAVE_TRAINER)
+endif()
+
+# The pure-Python files, copied beside the module on every build.
+file(GLOB depaint_python_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/depaint/*.py
+     ${CMAKE_CURRENT_SOURCE_DIR}/depaint/envs/*.py)
+add_custom_target(depaint_python_files ALL
+  COMMAND ${CMAKE_COMMAND} -E copy_directory ${CMAKE_CURRENT_SOURCE_DIR}/depaint ${DEPAINT_PYTHON_DIR}/depaint
+  DEPENDS ${depaint_python_sources})
+add_dependencies(depaint_python depaint_python_files)
+
+if(DEPAINT_BUILD_TESTS)
+  # pytest under the same interpreter, importing the build tree (not an installed copy).
+  add_test(NAME python_pytest
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
+  set_tests_properties(python_pytest PROPERTIES
+    ENVIRONMENT "PYTHONPATH=${DEPAINT_PYTHON_DIR};PYTHONDONTWRITEBYTECODE=1;DEPAINT_SOURCE_DIR=${PROJECT_SOURCE_DIR};DEPAINT_BIN=$<TARGET_FILE:depaint>"
+    TIMEOUT 900)
+endif()

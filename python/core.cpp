@@ -1,0 +1,387 @@
+// depaint._core: the pybind11 module under the Python package (docs/python.md).
+//
+// Everything the package takes from the C++ core passes through this one file,
+// and it uses only the public task interface (env::make_task, BatchedTask,
+// StepOutput), io::parse_config / load_config, io::read_policy_file, the MLP and
+// CMIX's greedy rule, and the viz recorder/renderer. Every entry point checks
+// its inputs before calling into C++ and C++ exceptions become Python ones
+// (ConfigError: ValueError; std::invalid_argument: ValueError; the rest:
+// RuntimeError), so bad input never takes the interpreter down.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "algo/cmix.hpp"
+#include "algo/depaint.hpp"
+#include "env/task.hpp"
+#include "io/config.hpp"
+#include "io/policy_file.hpp"
+#include "nn/categorical.hpp"
+#include "nn/mlp.hpp"
+#include "viz/render.hpp"
+#include "viz/rollout.hpp"
+
+#ifdef DEPAINT_HAVE_TRAINER
+void bind_trainer(pybind11::module_& m);  // train_binding.cpp
+#endif
+
+namespace py = pybind11;
+using namespace depaint;
+
+namespace {
+
+io::RunConfig resolve_config(const std::string& path, const std::vector<std::string>& overrides) {
+  return path.empty() ? io::parse_config("", "(defaults)", overrides) : io::load_config(path, overrides);
+}
+
+template <class T>
+py::array_t<T> new_array(std::vector<py::ssize_t> shape) {
+  return py::array_t<T>(shape);
+}
+
+// B copies of a configured task with the episode bookkeeping the task leaves to
+// its caller: the horizon H (truncation), which copies have ended, masking of
+// copies that ended (their rewards and utilities read 0, as in training), and
+// optionally a recording of copy 0 for render().
+class Batch {
+ public:
+  Batch(io::RunConfig config, int num_envs, bool record)
+      : config_(std::move(config)), num_envs_(num_envs), record_(record) {
+    if (num_envs < 1) throw std::invalid_argument("num_envs must be at least 1, got " + std::to_string(num_envs));
+    make(config_.depaint.seed);
+    n_ = task_->num_agents();
+    dim_ = task_->state_dim();
+    horizon_ = config_.depaint.horizon;
+    states_.resize(dim_, num_envs_);
+    ended_.assign(num_envs_, 0);
+    out_.resize(num_envs_, n_);
+  }
+
+  // Start new episodes in every copy. With a seed: copy b starts from the
+  // generator seeded by (seed, stream 0, b), so a seed fixes the episode.
+  py::array_t<float> reset(std::optional<std::uint64_t> seed) {
+    if (seed) {
+      make(*seed);
+    } else if (!fresh_) {
+      task_->reset();
+    }
+    fresh_ = false;
+    started_ = true;
+    t_ = 0;
+    std::fill(ended_.begin(), ended_.end(), 0);
+    if (record_) {
+      rollout_.episodes.assign(1, {});
+      rollout_.episodes[0].initial = viz::world_state(*task_, 0);
+    }
+    return observations();
+  }
+
+  // One step of every copy: `actions` is an integer array (B, n). Returns
+  // (observations, rewards, terminations, truncations, infos).
+  py::tuple step(const py::array& actions_in) {
+    if (!started_) throw std::runtime_error("step() before reset(): call reset() first");
+    if (t_ >= horizon_ || all_ended())
+      throw std::runtime_error("every episode is over (step " + std::to_string(t_) + " of horizon " +
+                               std::to_string(horizon_) + "); call reset() to start new ones");
+    const char kind = actions_in.dtype().kind();
+    if (kind != 'i' && kind != 'u')
+      throw py::type_error("actions must be integers (0..4), got an array of dtype " +
+                           std::string(py::str(actions_in.dtype())));
+    if (actions_in.ndim() != 2 || actions_in.shape(0) != num_envs_ || actions_in.shape(1) != n_)
+      throw py::value_error("actions must have shape (" + std::to_string(num_envs_) + ", " + std::to_string(n_) +
+                            ") (copies, agents), got " + shape_text(actions_in));
+    const auto actions = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(actions_in);
+    const std::int64_t* a = actions.data();
+    actions_.resize(static_cast<std::size_t>(num_envs_) * n_);
+    for (std::size_t k = 0; k < actions_.size(); ++k) {
+      if (a[k] < 0 || a[k] >= env::kNumActions)
+        throw py::value_error("action " + std::to_string(a[k]) + " of agent " + std::to_string(k % n_) +
+                              " in copy " + std::to_string(k / n_) + " is out of range: expected 0..4");
+      actions_[k] = static_cast<int>(a[k]);
+    }
+    {
+      py::gil_scoped_release release;
+      task_->step(actions_.data(), out_);
+    }
+    ++t_;
+
+    auto reward = new_array<double>({num_envs_, n_});
+    auto utility = new_array<double>({num_envs_, n_});
+    auto margin = new_array<double>({num_envs_, n_});
+    auto cost = new_array<double>({num_envs_, n_});
+    auto terminated = new_array<bool>({num_envs_, n_});
+    auto truncated = new_array<bool>({num_envs_, n_});
+    auto at_goal = new_array<bool>({num_envs_, n_});
+    auto alive = new_array<bool>({num_envs_});
+    auto captures = new_array<double>({num_envs_});
+    double* r = reward.mutable_data();
+    double* u = utility.mutable_data();
+    double* pm = margin.mutable_data();
+    double* c = cost.mutable_data();
+    bool* term = terminated.mutable_data();
+    bool* trunc = truncated.mutable_data();
+    bool* goal = at_goal.mutable_data();
+    bool* live = alive.mutable_data();
+    double* cap = captures.mutable_data();
+    for (int b = 0; b < num_envs_; ++b) {
+      const bool running = !ended_[b];
+      const bool done = running && out_.episode_done[b];
+      const bool cut = running && !done && t_ == horizon_;
+      live[b] = running;
+      cap[b] = running ? out_.capture_count[b] : 0.0;
+      for (int i = 0; i < n_; ++i) {
+        const std::size_t k = static_cast<std::size_t>(b) * n_ + i;
+        r[k] = running ? out_.reward[k] : 0.0;
+        u[k] = running ? out_.utility[k] : 0.0;
+        pm[k] = running ? out_.peak_margin[k] : 0.0;
+        c[k] = running && out_.peak_margin[k] < peak_threshold_[i] ? 1.0 : 0.0;
+        term[k] = done;
+        trunc[k] = cut;
+        goal[k] = running && out_.agent_done[k];
+      }
+      if (running && record_ && b == 0) record_step(done, cut);
+      if (done || cut) ended_[b] = 1;
+    }
+    py::dict infos;
+    infos["utility"] = utility;
+    infos["peak_margin"] = margin;
+    infos["cost"] = cost;
+    infos["at_goal"] = at_goal;
+    infos["alive"] = alive;
+    infos["capture_count"] = captures;
+    return py::make_tuple(observations(), reward, terminated, truncated, infos);
+  }
+
+  // Global state of every copy: (B, state_dim).
+  py::array_t<float> state() const {
+    require_started("state()");
+    auto s = new_array<float>({num_envs_, dim_});
+    task_->observe(states_);
+    std::memcpy(s.mutable_data(), states_.data(), sizeof(float) * states_.size());
+    return s;
+  }
+
+  // Copy 0's current state drawn by the Cairo renderer: (size, size, 3) uint8.
+  py::array_t<std::uint8_t> render(int size) const {
+    if (!record_) throw std::runtime_error("render() needs render_mode=\"rgb_array\"");
+    require_started("render()");
+    if (size < 16 || size > 4096) throw py::value_error("render size must be in 16..4096, got " + std::to_string(size));
+    const auto rgb = viz::render_frame_rgb(rollout_, 0, static_cast<int>(rollout_.episodes[0].steps.size()), size);
+    auto img = new_array<std::uint8_t>({size, size, 3});
+    std::memcpy(img.mutable_data(), rgb.data(), rgb.size());
+    return img;
+  }
+
+  int num_envs() const { return num_envs_; }
+  int num_agents() const { return n_; }
+  int state_dim() const { return dim_; }
+  int horizon() const { return horizon_; }
+  int t() const { return t_; }
+  std::string task_name() const { return task_->name(); }
+  std::vector<std::string> agent_types() const {
+    std::vector<std::string> v;
+    for (int i = 0; i < n_; ++i) v.push_back(task_->agent_type(i));
+    return v;
+  }
+  std::vector<bool> has_average() const {
+    std::vector<bool> v;
+    for (int i = 0; i < n_; ++i) v.push_back(task_->constraint(i).has_average);
+    return v;
+  }
+  std::vector<double> average_thresholds() const {  // c_i (0 without an average constraint)
+    std::vector<double> v;
+    for (int i = 0; i < n_; ++i) {
+      const auto& ci = task_->constraint(i);
+      v.push_back(ci.has_average ? ci.average_threshold : 0.0);
+    }
+    return v;
+  }
+  const std::vector<double>& peak_thresholds() const { return peak_threshold_; }
+  std::string config_toml() const { return io::to_toml(config_); }
+
+ private:
+  void make(std::uint64_t seed) {
+    task_ = env::make_task(config_.task, num_envs_, seed, 0);
+    seed_ = seed;
+    fresh_ = true;  // constructed tasks are already reset
+    peak_threshold_.clear();
+    for (int i = 0; i < task_->num_agents(); ++i) peak_threshold_.push_back(task_->constraint(i).peak_threshold);
+    if (record_) rollout_.header = viz::rollout_header(config_, *task_, 1, seed, "python");
+  }
+  bool all_ended() const {
+    for (auto e : ended_)
+      if (!e) return false;
+    return true;
+  }
+  void require_started(const char* what) const {
+    if (!started_) throw std::runtime_error(std::string(what) + " before reset(): call reset() first");
+  }
+  static std::string shape_text(const py::array& a) {
+    std::string s = "(";
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
+    return s + (a.ndim() == 1 ? ",)" : ")");
+  }
+  // (B, n, state_dim): every agent observes its copy's global state.
+  py::array_t<float> observations() const {
+    task_->observe(states_);
+    auto obs = new_array<float>({num_envs_, n_, dim_});
+    float* o = obs.mutable_data();
+    for (int b = 0; b < num_envs_; ++b)
+      for (int i = 0; i < n_; ++i)
+        std::memcpy(o + (static_cast<std::size_t>(b) * n_ + i) * dim_, states_.data() + static_cast<std::size_t>(b) * dim_,
+                    sizeof(float) * dim_);
+    return obs;
+  }
+  void record_step(bool done, bool cut) {
+    viz::RolloutStep s;
+    for (int i = 0; i < n_; ++i) {
+      s.action.push_back(actions_[i]);
+      s.prob.push_back({});
+      s.reward.push_back(out_.reward[i]);
+      s.utility.push_back(out_.utility[i]);
+      s.peak_margin.push_back(out_.peak_margin[i]);
+      s.agent_done.push_back(out_.agent_done[i]);
+    }
+    s.episode_done = done;
+    s.truncated = cut;
+    s.capture_count = out_.capture_count[0];
+    s.state = viz::world_state(*task_, 0);
+    rollout_.episodes[0].steps.push_back(std::move(s));
+  }
+
+  io::RunConfig config_;
+  int num_envs_;
+  bool record_;
+  std::unique_ptr<env::BatchedTask> task_;
+  std::uint64_t seed_ = 0;
+  int n_ = 0, dim_ = 0, horizon_ = 0, t_ = 0;
+  bool fresh_ = true, started_ = false;
+  mutable Eigen::MatrixXf states_;
+  std::vector<std::uint8_t> ended_;
+  std::vector<int> actions_;
+  std::vector<double> peak_threshold_;
+  env::StepOutput out_;
+  viz::Rollout rollout_;
+};
+
+// One network's output for a batch of inputs: (N, in) float32 -> (N, out).
+// kind "policy": log-probabilities (log-softmax of the logits); "q": raw outputs.
+py::array_t<float> mlp_forward(const std::vector<int>& sizes, const py::array_t<float, py::array::c_style | py::array::forcecast>& params,
+                               const py::array_t<float, py::array::c_style | py::array::forcecast>& inputs, bool log_softmax) {
+  if (sizes.size() < 2) throw py::value_error("layer sizes need at least an input and an output size");
+  const nn::Mlp<float> net(sizes);
+  if (params.ndim() != 1 || params.shape(0) != net.num_params())
+    throw py::value_error("the network needs " + std::to_string(net.num_params()) + " parameters, got an array of " +
+                          std::to_string(params.size()));
+  if (inputs.ndim() != 2 || inputs.shape(1) != net.input_dim())
+    throw py::value_error("inputs must have shape (N, " + std::to_string(net.input_dim()) + ")");
+  const Eigen::Index cols = inputs.shape(0);
+  auto result = new_array<float>({static_cast<py::ssize_t>(cols), net.output_dim()});
+  if (cols == 0) return result;
+  // (N, in) row-major is (in x N) column-major: one sample per column, as the nets take them.
+  const Eigen::Map<const nn::Matrix<float>> x(inputs.data(), net.input_dim(), cols);
+  nn::MlpWorkspace<float> ws;
+  net.prepare(ws, cols);
+  net.forward(params.data(), x, ws);
+  Eigen::Map<nn::Matrix<float>> out(result.mutable_data(), net.output_dim(), cols);
+  if (log_softmax) {
+    nn::Matrix<float> lp(net.output_dim(), cols);
+    nn::log_softmax<float>(net.output(ws), lp);
+    out = lp;
+  } else {
+    out = net.output(ws);
+  }
+  return result;
+}
+
+py::dict read_policy(const std::string& path) {
+  const io::PolicyFile p = io::read_policy_file(path);
+  py::dict d;
+  d["num_agents"] = p.num_agents;
+  d["layer_sizes"] = p.layer_sizes;
+  d["config_toml"] = p.config_toml;
+  py::list thetas;
+  for (const auto& t : p.theta) {
+    auto a = new_array<float>({static_cast<py::ssize_t>(t.size())});
+    std::memcpy(a.mutable_data(), t.data(), sizeof(float) * t.size());
+    thetas.append(a);
+  }
+  d["theta"] = thetas;
+  // What the embedded config says about the team: learner, task shape, agent types.
+  const io::RunConfig config = io::parse_config(p.config_toml, path + " (embedded config)", {});
+  const auto task = env::make_task(config.task, 1, 0, 0);
+  d["algorithm"] = config.algorithm;
+  d["state_dim"] = task->state_dim();
+  std::vector<std::string> types;
+  for (int i = 0; i < task->num_agents(); ++i) types.push_back(task->agent_type(i));
+  d["agent_types"] = types;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "DePAint's C++ core (tasks, config, policy files, renderer); use the package depaint, not this module";
+  py::register_exception<io::ConfigError>(m, "ConfigError", PyExc_ValueError);
+  py::register_exception<viz::RolloutError>(m, "RolloutError", PyExc_ValueError);
+
+  m.def("resolve_config", [](const std::string& path, const std::vector<std::string>& overrides) {
+    return io::to_toml(resolve_config(path, overrides));
+  }, py::arg("path"), py::arg("overrides"),
+        "The resolved config (TOML text, every key) of a file (\"\": defaults) and key=value overrides.");
+  m.def("config_reference", [] {
+    py::list rows;
+    for (const auto& k : io::config_reference())
+      rows.append(py::dict(py::arg("key") = k.key, py::arg("alias") = k.alias, py::arg("type") = k.type,
+                           py::arg("default") = k.default_value, py::arg("meaning") = k.meaning));
+    return rows;
+  });
+  m.def("policy_layer_sizes", &algo::policy_layer_sizes, py::arg("state_dim"));
+  m.def("cmix_greedy_actions", [](const py::array_t<float, py::array::c_style | py::array::forcecast>& q, int components) {
+    if (q.ndim() != 2 || q.shape(1) != components * env::kNumActions)
+      throw py::value_error("Q values must have shape (N, " + std::to_string(components * env::kNumActions) + ")");
+    auto a = new_array<std::int64_t>({q.shape(0)});
+    for (py::ssize_t r = 0; r < q.shape(0); ++r)
+      a.mutable_data()[r] = algo::cmix_greedy_action(q.data() + r * q.shape(1), components);
+    return a;
+  }, py::arg("q"), py::arg("components"));
+  m.def("mlp_forward", &mlp_forward, py::arg("layer_sizes"), py::arg("params"), py::arg("inputs"),
+        py::arg("log_softmax"));
+  m.def("read_policy", &read_policy, py::arg("path"));
+
+  py::class_<Batch>(m, "Batch")
+      .def(py::init([](const std::string& path, const std::vector<std::string>& overrides, int num_envs, bool record) {
+             return std::make_unique<Batch>(resolve_config(path, overrides), num_envs, record);
+           }),
+           py::arg("config_path"), py::arg("overrides"), py::arg("num_envs"), py::arg("record") = false)
+      .def("reset", &Batch::reset, py::arg("seed") = py::none())
+      .def("step", &Batch::step, py::arg("actions"))
+      .def("state", &Batch::state)
+      .def("render", &Batch::render, py::arg("size"))
+      .def_property_readonly("num_envs", &Batch::num_envs)
+      .def_property_readonly("num_agents", &Batch::num_agents)
+      .def_property_readonly("state_dim", &Batch::state_dim)
+      .def_property_readonly("horizon", &Batch::horizon)
+      .def_property_readonly("t", &Batch::t)
+      .def_property_readonly("task", &Batch::task_name)
+      .def_property_readonly("agent_types", &Batch::agent_types)
+      .def_property_readonly("has_average", &Batch::has_average)
+      .def_property_readonly("average_thresholds", &Batch::average_thresholds)
+      .def_property_readonly("peak_thresholds", &Batch::peak_thresholds)
+      .def_property_readonly("config_toml", &Batch::config_toml);
+
+#ifdef DEPAINT_HAVE_TRAINER
+  bind_trainer(m);
+  m.attr("HAVE_TRAINER") = true;
+#else
+  m.attr("HAVE_TRAINER") = false;
+#endif
+}

@@ -1,0 +1,89 @@
+// depaint._core.train: the binding of run::train (src/run/trainer.hpp).
+//
+// Built only when the library trainer exists (CMake: if(TARGET depaint_run));
+// until then depaint.train raises NotImplementedError (python/depaint/_train.py).
+// The Python side resolves the config (file + overrides) and passes it here as
+// TOML text, so the trainer receives exactly what `depaint train` would.
+#include <pybind11/functional.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <string>
+
+#include "io/config.hpp"
+#include "run/trainer.hpp"
+
+namespace py = pybind11;
+using namespace depaint;
+
+namespace {
+
+py::dict row_dict(const io::MetricsRow& row) {
+  py::dict d;
+  d["iteration"] = row.iteration;
+  d["env_steps"] = row.env_steps;
+  d["objective_return"] = row.objective_return;
+  d["utility_return"] = row.utility_return;
+  d["constraint_violation"] = row.constraint_violation;
+  d["peak_violation_rate"] = row.peak_violation_rate;
+  d["consensus_error"] = row.consensus_error;
+  d["lambda_mean"] = row.lambda_mean;
+  d["wall_seconds"] = row.wall_seconds;
+  for (const auto& [k, v] : row.extra) d[py::str(k)] = v;
+  return d;
+}
+
+const char* status_name(run::RunStatus s) {
+  switch (s) {
+    case run::RunStatus::kCompleted: return "completed";
+    case run::RunStatus::kStopped: return "stopped";
+    case run::RunStatus::kNonFinite: return "non_finite";
+  }
+  return "unknown";
+}
+
+}  // namespace
+
+void bind_trainer(py::module_& m) {
+  m.def("train", [](const std::string& config_toml, const std::string& out_dir, py::object callback, bool plot) {
+    const io::RunConfig config = io::parse_config(config_toml, "(python)", {});
+    run::TrainOptions options;
+    options.out_dir = out_dir;
+    options.plot = plot;
+    options.catch_signals = false;  // Python handles Ctrl-C (KeyboardInterrupt from the callback)
+    run::IterationCallback on_iteration;
+    py::object error;  // an exception raised by the callback, re-raised after the run stops
+    if (!callback.is_none()) {
+      on_iteration = [&](const io::MetricsRow& row) {
+        py::gil_scoped_acquire gil;
+        try {
+          if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+          const py::object keep = callback(row_dict(row));
+          return keep.is_none() || keep.cast<bool>();
+        } catch (py::error_already_set& e) {
+          error = py::reinterpret_borrow<py::object>(e.value());
+          return false;
+        }
+      };
+    }
+    run::TrainResult r;
+    {
+      py::gil_scoped_release release;
+      r = run::train(config, options, on_iteration);
+    }
+    if (error) PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr()), throw py::error_already_set();
+    py::dict d;
+    d["status"] = status_name(r.status);
+    d["iterations_done"] = r.iterations_done;
+    d["message"] = r.message;
+    d["out_dir"] = r.out_dir;
+    d["config_path"] = r.config_path;
+    d["metrics_path"] = r.metrics_path;
+    d["policy_path"] = r.policy_path;
+    d["summary_path"] = r.summary_path;
+    d["plot_path"] = r.plot_path;
+    d["plot_error"] = r.plot_error;
+    d["summary_json"] = r.summary.dump();
+    return d;
+  }, py::arg("config_toml"), py::arg("out_dir"), py::arg("callback"), py::arg("plot") = true);
+}
