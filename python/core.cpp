@@ -229,15 +229,17 @@ class Batch {
     for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
     return s + (a.ndim() == 1 ? ",)" : ")");
   }
-  // (B, n, state_dim): every agent observes its copy's global state.
+  // (B, n, state_dim): every agent observes its copy's global state. One copy
+  // of the states, shown n times through a zero stride on the agent axis
+  // (read-only, as numpy's broadcast_to), so a step copies B x state_dim floats.
   py::array_t<float> observations() const {
+    auto base = new_array<float>({num_envs_, dim_});
     task_->observe(states_);
-    auto obs = new_array<float>({num_envs_, n_, dim_});
-    float* o = obs.mutable_data();
-    for (int b = 0; b < num_envs_; ++b)
-      for (int i = 0; i < n_; ++i)
-        std::memcpy(o + (static_cast<std::size_t>(b) * n_ + i) * dim_, states_.data() + static_cast<std::size_t>(b) * dim_,
-                    sizeof(float) * dim_);
+    std::memcpy(base.mutable_data(), states_.data(), sizeof(float) * states_.size());
+    const auto f = static_cast<py::ssize_t>(sizeof(float));
+    py::array_t<float> obs({static_cast<py::ssize_t>(num_envs_), static_cast<py::ssize_t>(n_), static_cast<py::ssize_t>(dim_)},
+                           {dim_ * f, py::ssize_t{0}, f}, base.data(), base);
+    py::detail::array_proxy(obs.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
     return obs;
   }
   void record_step(bool done, bool cut) {
