@@ -1,4 +1,6 @@
 """load_policy: numpy weights in PyTorch's layout, decentralized act / probabilities."""
+import json
+
 import numpy as np
 import pytest
 
@@ -129,3 +131,32 @@ def test_train_is_reserved():
         pytest.skip("the trainer is built: its own tests apply")
     with pytest.raises(NotImplementedError, match="trainer"):
         depaint.train(iterations=1)
+
+
+def test_probabilities_are_the_cpp_rollouts(tmp_path):
+    # `depaint rollout` records pi(a | s) of every step as the C++ evaluation computes
+    # it (member j from block j of copy j): the team must give the same numbers.
+    out = tmp_path / "run"
+    run_cli("train", "--out", out, "--set", "iterations=2", "--set", "batch=2", "--quiet")
+    run_cli("rollout", "--policy", out / "policy.bin", "--seed", 1, "--episodes", 1, "--out", tmp_path / "r.jsonl")
+    lines = [json.loads(x) for x in (tmp_path / "r.jsonl").read_text().splitlines()]
+    episode = next(x for x in lines if x["kind"] == "episode")
+    steps = [x for x in lines if x["kind"] == "step"]
+    team = depaint.load_policy(out / "policy.bin")
+    states = [episode] + steps
+    for state, step in zip(states, steps):  # prob of step t is taken in the state before it
+        obs = np.concatenate([np.r_[p, np.subtract(l, p)] for p, l in zip(state["pos"], state["landmarks"])])
+        probs = team.probabilities(np.tile(obs.astype(np.float32), (3, 1)))
+        np.testing.assert_allclose(probs, np.array(step["prob"]), rtol=1e-5, atol=1e-7)
+
+
+def test_a_cmix_team_from_the_cli(tmp_path):
+    out = tmp_path / "cmix"
+    run_cli("train", "--out", out, "--set", "algorithm=cmix", "--set", "iterations=2", "--set", "episodes=2",
+            "--quiet")
+    team = depaint.load_policy(out / "policy.bin")
+    assert team.algorithm == "cmix" and team.layer_sizes == [4, 64, 20] and team.components == 4
+    env = cooperative_navigation_v0.parallel_env()
+    obs, _ = env.reset(seed=0)
+    while env.agents:
+        obs, *_ = env.step(team.act(obs))
