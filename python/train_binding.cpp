@@ -45,33 +45,37 @@ const char* status_name(run::RunStatus s) {
 }  // namespace
 
 void bind_trainer(py::module_& m) {
-  m.def("train", [](const std::string& config_toml, const std::string& out_dir, py::object callback, bool plot) {
+  m.def("train", [](const std::string& config_toml, const std::string& out_dir, const py::object& callback, bool plot) {
     const io::RunConfig config = io::parse_config(config_toml, "(python)", {});
     run::TrainOptions options;
     options.out_dir = out_dir;
     options.plot = plot;
     options.catch_signals = false;  // Python handles Ctrl-C (KeyboardInterrupt from the callback)
-    run::IterationCallback on_iteration;
-    py::object error;  // an exception raised by the callback, re-raised after the run stops
-    if (!callback.is_none()) {
-      on_iteration = [&](const io::MetricsRow& row) {
-        py::gil_scoped_acquire gil;
-        try {
-          if (PyErr_CheckSignals() != 0) throw py::error_already_set();
-          const py::object keep = callback(row_dict(row));
-          return keep.is_none() || keep.cast<bool>();
-        } catch (py::error_already_set& e) {
-          error = py::reinterpret_borrow<py::object>(e.value());
-          return false;
-        }
-      };
-    }
+    // After every iteration: Ctrl-C (a pending KeyboardInterrupt) stops the run as
+    // an interrupt does, then the user's callback; an exception from either stops
+    // the run and is raised again once the trainer has returned.
+    py::object error;
+    const run::IterationCallback on_iteration = [&](const io::MetricsRow& row) {
+      py::gil_scoped_acquire gil;
+      try {
+        if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+        if (callback.is_none()) return true;
+        const py::object keep = callback(row_dict(row));
+        return keep.is_none() || keep.cast<bool>();
+      } catch (py::error_already_set& e) {
+        error = py::reinterpret_borrow<py::object>(e.value());
+        return false;
+      }
+    };
     run::TrainResult r;
     {
       py::gil_scoped_release release;
       r = run::train(config, options, on_iteration);
     }
-    if (error) PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr()), throw py::error_already_set();
+    if (error) {
+      PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr());
+      throw py::error_already_set();
+    }
     py::dict d;
     d["status"] = status_name(r.status);
     d["iterations_done"] = r.iterations_done;
