@@ -19,17 +19,12 @@ using namespace depaint;
 namespace {
 
 py::dict row_dict(const io::MetricsRow& row) {
-  py::dict d;
-  d["iteration"] = row.iteration;
-  d["env_steps"] = row.env_steps;
-  d["objective_return"] = row.objective_return;
-  d["utility_return"] = row.utility_return;
-  d["constraint_violation"] = row.constraint_violation;
-  d["peak_violation_rate"] = row.peak_violation_rate;
-  d["consensus_error"] = row.consensus_error;
-  d["lambda_mean"] = row.lambda_mean;
-  d["wall_seconds"] = row.wall_seconds;
-  for (const auto& [k, v] : row.extra) d[py::str(k)] = v;
+  py::dict d(py::arg("iteration") = row.iteration, py::arg("env_steps") = row.env_steps,
+             py::arg("objective_return") = row.objective_return, py::arg("utility_return") = row.utility_return,
+             py::arg("constraint_violation") = row.constraint_violation,
+             py::arg("peak_violation_rate") = row.peak_violation_rate, py::arg("consensus_error") = row.consensus_error,
+             py::arg("lambda_mean") = row.lambda_mean, py::arg("wall_seconds") = row.wall_seconds);
+  for (const auto& [k, v] : row.extra) d[py::str(k)] = v;  // task columns (predator_return, ...)
   return d;
 }
 
@@ -76,18 +71,11 @@ void bind_trainer(py::module_& m) {
       PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr());
       throw py::error_already_set();
     }
-    py::dict d;
-    d["status"] = status_name(r.status);
-    d["iterations_done"] = r.iterations_done;
-    d["message"] = r.message;
-    d["out_dir"] = r.out_dir;
-    d["config_path"] = r.config_path;
-    d["metrics_path"] = r.metrics_path;
-    d["policy_path"] = r.policy_path;
-    d["summary_path"] = r.summary_path;
-    d["plot_path"] = r.plot_path;
-    d["plot_error"] = r.plot_error;
-    d["summary_json"] = r.summary.dump();
-    return d;
+    return py::dict(py::arg("status") = status_name(r.status), py::arg("iterations_done") = r.iterations_done,
+                    py::arg("message") = r.message, py::arg("out_dir") = r.out_dir,
+                    py::arg("config_path") = r.config_path, py::arg("metrics_path") = r.metrics_path,
+                    py::arg("policy_path") = r.policy_path, py::arg("summary_path") = r.summary_path,
+                    py::arg("plot_path") = r.plot_path, py::arg("plot_error") = r.plot_error,
+                    py::arg("summary_json") = r.summary.dump());
   }, py::arg("config_toml"), py::arg("out_dir"), py::arg("callback"), py::arg("plot") = true);
 }

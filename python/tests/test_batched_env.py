@@ -73,3 +73,13 @@ def test_bad_actions():
     env.step([[0, 1, 2], [3, 4, 0]])  # lists of ints are fine
     with pytest.raises(ValueError, match="num_envs"):
         cooperative_navigation_v0.batched_env(num_envs=0)
+
+
+def test_observations_are_read_only_views_of_one_state_copy():
+    env = cooperative_navigation_v0.batched_env(num_envs=2)
+    obs, _ = env.reset(seed=0)
+    assert obs.strides[1] == 0 and not obs.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        obs[0, 0, 0] = 1.0
+    mine = obs.copy()
+    mine[0, 0, 0] = 1.0  # a copy is the user's
