@@ -65,6 +65,8 @@ if(DEPAINT_BUILD_PYTHON)
     add_compile_options(-fno-semantic-interposition)
   endif()
   message(STATUS "depaint Python package: ${Python3_EXECUTABLE} (${Python3_VERSION})")
+else()
+  message(STATUS "depaint Python package: off (it needs pybind11 and a Python with numpy: ${Python3_EXECUTABLE})")
 endif()
 
 add_subdirectory(src)
