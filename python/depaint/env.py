@@ -75,9 +75,8 @@ class ParallelEnv:
         self.horizon = b.horizon
         self.max_cycles = b.horizon
         self.state_space = Box(-np.inf, np.inf, (b.state_dim,), np.float32)
-        self._observation_spaces = {a: Box(-np.inf, np.inf, (b.state_dim,), np.float32)
-                                    for a in self.possible_agents}
-        self._action_spaces = {a: Discrete(NUM_ACTIONS) for a in self.possible_agents}
+        self.observation_spaces = {a: Box(-np.inf, np.inf, (b.state_dim,), np.float32) for a in self.possible_agents}
+        self.action_spaces = {a: Discrete(NUM_ACTIONS) for a in self.possible_agents}
         self._thresholds = [{"average_threshold": c, "peak_threshold": k, "has_average_constraint": h}
                             for c, k, h in zip(b.average_thresholds, b.peak_thresholds, b.has_average)]
         self._closed = False
@@ -102,13 +101,13 @@ class ParallelEnv:
 
     def observation_space(self, agent):
         try:
-            return self._observation_spaces[agent]
+            return self.observation_spaces[agent]
         except KeyError:
             raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
 
     def action_space(self, agent):
         try:
-            return self._action_spaces[agent]
+            return self.action_spaces[agent]
         except KeyError:
             raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
 

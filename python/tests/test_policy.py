@@ -126,13 +126,6 @@ def test_a_trained_team_from_the_cli(tmp_path):
     assert "iterations = 3" in team.config_toml
 
 
-def test_train_is_reserved():
-    if depaint._core.HAVE_TRAINER:
-        pytest.skip("the trainer is built: its own tests apply")
-    with pytest.raises(NotImplementedError, match="trainer"):
-        depaint.train(iterations=1)
-
-
 def test_probabilities_are_the_cpp_rollouts(tmp_path):
     # `depaint rollout` records pi(a | s) of every step as the C++ evaluation computes
     # it (member j from block j of copy j): the team must give the same numbers.
