@@ -91,12 +91,12 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
       policy_net_({1, 1}),
       critic_net_({1, 1}) {
   num_agents_ = comm_.num_agents();
-  // A probe task gives the sizes; each agent then builds its own.
-  auto probe = env::make_task(task_config_, 1, options_.seed, 0);
-  if (probe->num_agents() != num_agents_)
+  // The task's sizes without building it; each agent then builds its own copies.
+  const env::TaskShape shape = env::task_shape(task_config_);
+  if (shape.num_agents != num_agents_)
     throw std::invalid_argument("the communication graph has " + std::to_string(num_agents_) +
-                                " agents but the task has " + std::to_string(probe->num_agents()));
-  state_dim_ = probe->state_dim();
+                                " agents but the task has " + std::to_string(shape.num_agents));
+  state_dim_ = shape.state_dim;
   policy_net_ = nn::Mlp<float>(policy_layer_sizes(state_dim_));
   critic_net_ = nn::Mlp<float>(critic_layer_sizes(state_dim_));
   const Index p = policy_net_.num_params();

@@ -71,7 +71,7 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
     if (root) throw io::ConfigError(message);
     throw ReportedError(message);
   };
-  const int n = env::make_task(config.task, 1, 0, 0)->num_agents();
+  const int n = env::task_shape(config.task).num_agents;
   if (size != n)
     return fail_setup("backend mpi: the job has " + std::to_string(size) + " ranks but the team has " +
                       std::to_string(n) + " agents; start it with `mpirun -n " + std::to_string(n) +

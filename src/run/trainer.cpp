@@ -186,7 +186,7 @@ algo::LearnerSettings settings_of(const io::RunConfig& config) {
   return {config.algorithm, config.depaint, config.cmix, config.task};
 }
 
-int team_size(const io::RunConfig& config) { return env::make_task(config.task, 1, 0, 0)->num_agents(); }
+int team_size(const io::RunConfig& config) { return env::task_shape(config.task).num_agents; }
 
 // Metrics are rewritten atomically at most this often between checkpoints and the end.
 constexpr double kFlushSeconds = 1.0;

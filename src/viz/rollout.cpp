@@ -23,13 +23,13 @@ namespace {
 
 using json = nlohmann::ordered_json;  // keys in the documented order
 
-// JSON has no inf/nan (coop-nav's utility is +inf for a lone agent): write them as strings.
 WorldState snapshot(const env::BatchedTask& task, int b) {
   WorldState s;
   task.snapshot(b, s);
   return s;
 }
 
+// JSON has no inf/nan (coop-nav's utility is +inf for a lone agent): write them as strings.
 json num(double v) {
   if (std::isfinite(v)) return v;
   return std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf");
@@ -171,81 +171,58 @@ RolloutHeader parse_header(const Line& l) {
 
 }  // namespace
 
-Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
-                       int episodes, std::uint64_t seed, const std::string& policy_label) {
-  if (episodes < 1) throw RolloutError("--episodes must be at least 1");
-  // Stream and generator as in algo::evaluate_team, so eval scores these very episodes.
-  auto task = env::make_task(config.task, episodes, seed, 0x5eed);
-  const int n = task->num_agents();
-  if (static_cast<int>(thetas.size()) != n)
-    throw RolloutError("the policy holds " + std::to_string(thetas.size()) + " agents but the task has " +
-                       std::to_string(n));
-  const nn::Mlp<float> net(algo::policy_layer_sizes(task->state_dim()));
-  const Eigen::Index p = net.num_params();
-  std::vector<const float*> members(n);
-  for (int j = 0; j < n; ++j) {
-    if (static_cast<Eigen::Index>(thetas[j].size()) != p * n)
-      throw RolloutError("agent " + std::to_string(j) + "'s policy copy has " + std::to_string(thetas[j].size()) +
-                         " parameters, expected " + std::to_string(p * n));
-    members[j] = thetas[j].data() + j * p;  // decentralized execution: own block of own copy
-  }
+RolloutHeader rollout_header(const io::RunConfig& config, const env::BatchedTask& task, int episodes,
+                             std::uint64_t seed, const std::string& policy_label) {
   env::TaskView view;
   try {
-    view = task->view();
+    view = task.view();
   } catch (const std::logic_error& e) {
     throw RolloutError(std::string("rollout: ") + e.what());
   }
-  const int horizon = config.depaint.horizon;
-
-  Rollout r;
-  RolloutHeader& h = r.header;
-  h.task = task->name();
+  const int n = task.num_agents();
+  RolloutHeader h;
+  h.task = task.name();
   h.num_agents = n;
   h.bodies = view.bodies;
   h.landmark_sizes = view.landmark_sizes;
   h.goal_radius = view.goal_radius;
   h.box = view.box;
   h.prey_wall = view.prey_wall;
-  for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task->constraint(i).peak_threshold);
-  h.horizon = horizon;
+  for (int i = 0; i < n; ++i) h.peak_thresholds.push_back(task.constraint(i).peak_threshold);
+  h.horizon = config.depaint.horizon;
   h.episodes = episodes;
   h.seed = seed;
   h.dt = view.physics.dt;
   h.physics = view.physics;
   h.policy = policy_label;
   h.config_toml = io::to_toml(config);
+  return h;
+}
 
-  std::mt19937_64 rng(algo::mix_seed(seed, 0xe7a1));
-  std::vector<nn::MlpWorkspace<float>> ws(n);
-  for (auto& w : ws) net.prepare(w, episodes);
-  Eigen::MatrixXf states(task->state_dim(), episodes);
-  std::vector<Eigen::MatrixXf> log_probs(n, Eigen::MatrixXf(env::kNumActions, episodes));
-  std::vector<int> actions(static_cast<std::size_t>(episodes) * n);
-  std::vector<std::uint8_t> ended(episodes, 0);
-  env::StepOutput out;
-  out.resize(episodes, n);
+WorldState world_state(const env::BatchedTask& task, int b) { return snapshot(task, b); }
 
-  task->reset();  // as collect_batch does
-  r.episodes.resize(episodes);
-  for (int b = 0; b < episodes; ++b) r.episodes[b].initial = snapshot(*task, b);
-  for (int t = 0; t < horizon; ++t) {
-    task->observe(states);
-    // Same draw order as collect_batch: member by member, then copy by copy.
-    for (int j = 0; j < n; ++j) {
-      net.forward(members[j], states, ws[j]);
-      nn::log_softmax<float>(net.output(ws[j]), log_probs[j]);
-      for (int b = 0; b < episodes; ++b)
-        actions[static_cast<std::size_t>(b) * n + j] = algo::sample_action(log_probs[j], b, rng);
-    }
-    task->step(actions.data(), out);
-    for (int b = 0; b < episodes; ++b) {
+namespace {
+
+// Records every step of every episode while algo::sample_episodes runs them.
+class Recorder final : public algo::StepObserver {
+ public:
+  Recorder(Rollout& rollout, const algo::SoftmaxPolicyChooser& chooser) : rollout_(rollout), chooser_(chooser) {}
+  void after_reset(const env::BatchedTask& task) override {
+    rollout_.episodes.resize(static_cast<std::size_t>(task.num_envs()));
+    for (int b = 0; b < task.num_envs(); ++b) rollout_.episodes[b].initial = snapshot(task, b);
+  }
+  void after_step(int h, const env::BatchedTask& task, std::span<const int> actions, const env::StepOutput& out,
+                  std::span<const std::uint8_t> ended) override {
+    const int n = task.num_agents();
+    for (int b = 0; b < task.num_envs(); ++b) {
       if (ended[b]) continue;  // the episode is over: later steps are not part of it
       RolloutStep s;
       for (int i = 0; i < n; ++i) {
         const std::size_t k = static_cast<std::size_t>(b) * n + i;
         s.action.push_back(actions[k]);
         std::array<double, env::kNumActions> pr{};
-        for (int a = 0; a < env::kNumActions; ++a) pr[a] = std::exp(static_cast<double>(log_probs[i](a, b)));
+        for (int a = 0; a < env::kNumActions; ++a)
+          pr[a] = std::exp(static_cast<double>(chooser_.log_probs(i)(a, b)));
         s.prob.push_back(pr);
         s.reward.push_back(out.reward[k]);
         s.utility.push_back(out.utility[k]);
@@ -253,13 +230,43 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
         s.agent_done.push_back(out.agent_done[k]);
       }
       s.episode_done = out.episode_done[b] != 0;
-      s.truncated = !s.episode_done && t == horizon - 1;
+      s.truncated = !s.episode_done && h == rollout_.header.horizon - 1;
       s.capture_count = out.capture_count[b];
-      s.state = snapshot(*task, b);
-      r.episodes[b].steps.push_back(std::move(s));
-      if (out.episode_done[b]) ended[b] = 1;
+      s.state = snapshot(task, b);
+      rollout_.episodes[b].steps.push_back(std::move(s));
     }
   }
+
+ private:
+  Rollout& rollout_;
+  const algo::SoftmaxPolicyChooser& chooser_;
+};
+
+}  // namespace
+
+Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
+                       int episodes, std::uint64_t seed, const std::string& policy_label) {
+  if (episodes < 1) throw RolloutError("--episodes must be at least 1");
+  // Stream, generator and loop as in algo::evaluate_team, so eval scores these very episodes.
+  auto task = env::make_task(config.task, episodes, seed, 0x5eed);
+  const int n = task->num_agents();
+  const nn::Mlp<float> net(algo::policy_layer_sizes(task->state_dim()));
+  std::vector<const float*> members;
+  try {
+    members = algo::member_blocks(thetas, n, net.num_params());
+  } catch (const std::invalid_argument& e) {
+    throw RolloutError(e.what());
+  }
+  Rollout r;
+  r.header = rollout_header(config, *task, episodes, seed, policy_label);
+  std::mt19937_64 rng(algo::mix_seed(seed, 0xe7a1));
+  algo::SoftmaxPolicyChooser chooser(net, rng);
+  chooser.set_members(members);
+  Recorder recorder(r, chooser);
+  algo::RolloutBuffer batch;
+  batch.resize(config.depaint.horizon, episodes, n, task->state_dim());
+  algo::EpisodeScratch scratch;
+  algo::sample_episodes(*task, chooser, batch, scratch, &recorder);
   return r;
 }
 
