@@ -1,7 +1,16 @@
 # One static library per room; dependencies point one way:
 # cli -> {run, viz, exp} -> io -> algo -> comm -> {env, nn, graph}; every room -> util.
-add_library(depaint_util INTERFACE)  # header-only: random streams, byte serialisation
-target_include_directories(depaint_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+# util: random streams and byte serialisation (header-only), and the build's identity
+# (version, git commit, build type), regenerated at every build.
+set(DEPAINT_BUILD_INFO_CPP ${CMAKE_BINARY_DIR}/generated/build_info.cpp)
+add_custom_target(depaint_build_info_gen
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${DEPAINT_BUILD_INFO_CPP}
+          -DVERSION=${PROJECT_VERSION} -DBUILD_TYPE=${CMAKE_BUILD_TYPE} -P ${PROJECT_SOURCE_DIR}/cmake/build_info.cmake
+  BYPRODUCTS ${DEPAINT_BUILD_INFO_CPP}
+  COMMENT "build info (version, git commit)")
+add_library(depaint_util STATIC ${DEPAINT_BUILD_INFO_CPP})
+add_dependencies(depaint_util depaint_build_info_gen)
+target_include_directories(depaint_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 add_library(depaint_env STATIC
   env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/registry.cpp)
 target_include_directories(depaint_env PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -26,7 +35,7 @@ target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph d
 
 add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp)
 target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+target_link_libraries(depaint_io PUBLIC depaint_util depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
 # Rollout recording and Cairo pictures of them (depaint rollout / render).
 find_package(PkgConfig REQUIRED)

@@ -155,6 +155,10 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
       expected.task.name = owners.front();
       sets.insert(sets.begin(), "env.name=" + owners.front());
     }
+    if (k.key.rfind("cmix.", 0) == 0) {  // a learner's key, for that learner
+      expected.algorithm = "cmix";
+      sets.insert(sets.begin(), "algorithm=cmix");
+    }
     expect_same(parse_config("", "t", sets), expected);
   }
   EXPECT_EQ(ref.size(), 38u + 24u);  // 24: the [cmix] section
@@ -368,7 +372,8 @@ TEST(Config, RoundTripEveryFieldChanged) {
   for (const auto& k : depaint::io::config_reference()) {
     const std::string leaf = k.key.substr(k.key.rfind('.') == std::string::npos ? 0 : k.key.rfind('.') + 1);
     const bool other_task = k.key.rfind("env.", 0) == 0 && k.key != "env.name" && task.option(leaf) == nullptr;
-    if (other_task) EXPECT_EQ(text.find("\n" + leaf + " = "), std::string::npos) << leaf;
+    const bool other_learner = k.key.rfind("cmix.", 0) == 0;  // this is a DePAint run
+    if (other_task || other_learner) EXPECT_EQ(text.find("\n" + leaf + " = "), std::string::npos) << leaf;
     else EXPECT_CONTAINS(text, "\n" + leaf + " = ");
   }
   // And writing twice gives the same bytes.
@@ -405,7 +410,28 @@ TEST(Config, CmixSection) {
   EXPECT_EQ(back.cmix.constraints, depaint::algo::CmixConstraints::kTeam);
   EXPECT_EQ(back.cmix.peak_weight, 2.5);
   EXPECT_EQ(back.cmix.updates_per_iteration, 7);
-  EXPECT_THROW(parse_config("[cmix]\nepsilon_end = 0.0\n", "t", {}), depaint::io::ConfigError);
+  EXPECT_THROW(parse_config("algorithm = \"cmix\"\n[cmix]\nepsilon_end = 0.0\n", "t", {}), depaint::io::ConfigError);
+  // CMIX's resolved config holds [cmix] and the three [depaint] keys it reads, and nothing of DePAint's own.
+  const std::string text = depaint::io::to_toml(c);
+  EXPECT_CONTAINS(text, "\n[cmix]\n");
+  for (const char* leaf : {"horizon", "gamma", "peak_penalty"}) EXPECT_CONTAINS(text, std::string("\n") + leaf + " = ");
+  for (const char* leaf : {"batch", "eta1", "beta", "lambda_max"}) EXPECT_EQ(text.find(std::string("\n") + leaf + " = "), std::string::npos) << leaf;
+}
+
+// A key of the learner the run does not use would do nothing: it is refused, naming its owner.
+TEST(Config, KeysOfTheOtherLearnerAreRefused) {
+  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"lr=0.1"}); }),
+                  "--set lr=0.1: cmix.lr belongs to algorithm = \"cmix\", not \"depaint\"");
+  EXPECT_CONTAINS(error_of([] { parse_config("[cmix]\nhidden = 8\n", "f.toml", {}); }),
+                  "f.toml:2: cmix.hidden belongs to algorithm = \"cmix\"");
+  EXPECT_CONTAINS(error_of([] { parse_config("algorithm = \"cmix\"\n", "t", {"eta1=0.1"}); }),
+                  "depaint.eta1 belongs to algorithm = \"depaint\", not \"cmix\"");
+  // What CMIX reads of [depaint] is allowed; the algorithm may come after the key.
+  EXPECT_EQ(parse_config("", "t", {"horizon=7", "algorithm=cmix"}).depaint.horizon, 7);
+  EXPECT_EQ(parse_config("", "t", {"lr=0.5", "algorithm=cmix"}).cmix.lr, 0.5);
+  // A resolved config written before this rule lists both learners: read as before.
+  const std::string legacy = "# DePAint run configuration (every key; see docs/config.md)\n[cmix]\nhidden = 64\n";
+  EXPECT_EQ(parse_config(legacy, "old", {}).algorithm, "depaint");
 }
 
 // Each task has its own [env] keys: another task's key is an error naming the task it belongs to.

@@ -14,6 +14,7 @@
 #include "io/config.hpp"
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
+#include "util/build_info.hpp"
 #include "support/test_support.hpp"
 
 namespace {
@@ -165,7 +166,8 @@ TEST(RunTrainer, CompletedRunReturnsItsSummaryAndPaths) {
   EXPECT_EQ(r.summary["iterations"].get<int>(), 5);
   EXPECT_EQ(r.summary["evaluation"]["episodes"].get<int>(), 3);
   EXPECT_EQ(r.summary.dump(2) + "\n", io::read_file(r.summary_path));
-  EXPECT_EQ(io::to_toml(config), io::read_file(r.config_path));
+  EXPECT_EQ(io::to_toml(config) + "# written by " + depaint::util::build_line() + "\n", io::read_file(r.config_path));
+  EXPECT_EQ(r.summary["depaint"]["commit"].get<std::string>(), depaint::util::build_info().commit);
   EXPECT_CONTAINS(logged, "# resolved configuration");
   EXPECT_TRUE(r.plot_path.empty());
 }
@@ -189,9 +191,10 @@ TEST(RunTrainer, RefusesWhatCannotRunBeforeWritingAnything) {
 TEST(RunTrainer, EvaluateDispatchesOnTheAlgorithmThatMadeThePolicy) {
   TempDir dir;
   for (const char* algorithm : {"depaint", "cmix"}) {
-    const io::RunConfig config =
-        io::load_config("", {std::string("algorithm=") + algorithm, "iterations=2", "batch=2", "horizon=4",
-                             "episodes=2", "eval_episodes=4"});
+    const bool cmix = std::string(algorithm) == "cmix";
+    const io::RunConfig config = io::load_config(
+        "", {std::string("algorithm=") + algorithm, "iterations=2", cmix ? "episodes=2" : "batch=2", "horizon=4",
+             "eval_episodes=4"});
     run::TrainOptions options;
     options.out_dir = dir / algorithm;
     options.plot = false;

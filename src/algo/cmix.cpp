@@ -450,7 +450,7 @@ EvaluationResult evaluate_cmix(const env::TaskConfig& task_config, const Depaint
   chooser.set(flat.data(), 0.0);  // greedy
   EpisodeScratch episode_scratch;
   sample_episodes(*task, chooser, batch, episode_scratch);
-  return evaluation_result(team_figures_of_batch(batch, *task, common.peak_penalty, common.gamma), episodes);
+  return evaluate_batch(batch, *task, common.peak_penalty, common.gamma);
 }
 
 }  // namespace depaint::algo

@@ -585,7 +585,7 @@ EvaluationResult evaluate_team(const env::TaskConfig& task_config, const Depaint
   chooser.set_members(members);
   EpisodeScratch scratch;
   sample_episodes(*task, chooser, batch, scratch);
-  return evaluation_result(team_figures_of_batch(batch, *task, options.peak_penalty, options.gamma), episodes);
+  return evaluate_batch(batch, *task, options.peak_penalty, options.gamma);
 }
 
 std::vector<const float*> member_blocks(std::span<const std::vector<float>> thetas, int num_agents,

@@ -1,6 +1,7 @@
 #include "algo/figures.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 
 namespace depaint::algo {
@@ -97,14 +98,77 @@ TeamFigures team_figures_of_batch(const RolloutBuffer& batch, const env::Batched
   return combine_team_figures(agents, types, task.has_captures(), true);
 }
 
-EvaluationResult evaluation_result(const TeamFigures& team, int episodes) {
+namespace {
+
+// Standard error of the mean of `values`.
+double standard_error(const std::vector<double>& values) {
+  const double n = static_cast<double>(values.size());
+  if (values.size() < 2) return 0.0;
+  double mean = 0;
+  for (double v : values) mean += v / n;
+  double ss = 0;
+  for (double v : values) ss += (v - mean) * (v - mean);
+  return std::sqrt(ss / (n - 1) / n);
+}
+
+}  // namespace
+
+EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
+                                double gamma) {
+  const TeamFigures team = team_figures_of_batch(batch, task, peak_penalty, gamma);
   EvaluationResult r;
-  r.episodes = episodes;
+  r.episodes = batch.batch;
   r.objective_return = team.objective_return;
   r.utility_return = team.utility_return;
   r.constraint_violation = team.constraint_violation;
   r.peak_violation_rate = team.peak_violation_rate;
   r.per_type = team.per_type;
+
+  // Per-episode values whose means are the figures (or their linearisation).
+  const int n = batch.num_agents, episodes = batch.batch;
+  std::vector<double> objective(episodes, 0.0), utility(episodes, 0.0), violation(episodes, 0.0);
+  std::vector<double> peak(episodes, 0.0), steps(episodes, 0.0), captures(episodes, 0.0);
+  std::map<std::string, std::vector<double>> by_type;
+  std::vector<double> chat(static_cast<std::size_t>(batch.horizon) * episodes);
+  for (int i = 0; i < n; ++i) {
+    const auto& constraint = task.constraint(i);
+    penalised_utility(batch, i, constraint, peak_penalty, chat);
+    const AgentFigures f = agent_figures(batch, i, constraint, gamma, chat);
+    const double threshold = constraint.has_average ? constraint.average_threshold : 0.0;
+    const bool binding = threshold > f.discounted_c;  // d violation / d Jhat^C_i = -1/n here, 0 elsewhere
+    auto& type_returns = by_type[task.agent_type(i)];
+    type_returns.resize(episodes, 0.0);
+    double discount = 1.0;
+    for (int h = 0; h < batch.horizon; ++h) {
+      for (int b = 0; b < episodes; ++b) {
+        const std::size_t k = batch.index(h, b);
+        if (!batch.alive[k]) continue;
+        const std::size_t idx = k * n + i;
+        objective[b] += batch.reward[idx];
+        type_returns[b] += batch.reward[idx];
+        utility[b] += constraint.has_average ? batch.utility[idx] : 0.0;
+        if (binding) violation[b] -= discount * chat[k] / n;
+        steps[b] += 1;
+        if (batch.peak_margin[idx] < constraint.peak_threshold) peak[b] += 1;
+        if (i == 0) captures[b] += batch.capture_count[k];
+      }
+      discount *= gamma;
+    }
+  }
+  r.standard_error.objective_return = standard_error(objective);
+  r.standard_error.utility_return = standard_error(utility);
+  r.standard_error.constraint_violation = standard_error(violation);
+  // Ratio of sums: residuals V_b - rate * S_b over the mean S.
+  double mean_steps = 0;
+  for (double s : steps) mean_steps += s / episodes;
+  std::vector<double> residual(episodes);
+  for (int b = 0; b < episodes; ++b) residual[b] = mean_steps > 0 ? (peak[b] - r.peak_violation_rate * steps[b]) / mean_steps : 0.0;
+  r.standard_error.peak_violation_rate = standard_error(residual);
+  for (const auto& [name, value] : r.per_type) {
+    const std::string type = name.size() > 7 ? name.substr(0, name.size() - 7) : "";  // "<type>_return"
+    if (name == "capture_rate") r.standard_error.per_type.emplace_back(name, standard_error(captures));
+    else if (by_type.count(type)) r.standard_error.per_type.emplace_back(name, standard_error(by_type[type]));
+  }
   return r;
 }
 

@@ -28,12 +28,18 @@ struct IterationStats {
   NamedFigures per_type;
 };
 
-// Decentralized execution of a saved team: the same figures as training reports.
+// Decentralized execution of a saved team: the same figures as training reports,
+// each with its standard error over the episodes (the spread of a mean; for the
+// violation and the peak rate, of their first-order linearisation).
 struct EvaluationResult {
   int episodes = 0;
   double objective_return = 0, utility_return = 0, constraint_violation = 0;
   double peak_violation_rate = 0;
   NamedFigures per_type;
+  struct StandardErrors {
+    double objective_return = 0, utility_return = 0, constraint_violation = 0, peak_violation_rate = 0;
+    NamedFigures per_type;  // same names as per_type
+  } standard_error;
 };
 
 // A non-finite value appeared; the update that produced it was not applied.
@@ -79,6 +85,8 @@ TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span
 TeamFigures team_figures_of_batch(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
                                   double gamma);
 
-EvaluationResult evaluation_result(const TeamFigures& team, int episodes);
+// The evaluation of one batch that every agent acted in: figures and their standard errors.
+EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
+                                double gamma);
 
 }  // namespace depaint::algo

@@ -28,6 +28,11 @@ struct EvalArgs {
 };
 int run_eval(const EvalArgs& args);
 
+// "1 episode", "4 runs": a count and its noun.
+inline std::string count_of(long long n, const std::string& noun) {
+  return std::to_string(n) + " " + noun + (n == 1 ? "" : "s");
+}
+
 // Exit codes: 0 ok, 1 runtime failure, 2 bad input (config, paths, files), 3 numerical failure, 130 interrupted.
 inline constexpr int kExitRuntime = 1, kExitBadInput = 2, kExitNonFinite = 3, kExitInterrupted = 130;
 

@@ -8,11 +8,13 @@
 #include "cli/sweep.hpp"
 #include "io/config.hpp"
 #include "io/plot.hpp"
+#include "util/build_info.hpp"
 
 int main(int argc, char** argv) {
   using namespace depaint;
   CLI::App app{"DePAint: decentralized safe multi-agent RL with peak and average constraints"};
   app.require_subcommand(1);
+  app.set_version_flag("--version", util::build_line(), "print the version, git commit and build type, and exit");
 
   cli::TrainArgs train;
   auto* train_cmd = app.add_subcommand("train", "train a team (algorithm = depaint or cmix)");

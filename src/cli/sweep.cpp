@@ -68,7 +68,7 @@ int run_sweep(const SweepArgs& args) {
   exec.jobs = jobs;
   exec.progress = &std::cerr;
   const auto outcome = exp::execute(runs, exec);
-  std::cerr << "sweep " << spec.name << ": " << outcome.succeeded << " run(s) finished now, "
+  std::cerr << "sweep " << spec.name << ": " << count_of(outcome.succeeded, "run") << " finished now, "
             << runs.size() - static_cast<std::size_t>(todo) << " already complete, " << outcome.failed.size()
             << " failed" << (outcome.interrupted ? ", interrupted" : "") << "\n";
   if (!outcome.failed.empty()) {
@@ -89,7 +89,8 @@ int run_report(const SweepArgs& args) {
   std::cout << result.markdown_path << "\n" << result.json_path << "\n";
   for (const auto& f : result.figures) std::cout << f << "\n";
   if (!result.missing.empty())
-    std::cerr << "warning: " << result.missing.size() << " planned run(s) have no summary.json (listed in "
+    std::cerr << "warning: " << count_of(static_cast<long long>(result.missing.size()), "planned run")
+              << (result.missing.size() == 1 ? " has" : " have") << " no summary.json (listed in "
               << result.markdown_path << ")\n";
   return 0;
 }

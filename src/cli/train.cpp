@@ -36,12 +36,13 @@ void print_results(const run::TrainResult& r) {
               << "   last: " << last(name) << "\n";
   }
   const auto& e = s["evaluation"];
-  std::cout << "evaluation (" << e["episodes"].get<int>() << " episodes, each agent acting from its own copy): objective "
+  std::cout << "evaluation (" << count_of(e["episodes"].get<int>(), "episode") << ", each agent acting from its own copy): objective "
             << e["objective_return"].get<double>() << ", utility " << e["utility_return"].get<double>()
             << ", violation " << e["constraint_violation"].get<double>() << ", peak rate "
             << e["peak_violation_rate"].get<double>();
   for (const auto& [name, value] : e.items()) {
-    if (name == "episodes" || std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end()) continue;
+    if (name == "episodes" || name == "standard_error" || std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end())
+      continue;
     std::cout << ", " << name << " " << value.get<double>();
   }
   std::cout << "\n";
@@ -62,7 +63,8 @@ int run_train(const TrainArgs& args) {
   options.plot = args.plot;
   options.private_metrics = args.private_metrics;
   options.audit_dir = args.audit_dir;
-  options.log = [](const std::string& line) { std::cout << line << std::flush; };
+  // --quiet: nothing but errors and the final results.
+  if (!args.quiet) options.log = [](const std::string& line) { std::cout << line << std::flush; };
   // The bar shows team figures, so only a process that has them draws it.
   ProgressBar progress(config.depaint.iterations, !args.quiet);
   run::TrainResult result;
@@ -75,6 +77,9 @@ int run_train(const TrainArgs& args) {
     return kExitBadInput;  // rank 0 said why
   }
   progress.finish();
+  if (result.resumed_from >= 0 && result.writes_team_outputs)
+    std::cout << "# resumed from the checkpoints of iteration " << result.resumed_from << "\n";
+  std::cout << result.traffic << std::flush;
   switch (result.status) {
     case run::RunStatus::kNonFinite:
       std::cerr << "error: " << result.message << "\n  saved the last good policy and the metrics in " << args.out_dir

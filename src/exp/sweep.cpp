@@ -143,16 +143,6 @@ std::vector<std::string> string_list(const toml::node& node, const std::string& 
 
 io::RunConfig resolve(const std::vector<std::string>& overrides) { return io::load_config("", overrides); }
 
-std::string first_difference(const std::string& a, const std::string& b) {
-  std::istringstream x(a), y(b);
-  std::string la, lb;
-  while (true) {
-    const bool ga = static_cast<bool>(std::getline(x, la)), gb = static_cast<bool>(std::getline(y, lb));
-    if (!ga && !gb) return "";
-    if (la != lb || ga != gb) return "stored `" + la + "`, planned `" + lb + "`";
-  }
-}
-
 volatile sig_atomic_t g_stop = 0;
 extern "C" void on_stop(int) { g_stop = 1; }
 
@@ -345,7 +335,12 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
                         (full.empty() ? std::string(" (see docs/config.md)") : " (did you mean " + full + "?)"));
   }
   try {
-    resolve(spec.base);
+    // The base on its own, less the keys of a learner it does not choose (grid points may choose it).
+    std::vector<std::string> own;
+    const std::string base_algorithm = io::algorithm_chosen_by(spec.base);
+    for (const auto& b : spec.base)
+      if (!io::is_option_of_other_algorithm(b, base_algorithm)) own.push_back(b);
+    resolve(own);
   } catch (const ConfigError& e) {
     std::string m = e.what();
     for (std::size_t k = 0; k < spec.base.size(); ++k) {
@@ -392,6 +387,8 @@ std::vector<Point> expand(const SweepSpec& spec) {
 std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& options) {
   std::vector<PlannedRun> runs;
   std::vector<std::string> stale;
+  // A learner's key reaches only its runs; one that reaches no run would do nothing.
+  std::vector<bool> base_used(spec.base.size(), false), extra_used(options.extra_overrides.size(), false);
   for (const Point& p : expand(spec)) {
     // Order: threads first (anything may override it), base, the point, the sweep's --set, the seed.
     std::vector<std::string> ov{"threads=" + std::to_string(options.threads_per_run)};
@@ -402,18 +399,33 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
       std::vector<std::string> all = spec.base;
       all.insert(all.end(), p.overrides.begin(), p.overrides.end());
       all.insert(all.end(), options.extra_overrides.begin(), options.extra_overrides.end());
-      const std::string run_task = io::task_chosen_by(all);
-      for (const auto& b : spec.base)
-        if (!io::is_option_of_other_task(b, run_task)) ov.push_back(b);
+      // Likewise a base's [depaint] or [cmix] keys reach only runs of that learner.
+      const std::string run_task = io::task_chosen_by(all), run_algorithm = io::algorithm_chosen_by(all);
+      for (std::size_t k = 0; k < spec.base.size(); ++k)
+        if (!io::is_option_of_other_task(spec.base[k], run_task) &&
+            !io::is_option_of_other_algorithm(spec.base[k], run_algorithm)) {
+          ov.push_back(spec.base[k]);
+          base_used[k] = true;
+        }
       ov.insert(ov.end(), p.overrides.begin(), p.overrides.end());
-      ov.insert(ov.end(), options.extra_overrides.begin(), options.extra_overrides.end());
+      for (std::size_t k = 0; k < options.extra_overrides.size(); ++k)
+        if (!io::is_option_of_other_algorithm(options.extra_overrides[k], run_algorithm)) {
+          ov.push_back(options.extra_overrides[k]);
+          extra_used[k] = true;
+        }
       resolved = resolve(ov);
       if (spec.match_cmix_budget && resolved.algorithm == "cmix") {
         // DePAint logs n*B*H agent-environment steps per iteration (T+1 iterations with the
         // initialisation), CMIX E*H joint steps: give CMIX the iterations whose nominal
         // env_steps equal DePAint's at the same `iterations`.
         const long long n = env::task_shape(resolved.task).num_agents;
-        const long long t = resolved.depaint.iterations, b = resolved.depaint.batch, e = resolved.cmix.episodes;
+        // DePAint's B as the sweep sets it for DePAint runs (a CMIX run's config does not carry it).
+        std::vector<std::string> as_depaint;
+        for (const auto& o : all)
+          if (!io::is_option_of_other_task(o, run_task) && !io::is_option_of_other_algorithm(o, "depaint"))
+            as_depaint.push_back(o);
+        as_depaint.push_back("algorithm=depaint");
+        const long long t = resolved.depaint.iterations, b = resolve(as_depaint).depaint.batch, e = resolved.cmix.episodes;
         const long long iters = (n * (t + 1) * b + e - 1) / e - 1;
         ov.push_back("iterations=" + std::to_string(iters));
         resolved = resolve(ov);
@@ -438,11 +450,13 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
         try {
           io::RunConfig stored = io::load_config((dir / "config.toml").string(), {});
           stored.depaint.threads = planned.depaint.threads;  // results do not depend on it
-          const std::string diff = first_difference(io::to_toml(stored), io::to_toml(planned));
+          const auto keys = io::differing_keys(stored, planned);  // "key (stored vs planned)"
+          std::string diff;
+          for (const auto& k : keys) diff += (diff.empty() ? "" : ", ") + k;
           if (diff.empty())
             run.complete = true;
           else
-            stale.push_back(run.dir + " (" + diff + ")");
+            stale.push_back(run.dir + ": " + diff);
         } catch (const std::exception&) {
           run.complete = false;  // no readable config: not a finished run of ours, redo it
         }
@@ -450,8 +464,15 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
       runs.push_back(std::move(run));
     }
   }
+  for (std::size_t k = 0; k < spec.base.size(); ++k)
+    if (!base_used[k] && io::is_option_of_other_algorithm(spec.base[k], ""))  // "": true for any learner's key
+      throw ConfigError(spec.source + ": base config: " + spec.base[k] + ": no run of the sweep uses this learner's key");
+  for (std::size_t k = 0; k < options.extra_overrides.size(); ++k)
+    if (!extra_used[k])
+      throw ConfigError("--set " + options.extra_overrides[k] + ": no run of the sweep uses this learner's key");
   if (!stale.empty()) {
-    std::string m = "finished runs with a different configuration in the output folder (remove them or use another --out):";
+    std::string m = "finished runs with a different configuration in the output folder (remove them or use another "
+                    "--out); key (stored vs planned):";
     for (std::size_t k = 0; k < stale.size() && k < 5; ++k) m += "\n  " + stale[k];
     if (stale.size() > 5) m += "\n  ... and " + std::to_string(stale.size() - 5) + " more";
     throw ConfigError(m);

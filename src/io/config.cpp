@@ -9,6 +9,7 @@
 #include <deque>
 #include <limits>
 #include <mutex>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <string_view>
@@ -507,6 +508,8 @@ struct PendingOption {
 };
 struct PendingOptions {
   std::vector<PendingOption> items;
+  // [depaint] and [cmix] keys given explicitly, with where (checked against the final algorithm).
+  std::vector<std::pair<std::string, std::string>> learner_keys;
   std::deque<toml::table> holders;  // --set values (file nodes live in the parsed file)
   bool legacy_file = false;
 };
@@ -557,6 +560,32 @@ std::string location(const std::string& source, const toml::node& node) {
   return source + ":" + std::to_string(r.begin.line) + ": ";
 }
 
+// Keys of [depaint] that CMIX reads too (docs/cmix.md: the shared horizon, discount and peak penalty).
+bool cmix_reads(const std::string& key) {
+  return key == "depaint.horizon" || key == "depaint.gamma" || key == "depaint.peak_penalty";
+}
+
+// The learner a key belongs to ("depaint", "cmix"), or "" for keys of every run.
+std::string learner_of(const std::string& key) {
+  if (key.rfind("cmix.", 0) == 0) return "cmix";
+  if (key.rfind("depaint.", 0) == 0 && !cmix_reads(key)) return "depaint";
+  return "";
+}
+
+void note_learner_key(const Spec& s, const std::string& where, PendingOptions& pending) {
+  if (!learner_of(s.key).empty()) pending.learner_keys.emplace_back(s.key, where);
+}
+
+// A key of the other learner would be accepted and do nothing: refuse it, naming its owner.
+void check_learner_keys(const RunConfig& c, const PendingOptions& pending) {
+  for (const auto& [key, where] : pending.learner_keys) {
+    const std::string owner = learner_of(key);
+    if (owner != c.algorithm)
+      throw ConfigError(where + key + " belongs to algorithm = \"" + owner + "\", not \"" + c.algorithm +
+                        "\" (this run's learner does not use it)");
+  }
+}
+
 // Walk the parsed file; every leaf must be a known key in its canonical place.
 void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c,
                  PendingOptions& pending) {
@@ -566,6 +595,8 @@ void apply_table(const toml::table& table, const std::string& prefix, const std:
       if (s->task_option)
         pending.items.push_back({s->key.substr(4), &node, location(source, node), pending.legacy_file});
       else assign(*s, node, c, location(source, node));
+      // A legacy resolved file lists both learners' sections: written, not chosen.
+      if (!pending.legacy_file) note_learner_key(*s, location(source, node), pending);
       continue;
     }
     const bool is_section = prefix.empty() && (key == "env" || key == "depaint" || key == "cmix");
@@ -622,6 +653,7 @@ void apply_override(const std::string& text, RunConfig& c, PendingOptions& pendi
     pending.items.push_back({s->key.substr(4), pending.holders.back().get("v"), where});
   } else {
     assign(*s, *holder.get("v"), c, where);
+    note_learner_key(*s, where, pending);
   }
 }
 
@@ -664,6 +696,7 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
   apply_table(table, "", source_name, config, pending);
   for (const auto& o : overrides) apply_override(o, config, pending);
   resolve_task(config, pending);
+  check_learner_keys(config, pending);
   validate(config);
   return config;
 }
@@ -681,6 +714,21 @@ bool is_option_of_other_task(const std::string& override_text, const std::string
   std::string value;
   const Spec& s = override_key(override_text, value);
   return s.task_option && env::find_task(task_name).option(s.key.substr(4)) == nullptr;
+}
+
+std::string algorithm_chosen_by(const std::vector<std::string>& overrides) {
+  RunConfig c;
+  PendingOptions ignored;
+  std::string value;
+  for (const auto& o : overrides)
+    if (override_key(o, value).key == "algorithm") apply_override(o, c, ignored);
+  return c.algorithm;
+}
+
+bool is_option_of_other_algorithm(const std::string& override_text, const std::string& algorithm) {
+  std::string value;
+  const std::string owner = learner_of(override_key(override_text, value).key);
+  return !owner.empty() && owner != algorithm;
 }
 
 RunConfig load_config(const std::string& path, const std::vector<std::string>& overrides) {
@@ -706,6 +754,9 @@ std::string to_toml(const RunConfig& config) {
   for (const auto& s : specs()) {
     // [env] holds the chosen task's keys only, in the task's order, after env.name.
     if (s.task_option) continue;
+    // Only the chosen learner's keys (and those every run has).
+    const std::string owner = learner_of(s.key);
+    if (!owner.empty() && owner != config.algorithm) continue;
     const auto dot = s.key.find('.');
     const std::string sec = dot == std::string::npos ? "" : s.key.substr(0, dot);
     const std::string leaf = dot == std::string::npos ? s.key : s.key.substr(dot + 1);
@@ -719,6 +770,40 @@ std::string to_toml(const RunConfig& config) {
         out << o.key << " = " << value_text(option_spec(o, task.name), config) << "  # " << o.meaning << "\n";
   }
   return out.str();
+}
+
+namespace {
+// "section.key" -> "value" of a resolved config's TOML (every key is on its own line).
+std::map<std::string, std::string> toml_values(const std::string& toml) {
+  std::map<std::string, std::string> values;
+  std::string section, line;
+  std::istringstream in(toml);
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line[0] == '[') {
+      section = line.substr(1, line.find(']') - 1) + ".";
+      continue;
+    }
+    const auto eq = line.find(" = ");
+    if (eq == std::string::npos) continue;
+    const auto comment = line.find("  # ", eq);
+    values[section + line.substr(0, eq)] = line.substr(eq + 3, comment == std::string::npos ? std::string::npos : comment - eq - 3);
+  }
+  return values;
+}
+}  // namespace
+
+std::vector<std::string> differing_keys(const RunConfig& a, const RunConfig& b) {
+  const auto va = toml_values(to_toml(a));
+  const auto vb = toml_values(to_toml(b));
+  std::vector<std::string> keys;
+  for (const auto& [key, value] : va) {
+    const auto it = vb.find(key);
+    if (it == vb.end() || it->second != value) keys.push_back(key + " (" + value + " vs " + (it == vb.end() ? "absent" : it->second) + ")");
+  }
+  for (const auto& [key, value] : vb)
+    if (!va.count(key)) keys.push_back(key + " (absent vs " + value + ")");
+  return keys;
 }
 
 std::vector<KeyDoc> config_reference() {

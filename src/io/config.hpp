@@ -47,9 +47,17 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
 // `task_name` does not have. Unknown keys are ConfigErrors.
 std::string task_chosen_by(const std::vector<std::string>& overrides);
 bool is_option_of_other_task(const std::string& override_text, const std::string& task_name);
+// The same for learners: the algorithm the overrides choose (last wins; default
+// "depaint"), and whether "key=value" is a key of another learner ([cmix] on a
+// DePAint run; [depaint] keys other than horizon, gamma, peak_penalty on CMIX).
+std::string algorithm_chosen_by(const std::vector<std::string>& overrides);
+bool is_option_of_other_algorithm(const std::string& override_text, const std::string& algorithm);
 
 // The resolved configuration as TOML, every key present (of [env], the chosen task's); parse_config(to_toml(c)) == c.
 std::string to_toml(const RunConfig& config);
+
+// Keys whose values differ, each as "section.key (value in a vs value in b)", in key order.
+std::vector<std::string> differing_keys(const RunConfig& a, const RunConfig& b);
 
 // One row per key: full key, short alias (or empty), type, default, meaning. For docs and --help.
 struct KeyDoc {

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.hpp"
+#include "util/build_info.hpp"
 
 namespace depaint::io {
 
@@ -66,6 +67,8 @@ void write_policy_file(const std::string& path, const PolicyFile& policy) {
   header["params_per_agent"] = per_agent;
   header["dtype"] = "float32";
   header["config"] = policy.config_toml;
+  const util::BuildInfo& build = util::build_info();  // which build wrote it (readers ignore it)
+  header["depaint"] = {{"version", build.version}, {"commit", build.commit}, {"build_type", build.build_type}};
 
   std::string out;
   out.reserve(kMagic.size() + 1 + policy.config_toml.size() + 256 + n * per_agent * 4);

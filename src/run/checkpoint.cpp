@@ -49,24 +49,6 @@ io::RunConfig result_part(const io::RunConfig& config) {
   return c;
 }
 
-// "section.key" -> "value" of a resolved config's TOML (every key is on its own line).
-std::map<std::string, std::string> toml_values(const std::string& toml) {
-  std::map<std::string, std::string> values;
-  std::string section, line;
-  std::istringstream in(toml);
-  while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    if (line[0] == '[') {
-      section = line.substr(1, line.find(']') - 1) + ".";
-      continue;
-    }
-    const auto eq = line.find(" = ");
-    if (eq == std::string::npos) continue;
-    const auto comment = line.find("  # ", eq);
-    values[section + line.substr(0, eq)] = line.substr(eq + 3, comment == std::string::npos ? std::string::npos : comment - eq - 3);
-  }
-  return values;
-}
 }  // namespace
 
 std::uint64_t config_fingerprint(const io::RunConfig& config) {
@@ -76,16 +58,7 @@ std::uint64_t config_fingerprint(const io::RunConfig& config) {
 }
 
 std::vector<std::string> differing_result_keys(const io::RunConfig& a, const io::RunConfig& b) {
-  const auto va = toml_values(io::to_toml(result_part(a)));
-  const auto vb = toml_values(io::to_toml(result_part(b)));
-  std::vector<std::string> keys;
-  for (const auto& [key, value] : va) {
-    const auto it = vb.find(key);
-    if (it == vb.end() || it->second != value) keys.push_back(key + " (" + value + " vs " + (it == vb.end() ? "absent" : it->second) + ")");
-  }
-  for (const auto& [key, value] : vb)
-    if (!va.count(key)) keys.push_back(key + " (absent vs " + value + ")");
-  return keys;
+  return io::differing_keys(result_part(a), result_part(b));
 }
 
 std::string checkpoint_path(const std::string& out_dir, int agent, int iteration) {

@@ -23,6 +23,7 @@
 #include "io/plot.hpp"
 #include "run/checkpoint.hpp"
 #include "run/process.hpp"
+#include "util/build_info.hpp"
 
 namespace depaint::run {
 
@@ -137,6 +138,8 @@ io::MetricsRow own_row(const algo::IterationStats& s, const algo::AgentFigures& 
   return r;
 }
 
+}  // namespace
+
 nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
   nlohmann::json j = {{"episodes", r.episodes},
                       {"objective_return", r.objective_return},
@@ -144,8 +147,17 @@ nlohmann::json evaluation_json(const algo::EvaluationResult& r) {
                       {"constraint_violation", r.constraint_violation},
                       {"peak_violation_rate", r.peak_violation_rate}};
   for (const auto& [name, value] : r.per_type) j[name] = value;
+  const auto& se = r.standard_error;
+  nlohmann::json e = {{"objective_return", se.objective_return},
+                      {"utility_return", se.utility_return},
+                      {"constraint_violation", se.constraint_violation},
+                      {"peak_violation_rate", se.peak_violation_rate}};
+  for (const auto& [name, value] : se.per_type) e[name] = value;
+  j["standard_error"] = e;
   return j;
 }
+
+namespace {
 
 // First and last 100-iteration means of every column, and the evaluation.
 nlohmann::json summary_of(const std::vector<io::MetricsRow>& rows, int iterations_done,
@@ -179,6 +191,8 @@ nlohmann::json summary_of(const std::vector<io::MetricsRow>& rows, int iteration
   }
   summary["window_iterations"] = window;
   summary["evaluation"] = evaluation_json(eval);
+  const util::BuildInfo& build = util::build_info();
+  summary["depaint"] = {{"version", build.version}, {"commit", build.commit}, {"build_type", build.build_type}};
   return summary;
 }
 
@@ -226,7 +240,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
                                 "); give --force to replace it, or --resume " + options.out_dir + " to continue it");
     remove_stale_temporaries(out);
     log("# resolved configuration\n" + resolved);
-    io::write_file_atomic(result.config_path, resolved);
+    // Which build wrote it: a comment, so the file still reads back as the same config.
+    io::write_file_atomic(result.config_path, resolved + "# written by " + util::build_line() + "\n");
   }
   std::unique_ptr<algo::Learner> learner = kind.make(settings_of(config), process.comm.get());
   const int n = learner->num_agents();
@@ -313,10 +328,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
         for (auto& row : metrics_rows_until(m == team.get() ? result.metrics_path : own_path, t0)) m->append(row);
         if (!m->rows().empty()) wall_offset = m->rows().back().wall_seconds;
       }
-      if (process.root) {
-        fs::remove(result.summary_path);  // the run is not finished until it finishes again
-        log("# resumed from the checkpoints of iteration " + std::to_string(t0) + "\n");
-      }
+      if (process.root) fs::remove(result.summary_path);  // the run is not finished until it finishes again
+      result.resumed_from = t0;
       first = t0 + 1;
     } else {
       record(learner->initialise());
@@ -346,7 +359,7 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
   result.iterations_done = learner->iterations_done();
   if (process.traffic_report) {
     const int ran = learner->iterations_done() - first + 1 + (options.resume ? 0 : 1);
-    log(process.traffic_report(*learner, ran));
+    result.traffic = process.traffic_report(*learner, ran);
   }
   if (result.status != RunStatus::kCompleted || !team) return result;
 

@@ -27,7 +27,7 @@ struct TrainOptions {
   bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
   std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
   bool catch_hangup = true;             // SIGHUP (terminal or ssh closed) too, when catch_signals
-  // Progress lines ("# resumed from ...", the resolved config) go here; empty: nowhere.
+  // The resolved configuration, as the run starts, goes here; empty: nowhere.
   std::function<void(const std::string&)> log;
 };
 
@@ -50,6 +50,8 @@ struct TrainResult {
   std::string out_dir, config_path, metrics_path, policy_path, summary_path, plot_path;  // plot_path "" without a plot
   std::string plot_error;    // the plot could not be made (the run itself is fine)
   nlohmann::json summary;    // summary.json's content (kCompleted, on the writing process)
+  int resumed_from = -1;     // the checkpoint iteration a resumed run continued from (-1: not resumed)
+  std::string traffic;       // MPI: this process's learning traffic, one line ("" in-process)
 };
 
 // Runs `config` (already resolved and validated by io::load_config) to the end.
@@ -72,5 +74,8 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
 // (config.algorithm): member j acts from agent j's own copy.
 algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                                 int episodes, std::uint64_t seed);
+// An evaluation as summary.json's "evaluation" (and `depaint eval --json`) hold it:
+// every figure, and "standard_error" with each figure's standard error.
+nlohmann::json evaluation_json(const algo::EvaluationResult& result);
 
 }  // namespace depaint::run
