@@ -10,7 +10,7 @@ set_target_properties(depaint_python PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${DEPAINT_PYTHON_DIR}/depaint)
 # depaint.train (src/run/trainer.hpp): bound only once the lead's depaint_run library exists.
 if(TARGET depaint_run)
-  target_sources(depaint_python PRIVATE train_binding.cpp)
+  target_sources(depaint_python PRIVATE train_binding.cpp py_task.cpp)
   target_link_libraries(depaint_python PRIVATE depaint_run)
   target_compile_definitions(depaint_python PRIVATE DEPAINT_HAVE_TRAINER)
 endif()

@@ -31,6 +31,7 @@
 
 #ifdef DEPAINT_HAVE_TRAINER
 void bind_trainer(pybind11::module_& m);  // train_binding.cpp
+void bind_python_task(pybind11::module_& m);  // py_task.cpp
 #endif
 
 namespace py = pybind11;
@@ -382,6 +383,7 @@ PYBIND11_MODULE(_core, m) {
 
 #ifdef DEPAINT_HAVE_TRAINER
   bind_trainer(m);
+  bind_python_task(m);
   m.attr("HAVE_TRAINER") = true;
 #else
   m.attr("HAVE_TRAINER") = false;

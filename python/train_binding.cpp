@@ -40,16 +40,30 @@ const char* status_name(run::RunStatus s) {
 }  // namespace
 
 void bind_trainer(py::module_& m) {
-  m.def("train", [](const std::string& config_toml, const std::string& out_dir, const py::object& callback, bool plot) {
-    const io::RunConfig config = io::parse_config(config_toml, "(python)", {});
+  // config_toml: the resolved config (a fresh run); with resume, the run's own
+  // config.toml plus `overrides` instead (run::resume_config, which also checks
+  // config_path when given).
+  m.def("train", [](const std::string& config_toml, const std::string& out_dir, const py::object& callback, bool plot,
+                    bool force, bool resume, const std::vector<std::string>& overrides,
+                    const std::string& config_path) {
+    const io::RunConfig config = resume ? run::resume_config(out_dir, config_path, overrides)
+                                        : io::parse_config(config_toml, "(python)", {});
     run::TrainOptions options;
     options.out_dir = out_dir;
     options.plot = plot;
-    options.catch_signals = false;  // Python handles Ctrl-C (KeyboardInterrupt from the callback)
-    // After every iteration: Ctrl-C (a pending KeyboardInterrupt) stops the run as
-    // an interrupt does, then the user's callback; an exception from either stops
-    // the run and is raised again once the trainer has returned.
+    options.force = force;
+    options.resume = resume;
+    // Ctrl-C (SIGINT) and SIGTERM stop the run between iterations exactly as
+    // they stop `depaint train` (the trainer's handlers replace Python's for the
+    // run and are undone after it); SIGHUP keeps Python's behaviour.
+    options.catch_signals = true;
+    options.catch_hangup = false;
+    // After every iteration: a KeyboardInterrupt still pending from before the
+    // trainer's handlers were installed stops the run as an interrupt does, then
+    // the user's callback; an exception from the callback stops the run and is
+    // raised again once the trainer has returned.
     py::object error;
+    bool interrupted = false;
     const run::IterationCallback on_iteration = [&](const io::MetricsRow& row) {
       py::gil_scoped_acquire gil;
       try {
@@ -58,7 +72,14 @@ void bind_trainer(py::module_& m) {
         const py::object keep = callback(row_dict(row));
         return keep.is_none() || keep.cast<bool>();
       } catch (py::error_already_set& e) {
-        error = py::reinterpret_borrow<py::object>(e.value());
+        if (e.matches(PyExc_KeyboardInterrupt))
+          interrupted = true;
+        else
+          error = e.value();
+        return false;
+      } catch (py::cast_error&) {
+        error = py::reinterpret_steal<py::object>(
+            PyObject_CallFunction(PyExc_TypeError, "s", "the callback must return None, True or False"));
         return false;
       }
     };
@@ -71,11 +92,14 @@ void bind_trainer(py::module_& m) {
       PyErr_SetObject(reinterpret_cast<PyObject*>(Py_TYPE(error.ptr())), error.ptr());
       throw py::error_already_set();
     }
+    if (interrupted) r.message = "interrupted";
     return py::dict(py::arg("status") = status_name(r.status), py::arg("iterations_done") = r.iterations_done,
                     py::arg("message") = r.message, py::arg("out_dir") = r.out_dir,
                     py::arg("config_path") = r.config_path, py::arg("metrics_path") = r.metrics_path,
                     py::arg("policy_path") = r.policy_path, py::arg("summary_path") = r.summary_path,
                     py::arg("plot_path") = r.plot_path, py::arg("plot_error") = r.plot_error,
-                    py::arg("summary_json") = r.summary.dump());
-  }, py::arg("config_toml"), py::arg("out_dir"), py::arg("callback"), py::arg("plot") = true);
+                    py::arg("summary_json") = r.status == run::RunStatus::kCompleted ? r.summary.dump() : "");
+  }, py::arg("config_toml"), py::arg("out_dir"), py::arg("callback"), py::arg("plot") = true,
+        py::arg("force") = false, py::arg("resume") = false, py::arg("overrides") = std::vector<std::string>{},
+        py::arg("config_path") = "");
 }

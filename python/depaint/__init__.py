@@ -1,4 +1,4 @@
-"""DePAint in Python: the C++ core's tasks, saved teams and (soon) training.
+"""DePAint in Python: the C++ core's tasks, saved teams and training.
 
     from depaint.envs import cooperative_navigation_v0, predator_prey_v0
     env = cooperative_navigation_v0.parallel_env(agents=3, horizon=20)
@@ -8,9 +8,10 @@ See docs/python.md.
 """
 from . import _core, envs
 from ._config import ConfigError, config_reference, resolve as resolve_config
-from ._train import train
+from ._custom_env import ContractError
+from ._train import TrainingInterrupted, train
 from .env import BatchedEnv, ParallelEnv, agent_names, local_observation
 from .policy import Member, Team, load_policy
 
-__all__ = ["BatchedEnv", "ConfigError", "Member", "ParallelEnv", "Team", "agent_names", "config_reference",
-           "envs", "load_policy", "local_observation", "resolve_config", "train"]
+__all__ = ["BatchedEnv", "ConfigError", "ContractError", "Member", "ParallelEnv", "Team", "agent_names", "config_reference",
+           "envs", "load_policy", "local_observation", "resolve_config", "train", "TrainingInterrupted"]

@@ -1,25 +1,108 @@
-"""depaint.train: training from Python over the C++ library trainer.
+"""depaint.train: training from Python over the C++ library trainer (run::train,
+src/run/trainer.hpp), the very code `depaint train` runs (docs/python.md)."""
+import json
+import os
 
-=== PLACE RESERVED FOR depaint.train (issue 12, second half) ===
-The contract is src/run/trainer.hpp (run::train). The binding is written
-(python/train_binding.cpp) and is compiled into depaint._core only when the
-CMake target depaint_run exists; until then train() raises NotImplementedError.
-"""
 from . import _config, _core
 
 
-def train(config=None, out=None, callback=None, **overrides):
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) or SIGTERM stopped depaint.train between two iterations.
+    Everything reported was kept (metrics.csv, policy.bin, config.toml, as after
+    Ctrl-C in ``depaint train``); ``result`` is the run's result dict."""
+
+    def __init__(self, result):
+        super().__init__(f"training interrupted after iteration {result['iterations_done']}; "
+                         f"kept {result['metrics_path']} and {result['policy_path']}")
+        self.result = result
+
+
+def train(config=None, out=None, callback=None, *, force=False, resume=False, plot=True, env=None,
+          average_threshold=None, peak_threshold=None, **overrides):
     """Train a team as ``depaint train --config CONFIG --out OUT --set k=v ...`` does.
 
-    ``config``: a TOML file (None: defaults); ``out``: the run folder
-    (None: runs/train); ``callback(row)``: called after every iteration with
-    that iteration's metrics.csv row as a dict, return False to stop (the run
-    keeps everything reported, as after Ctrl-C); ``overrides``: config keys as
-    keyword arguments (as for the environments). Returns a dict with
-    ``status``, ``iterations_done``, the paths written and ``summary_json``.
+    ``config``: a TOML file (None: defaults). ``out``: the run folder (None:
+    ``runs/train``); a folder that already holds a run is refused unless
+    ``force=True`` (replace it) or ``resume=True`` (continue it from its
+    checkpoints: its own config.toml, ``overrides`` may change only what
+    ``--resume`` lets change). ``callback(stats)``: called after every
+    iteration with that iteration's metrics.csv row as a dict; return False to
+    stop (everything reported is kept). ``env``: a factory of your own
+    PettingZoo parallel environment (docs/python.md); ``average_threshold`` /
+    ``peak_threshold`` (a number or {agent: number}) then override its infos'.
+    ``overrides``: config keys as keyword arguments.
+
+    Returns a dict: ``status`` ("completed", "stopped" by the callback,
+    "non_finite"), ``iterations_done``, ``message``, ``summary`` (summary.json's
+    content, None unless completed), the paths written (``out_dir``,
+    ``config_path``, ``metrics_path``, ``policy_path``, ``summary_path``,
+    ``plot_path``) and ``plot_error``. Ctrl-C raises ``TrainingInterrupted`` (a
+    KeyboardInterrupt carrying that dict) after the run has kept what it reported.
     """
     if not getattr(_core, "HAVE_TRAINER", False):
         raise NotImplementedError("depaint.train needs the C++ library trainer (src/run, target depaint_run), "
-                                  "which this build does not have yet")
-    toml = _config.resolve(config, **overrides)  # bad keys and values fail here, naming the key
-    return _core.train(toml, "runs/train" if out is None else str(out), callback)
+                                  "which this build does not have")
+    out = "runs/train" if out is None else os.fspath(out)
+    if (average_threshold is not None or peak_threshold is not None) and env is None:
+        raise TypeError("average_threshold / peak_threshold as arguments of depaint.train are for env=...; "
+                        "for a built-in task give env__average_threshold / env__peak_threshold")
+    registration = None
+    try:
+        if env is not None:
+            registration, overrides = _register_env(env, config, resume, average_threshold, peak_threshold,
+                                                    overrides)
+        if resume:
+            toml = ""
+            sets = _config.overrides(overrides)
+        else:
+            toml = _config.resolve(config, **overrides)  # bad keys and values fail here, naming the key
+            sets = []
+        try:
+            result = _core.train(toml, out, callback, plot, bool(force), bool(resume), sets,
+                                 "" if config is None else os.fspath(config))
+        except Exception:
+            error = registration.take_error() if registration is not None else None
+            if error is not None:
+                raise error from None  # the environment's own exception, with its traceback
+            raise
+    finally:
+        if registration is not None:
+            registration.release()
+    summary = result.pop("summary_json")
+    result["summary"] = json.loads(summary) if summary else None
+    if result["status"] == "stopped" and result["message"] == "interrupted":
+        raise TrainingInterrupted(result)
+    return result
+
+
+def _register_env(factory, config, resume, average_threshold, peak_threshold, overrides):
+    from ._custom_env import Spec
+
+    if resume:
+        raise ValueError("resume=True with env=...: runs on a Python environment keep no checkpoints")
+    for reserved in ("name", "env__name"):
+        if reserved in overrides:
+            raise TypeError(f"{reserved}: the task is the environment given by env=")
+    base = _config.resolve(config, **overrides)  # the horizon and checks, before building anything
+    horizon = int(_toml_value(base, "horizon"))
+    if int(_toml_value(base, "checkpoint_every")) > 0:
+        raise ValueError("checkpoint_every > 0 with env=...: a Python environment cannot be checkpointed "
+                         "(its state is Python objects); set checkpoint_every=0")
+    if _toml_value(base, "backend").strip('"') != "in_process":
+        raise ValueError("backend mpi with env=...: the MPI processes cannot reach a Python environment; "
+                         "use backend=\"in_process\"")
+    spec = Spec(factory, horizon, average_threshold, peak_threshold)
+    if _toml_value(base, "algorithm").strip('"') == "cmix" and any(s != 4 for s in spec.obs_sizes):
+        raise ValueError(f"algorithm cmix with env=...: CMIX's agent networks read 4 numbers per agent, the "
+                         f"environment's observations have {spec.obs_sizes}")
+    registration = _core.register_python_task(spec.streams, spec.types, spec.state_dim, spec.has_average,
+                                              spec.average_threshold, spec.peak_threshold)
+    return registration, dict(overrides, env__name=registration.name)
+
+
+def _toml_value(toml, key):
+    for line in toml.splitlines():
+        k, sep, v = line.partition("=")
+        if sep and k.strip() == key:
+            return v.split("#")[0].strip()
+    raise KeyError(key)

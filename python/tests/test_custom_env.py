@@ -1,0 +1,153 @@
+"""depaint.train(env=factory): training on a Python environment (docs/python.md,
+"Training on your own environment")."""
+import numpy as np
+import pytest
+
+import depaint
+from depaint.envs import cooperative_navigation_v0
+from depaint.spaces import Box, Discrete
+from test_train import policy_params, read_metrics
+
+pytestmark = pytest.mark.skipif(not depaint._core.HAVE_TRAINER, reason="no library trainer in this build")
+
+
+class LineEnv:
+    """Two agents on a line, PettingZoo's parallel API. Actions: 0: left, 1:
+    right, 2..4: stay. Reward -|x - target|; utility: the distance to the other
+    agent; peak margin: box - |x|. Observation: [x, target - x, other - x, box - |x|]."""
+
+    def __init__(self, horizon=20, box=1.5, step=0.1, break_contract=None):
+        self.possible_agents = ["robot_0", "robot_1"]
+        self.agents = []
+        self.horizon, self.box, self.dx = horizon, box, step
+        self.targets = np.array([0.6, -0.6])
+        self.break_contract = break_contract
+        self._obs_space = Box(-np.inf, np.inf, (4,), np.float32)
+        self._act_space = Box(-1, 1, (1,), np.float32) if break_contract == "box_actions" else \
+            Discrete(3 if break_contract == "three_actions" else 5)
+
+    def observation_space(self, agent):
+        return self._obs_space
+
+    def action_space(self, agent):
+        return self._act_space
+
+    def _obs(self):
+        obs = {}
+        for i, a in enumerate(self.possible_agents):
+            x, other = self.x[i], self.x[1 - i]
+            obs[a] = np.array([x, self.targets[i] - x, other - x, self.box - abs(x)], np.float32)
+        if self.break_contract == "short_obs":
+            obs["robot_1"] = obs["robot_1"][:3]
+        return obs
+
+    def reset(self, seed=None, options=None):
+        if seed is not None or not hasattr(self, "rng"):
+            self.rng = np.random.default_rng(seed)
+        self.x = self.rng.uniform(-1, 1, 2)
+        self.t = 0
+        self.agents = list(self.possible_agents)
+        infos = {a: {"average_threshold": 0.2, "peak_threshold": 0.0} for a in self.agents}
+        if self.break_contract == "obs_only":
+            return self._obs()
+        if self.break_contract == "no_thresholds":
+            infos = {a: {} for a in self.agents}
+        return self._obs(), infos
+
+    def step(self, actions):
+        if self.break_contract == "raises" and self.t == 3:
+            raise ZeroDivisionError("the environment broke")
+        for i, a in enumerate(self.possible_agents):
+            act = actions[a]
+            self.x[i] += self.dx * (-1 if act == 0 else 1 if act == 1 else 0)
+        self.t += 1
+        done = self.t >= self.horizon
+        rewards = {a: -abs(self.x[i] - self.targets[i]) for i, a in enumerate(self.agents)}
+        infos = {a: {"utility": abs(self.x[0] - self.x[1]), "peak_margin": self.box - abs(self.x[i])}
+                 for i, a in enumerate(self.agents)}
+        if self.break_contract == "no_utility":
+            del infos["robot_1"]["utility"]
+        obs = self._obs()
+        terms = {a: False for a in self.agents}
+        truncs = {a: done for a in self.agents}
+        if done:
+            self.agents = []
+        return obs, rewards, terms, truncs, infos
+
+
+def test_depaint_learns_on_a_python_environment(tmp_path):
+    """Measured (docs/performance.md): objective return, mean of the last 20
+    iterations minus the first 20, 150 iterations; asserted well inside."""
+    gains = []
+    for seed in (0, 1):
+        result = depaint.train(env=LineEnv, out=tmp_path / f"s{seed}", seed=seed, iterations=150, batch=10,
+                               plot=False)
+        header, rows = read_metrics(result["metrics_path"])
+        ret = np.array([float(r[header.index("objective_return")]) for r in rows])
+        gains.append(ret[-20:].mean() - ret[:20].mean())
+    print("learning gains", gains)
+    assert min(gains) > LEARNING_MARGIN, gains
+
+
+LEARNING_MARGIN = 1.0
+
+
+def test_the_built_in_task_through_the_protocol_is_the_built_in_task(tmp_path):
+    sets = dict(iterations=4, batch=3, seed=7, plot=False)
+    ours = depaint.train(env=lambda: cooperative_navigation_v0.parallel_env(), out=tmp_path / "py", **sets)
+    built_in = depaint.train(out=tmp_path / "cpp", **sets)
+    assert read_metrics(ours["metrics_path"]) == read_metrics(built_in["metrics_path"])
+    assert policy_params(ours["policy_path"]) == policy_params(built_in["policy_path"])
+    for s in (ours["summary"], built_in["summary"]):
+        s.pop("wall_seconds")
+    assert ours["summary"] == built_in["summary"]
+
+
+def test_cmix_through_the_protocol_is_cmix(tmp_path):
+    sets = dict(algorithm="cmix", iterations=3, plot=False, seed=2)
+    ours = depaint.train(env=lambda: cooperative_navigation_v0.parallel_env(agents=2), out=tmp_path / "a", **sets)
+    built_in = depaint.train(out=tmp_path / "b", agents=2, **sets)
+    assert read_metrics(ours["metrics_path"]) == read_metrics(built_in["metrics_path"])
+    assert policy_params(ours["policy_path"]) == policy_params(built_in["policy_path"])
+    line = depaint.train(env=LineEnv, out=tmp_path / "line", **sets)
+    assert line["status"] == "completed"
+
+
+def test_thread_count_does_not_change_the_run(tmp_path):
+    runs = [depaint.train(env=LineEnv, out=tmp_path / f"t{t}", threads=t, iterations=3, batch=4, plot=False)
+            for t in (1, 2)]
+    assert read_metrics(runs[0]["metrics_path"]) == read_metrics(runs[1]["metrics_path"])
+    assert policy_params(runs[0]["policy_path"]) == policy_params(runs[1]["policy_path"])
+
+
+def test_thresholds_from_arguments(tmp_path):
+    with pytest.raises(depaint.ContractError, match="average_threshold"):
+        depaint.train(env=lambda: LineEnv(break_contract="no_thresholds"), out=tmp_path / "a", iterations=1)
+    r = depaint.train(env=lambda: LineEnv(break_contract="no_thresholds"), out=tmp_path / "b", iterations=1,
+                      average_threshold={"robot_0": 0.5, "robot_1": 0.1}, peak_threshold=0.0, plot=False)
+    assert r["status"] == "completed"
+
+
+@pytest.mark.parametrize("broken, error, match", [
+    ("no_utility", depaint.ContractError, "'utility'"),
+    ("short_obs", depaint.ContractError, "3 numbers, expected 4"),
+    ("box_actions", depaint.ContractError, "not discrete"),
+    ("three_actions", depaint.ContractError, "Discrete\\(5\\)"),
+    ("obs_only", depaint.ContractError, "reset\\(\\) must return"),
+    ("raises", ZeroDivisionError, "the environment broke"),
+])
+def test_broken_contracts_raise_clear_errors(tmp_path, broken, error, match):
+    with pytest.raises(error, match=match):
+        depaint.train(env=lambda: LineEnv(break_contract=broken), out=tmp_path / "run", iterations=2, batch=2,
+                      plot=False)
+
+
+def test_refused_settings(tmp_path):
+    with pytest.raises(ValueError, match="checkpoint"):
+        depaint.train(env=LineEnv, out=tmp_path / "a", checkpoint_every=1, iterations=2)
+    with pytest.raises(ValueError, match="resume"):
+        depaint.train(env=LineEnv, out=tmp_path / "a", resume=True)
+    with pytest.raises(TypeError, match="callable"):
+        depaint.train(env=LineEnv(), out=tmp_path / "a", iterations=2)
+    with pytest.raises(depaint.ConfigError, match="agents"):
+        depaint.train(env=LineEnv, out=tmp_path / "a", agents=3, iterations=2)
