@@ -76,12 +76,14 @@ class LineEnv:
 
 
 def test_depaint_learns_on_a_python_environment(tmp_path):
-    """Measured (docs/performance.md): objective return, mean of the last 20
-    iterations minus the first 20, 150 iterations; asserted well inside."""
+    """The team's objective return, mean of the last 20 iterations minus the
+    first 20, in 150 iterations with eta1 = 1e-3. Measured on seeds 0..4
+    (docs/performance.md): +7.4, +3.7, +6.5, +5.3, +5.5; with eta1 = eta1_init = 0
+    (no learning) -1.6 to +1.0. Asserted: more than 2 on seeds 0 and 1."""
     gains = []
     for seed in (0, 1):
         result = depaint.train(env=LineEnv, out=tmp_path / f"s{seed}", seed=seed, iterations=150, batch=10,
-                               plot=False)
+                               eta1=1e-3, eval_episodes=10, plot=False)
         header, rows = read_metrics(result["metrics_path"])
         ret = np.array([float(r[header.index("objective_return")]) for r in rows])
         gains.append(ret[-20:].mean() - ret[:20].mean())
@@ -89,7 +91,7 @@ def test_depaint_learns_on_a_python_environment(tmp_path):
     assert min(gains) > LEARNING_MARGIN, gains
 
 
-LEARNING_MARGIN = 1.0
+LEARNING_MARGIN = 2.0
 
 
 def test_the_built_in_task_through_the_protocol_is_the_built_in_task(tmp_path):
