@@ -319,13 +319,25 @@ py::dict read_policy(const std::string& path) {
   }
   d["theta"] = thetas;
   // What the embedded config says about the team: learner, task shape, agent types.
-  const io::RunConfig config = io::parse_config(p.config_toml, path + " (embedded config)", {});
-  const auto task = env::make_task(config.task, 1, 0, 0);
+  io::RunConfig config;
+  try {
+    config = io::parse_config(p.config_toml, path + " (embedded config)", {});
+  } catch (const io::ConfigError&) {
+    // A team trained on a Python environment (depaint.train(env=...)) names a
+    // task registered only in the process that trained it: elsewhere the file
+    // still gives the learner and the sizes; the agents are then agent_0, ...
+    const std::string marker = "name = \"python_env_";
+    if (p.config_toml.find(marker) == std::string::npos || p.layer_sizes.empty()) throw;
+    const bool cmix = p.config_toml.find("algorithm = \"cmix\"") != std::string::npos;
+    d["algorithm"] = cmix ? "cmix" : "depaint";
+    d["state_dim"] = cmix ? 4 * p.num_agents : p.layer_sizes.front();
+    d["agent_types"] = std::vector<std::string>(static_cast<std::size_t>(p.num_agents), "agent");
+    return d;
+  }
+  const env::TaskShape shape = env::task_shape(config.task);
   d["algorithm"] = config.algorithm;
-  d["state_dim"] = task->state_dim();
-  std::vector<std::string> types;
-  for (int i = 0; i < task->num_agents(); ++i) types.push_back(task->agent_type(i));
-  d["agent_types"] = types;
+  d["state_dim"] = shape.state_dim;
+  d["agent_types"] = shape.agent_types;
   return d;
 }
 

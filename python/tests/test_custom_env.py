@@ -87,6 +87,8 @@ def test_depaint_learns_on_a_python_environment(tmp_path):
         header, rows = read_metrics(result["metrics_path"])
         ret = np.array([float(r[header.index("objective_return")]) for r in rows])
         gains.append(ret[-20:].mean() - ret[:20].mean())
+        team = depaint.load_policy(result["policy_path"])  # a saved team like any other
+        assert team.num_agents == 2
     print("learning gains", gains)
     assert min(gains) > LEARNING_MARGIN, gains
 
@@ -98,7 +100,7 @@ def test_the_built_in_task_through_the_protocol_is_the_built_in_task(tmp_path):
     sets = dict(iterations=4, batch=3, seed=7, plot=False)
     ours = depaint.train(env=lambda: cooperative_navigation_v0.parallel_env(), out=tmp_path / "py", **sets)
     built_in = depaint.train(out=tmp_path / "cpp", **sets)
-    assert read_metrics(ours["metrics_path"]) == read_metrics(built_in["metrics_path"])
+    assert 'name = "python_env_' in (tmp_path / "py" / "config.toml").read_text()  # really the protocol    assert read_metrics(ours["metrics_path"]) == read_metrics(built_in["metrics_path"])
     assert policy_params(ours["policy_path"]) == policy_params(built_in["policy_path"])
     for s in (ours["summary"], built_in["summary"]):
         s.pop("wall_seconds")
@@ -153,3 +155,18 @@ def test_refused_settings(tmp_path):
         depaint.train(env=LineEnv(), out=tmp_path / "a", iterations=2)
     with pytest.raises(depaint.ConfigError, match="agents"):
         depaint.train(env=LineEnv, out=tmp_path / "a", agents=3, iterations=2)
+
+
+def test_a_team_trained_on_a_python_environment_loads_anywhere(tmp_path):
+    import subprocess
+    import sys
+    r = depaint.train(env=LineEnv, out=tmp_path / "run", iterations=2, batch=2, plot=False)
+    here = depaint.load_policy(r["policy_path"])
+    assert here.agents == ["robot_0", "robot_1"] and here.state_dim == 8
+    # Another process has no such task registered: the file's sizes still make the team.
+    code = ("import depaint, numpy as np; t = depaint.load_policy(%r); "
+            "print(t.num_agents, t.state_dim, t.agents, t.act(np.ones((2, 8), np.float32), greedy=True).tolist())"
+            % r["policy_path"])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.startswith("2 8 ['agent_0', 'agent_1']"), out
+    assert out.strip().endswith(str(here.act(np.ones((2, 8), np.float32), greedy=True).tolist())), out

@@ -114,11 +114,14 @@ def test_existing_run_is_refused_unless_force_or_resume(tmp_path):
 CHILD = textwrap.dedent("""
     import json, sys, depaint
     out, mode = sys.argv[1], sys.argv[2]
+    sys.path.insert(0, sys.argv[3])
+    from test_custom_env import LineEnv
     def tell(row):
         if row["iteration"] == 3:
             print("ready", flush=True)
     try:
-        depaint.train(out=out, callback=tell, iterations=1000000, batch=2, plot=False)
+        depaint.train(out=out, callback=tell, iterations=1000000, batch=2, plot=False,
+                      env=LineEnv if mode == "env" else None)
     except depaint.TrainingInterrupted as e:
         if mode == "raise":
             raise
@@ -132,7 +135,7 @@ def interrupted_child(tmp_path, mode):
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     out = tmp_path / f"run_{mode}"
-    proc = subprocess.Popen([sys.executable, str(script), str(out), mode], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, str(script), str(out), mode, os.path.dirname(__file__)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     assert proc.stdout.readline().strip() == "ready"
     time.sleep(0.2)
@@ -142,15 +145,22 @@ def interrupted_child(tmp_path, mode):
 
 
 @needs_trainer
-def test_ctrl_c_keeps_the_run_and_raises_keyboard_interrupt(tmp_path):
-    code, stdout, stderr, out = interrupted_child(tmp_path, "catch")
+@pytest.mark.parametrize("mode", ["catch", "env"])
+def test_ctrl_c_keeps_the_run(tmp_path, mode):
+    """SIGINT to a process in depaint.train (on a built-in task, and on a Python
+    environment, whose code must not see the KeyboardInterrupt mid-step)."""
+    code, stdout, stderr, out = interrupted_child(tmp_path, mode)
     assert code == 0, stderr
     result = json.loads(stdout.strip().splitlines()[-1])
     assert result["status"] == "stopped" and result["message"] == "interrupted"
     done = result["iterations_done"]
     assert 3 <= done < 1000000
     assert len(read_metrics(out / "metrics.csv")[1]) == done + 1
-    assert depaint.load_policy(out / "policy.bin").num_agents == 3
+    assert depaint.load_policy(out / "policy.bin").num_agents == (2 if mode == "env" else 3)
+
+
+@needs_trainer
+def test_uncaught_ctrl_c_raises_keyboard_interrupt(tmp_path):
     # Uncaught, it is an ordinary KeyboardInterrupt (Python's exit for Ctrl-C).
     code, stdout, stderr, out = interrupted_child(tmp_path, "raise")
     assert "TrainingInterrupted" in stderr, stderr
