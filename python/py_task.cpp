@@ -98,7 +98,10 @@ class PythonTask final : public env::BatchedTask {
     try {
       f();
     } catch (py::error_already_set& e) {
-      if (!ctx_->error) ctx_->error = e.value();
+      if (!ctx_->error) {
+        ctx_->error = e.value();
+        if (e.trace()) PyException_SetTraceback(ctx_->error.ptr(), e.trace().ptr());  // keep the environment's frames
+      }
       throw std::runtime_error(ctx_->name + ": the Python environment raised " + e.what());
     }
   }

@@ -13,5 +13,8 @@ from ._train import TrainingInterrupted, train
 from .env import BatchedEnv, ParallelEnv, agent_names, local_observation
 from .policy import Member, Team, load_policy
 
+# The reset seed of copy b of agent-environment stream k (depaint.train(env=...)); with the trainer only.
+stream_seed = getattr(_core, "stream_seed", None)
+
 __all__ = ["BatchedEnv", "ConfigError", "ContractError", "Member", "ParallelEnv", "Team", "agent_names", "config_reference",
-           "envs", "load_policy", "local_observation", "resolve_config", "train", "TrainingInterrupted"]
+           "envs", "load_policy", "local_observation", "resolve_config", "stream_seed", "train", "TrainingInterrupted"]

@@ -170,3 +170,24 @@ def test_a_team_trained_on_a_python_environment_loads_anywhere(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.startswith("2 8 ['agent_0', 'agent_1']"), out
     assert out.strip().endswith(str(here.act(np.ones((2, 8), np.float32), greedy=True).tolist())), out
+
+
+def test_environment_exceptions_keep_their_traceback(tmp_path):
+    with pytest.raises(ZeroDivisionError) as info:
+        depaint.train(env=lambda: LineEnv(break_contract="raises"), out=tmp_path / "run", iterations=2, batch=2,
+                      plot=False)
+    assert any(entry.name == "step" and "test_custom_env" in str(entry.path) for entry in info.traceback)
+
+
+def test_stream_seed_is_the_built_in_tasks_derivation():
+    """reset(seed=stream_seed(s, k, b)) of a built-in parallel_env starts the
+    episode the built-in task's copy b of stream k starts with: the batched
+    API's copy b after reset(seed) draws from stream (seed, 0, b), so stream 0
+    can be checked against it."""
+    batch = cooperative_navigation_v0.batched_env(num_envs=3)
+    obs, _ = batch.reset(seed=11)
+    for b in range(3):
+        env = cooperative_navigation_v0.parallel_env()
+        single, _ = env.reset(seed=depaint.stream_seed(11, 0, b))
+        assert (single["agent_0"] == obs[b, 0]).all()
+    assert depaint.stream_seed(11, 0, 1) != depaint.stream_seed(11, 1, 0)
