@@ -57,21 +57,24 @@ class LineEnv:
     def step(self, actions):
         if self.break_contract == "raises" and self.t == 3:
             raise ZeroDivisionError("the environment broke")
+        if sorted(actions) != sorted(self.agents):
+            raise AssertionError(f"actions for {sorted(actions)}, live agents {self.agents}")
         for i, a in enumerate(self.possible_agents):
-            act = actions[a]
-            self.x[i] += self.dx * (-1 if act == 0 else 1 if act == 1 else 0)
+            if a in actions:
+                act = actions[a]
+                self.x[i] += self.dx * (-1 if act == 0 else 1 if act == 1 else 0)
         self.t += 1
         done = self.t >= self.horizon
-        rewards = {a: -abs(self.x[i] - self.targets[i]) for i, a in enumerate(self.agents)}
-        infos = {a: {"utility": abs(self.x[0] - self.x[1]), "peak_margin": self.box - abs(self.x[i])}
-                 for i, a in enumerate(self.agents)}
+        index = {a: i for i, a in enumerate(self.possible_agents)}
+        rewards = {a: -abs(self.x[index[a]] - self.targets[index[a]]) for a in self.agents}
+        infos = {a: {"utility": abs(self.x[0] - self.x[1]), "peak_margin": self.box - abs(self.x[index[a]])}
+                 for a in self.agents}
         if self.break_contract == "no_utility":
             del infos["robot_1"]["utility"]
-        obs = self._obs()
-        terms = {a: False for a in self.agents}
+        obs = {a: o for a, o in self._obs().items() if a in self.agents}
+        terms = {a: self.break_contract == "robot_0_leaves" and a == "robot_0" and self.t == 5 for a in self.agents}
         truncs = {a: done for a in self.agents}
-        if done:
-            self.agents = []
+        self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
         return obs, rewards, terms, truncs, infos
 
 
@@ -191,3 +194,16 @@ def test_stream_seed_is_the_built_in_tasks_derivation():
         single, _ = env.reset(seed=depaint.stream_seed(11, 0, b))
         assert (single["agent_0"] == obs[b, 0]).all()
     assert depaint.stream_seed(11, 0, 1) != depaint.stream_seed(11, 1, 0)
+
+
+def test_episodes_end_with_the_environment_or_at_the_horizon(tmp_path):
+    def steps(**env_kwargs):
+        r = depaint.train(env=lambda: LineEnv(**env_kwargs), out=tmp_path / str(len(list(tmp_path.iterdir()))),
+                          iterations=1, batch=2, horizon=20, plot=False)
+        header, rows = read_metrics(r["metrics_path"])
+        return [float(row[header.index("env_steps")]) for row in rows]
+    full, short, longer = steps(), steps(horizon=8), steps(horizon=50)
+    assert short[-1] * 20 == full[-1] * 8  # every episode ended after 8 steps
+    assert longer == full                  # cut at the config's horizon
+    # An agent done before the others gets no more actions (LineEnv asserts it); the run goes on.
+    assert steps(break_contract="robot_0_leaves") == full
