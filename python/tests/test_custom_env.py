@@ -156,6 +156,8 @@ def test_refused_settings(tmp_path):
         depaint.train(env=LineEnv, out=tmp_path / "a", resume=True)
     with pytest.raises(TypeError, match="callable"):
         depaint.train(env=LineEnv(), out=tmp_path / "a", iterations=2)
+    with pytest.raises(ValueError, match="mpi"):
+        depaint.train(env=LineEnv, out=tmp_path / "a", backend="mpi", iterations=2)
     with pytest.raises(depaint.ConfigError, match="agents"):
         depaint.train(env=LineEnv, out=tmp_path / "a", agents=3, iterations=2)
 
