@@ -1,7 +1,7 @@
 // A task from outside src/ touches only its own code plus one registration:
 // a 1-D "reach the target" task declared in this file (its options, checks,
 // shape, rollout view), registered at static-init time, is configured by
-// io::parse_config, trained by algo::Depaint and recorded by viz::record_rollout.
+// io::parse_config, trained by algo::Depaint and by the library trainer (run::train), and recorded by viz::record_rollout.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,6 +18,9 @@
 #include "graph/mixing.hpp"
 #include "io/config.hpp"
 #include "util/random.hpp"
+#include "io/policy_file.hpp"
+#include "run/trainer.hpp"
+#include "support/test_support.hpp"
 #include "viz/rollout.hpp"
 
 namespace {
@@ -142,17 +145,9 @@ env::TaskSpec reach_target_spec() {
 // The one registration line, in this executable's static initialisation.
 const bool kRegistered = (env::register_task(reach_target_spec()), true);
 
-#define EXPECT_CONTAINS(haystack, needle) EXPECT_NE((haystack).find(needle), std::string::npos) << (haystack)
-
 template <class F>
 std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "nothing thrown";
-  return "";
+  return depaint::testing::error_of<std::exception>(std::forward<F>(f));
 }
 
 TEST(RegisteredTask, IsKnownAndSizedWithoutBuildingAWorld) {
@@ -226,6 +221,27 @@ TEST(RegisteredTask, DepaintTrainsIt) {
   EXPECT_GT(stats.back().env_steps, 0);
   const std::vector<float> end(learner.theta(0).begin(), learner.theta(0).end());
   EXPECT_NE(start, end);
+}
+
+// The normal trainer (the one `depaint train` and `depaint.train` call) trains it
+// end to end, and `rollout` records the trained team.
+TEST(RegisteredTask, TheLibraryTrainerTrainsItAndRolloutRecordsTheResult) {
+  depaint::testing::TempDir dir;
+  const auto config = depaint::io::load_config("", {"env.name=reach_target", "iterations=4", "batch=3", "horizon=5",
+                                                    "eval_episodes=3"});
+  depaint::run::TrainOptions options;
+  options.out_dir = dir / "run";
+  options.plot = false;
+  const auto r = depaint::run::train(config, options);
+  ASSERT_EQ(r.status, depaint::run::RunStatus::kCompleted);
+  EXPECT_EQ(r.summary["evaluation"]["episodes"].get<int>(), 3);
+  EXPECT_LT(r.summary["last_window"]["objective_return"].get<double>(), 0.0);
+  const auto policy = depaint::io::read_policy_file(r.policy_path);
+  EXPECT_EQ(policy.num_agents, 2);
+  const viz::Rollout rollout = viz::record_rollout(config, policy.theta, 2, 5, r.policy_path);
+  EXPECT_EQ(rollout.episodes.size(), 2u);
+  EXPECT_EQ(rollout.header.bodies.size(), 2u);
+  EXPECT_EQ(rollout.header.bodies[0].type, "walker");
 }
 
 TEST(RegisteredTask, RolloutRecordsItsBodies) {
