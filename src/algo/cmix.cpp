@@ -390,13 +390,9 @@ IterationStats Cmix::run_iteration() {
   IterationStats s;
   s.iteration = iteration_;
   s.env_steps = env_steps_;
-  s.objective_return = f.objective_return;
-  s.utility_return = f.utility_return;
-  s.constraint_violation = f.constraint_violation;
-  s.peak_violation_rate = f.peak_violation_rate;
+  assign_team_figures(f, s);
   s.consensus_error = 0;  // one centralized learner: nothing to agree on
   s.lambda_mean = 0;      // no Lagrange multiplier: constraints are reward components
-  s.per_type = f.per_type;
   return s;
 }
 

@@ -483,12 +483,8 @@ IterationStats Depaint::gather_stats() {
 
   IterationStats s;
   s.iteration = iteration_;
-  s.objective_return = figures.objective_return;
-  s.utility_return = figures.utility_return;
-  s.constraint_violation = figures.constraint_violation;
-  s.peak_violation_rate = figures.peak_violation_rate;
+  assign_team_figures(figures, s);
   s.lambda_mean = figures.lambda_mean;
-  s.per_type = figures.per_type;
   env_steps_ += static_cast<long long>(figures.alive_steps);
   s.env_steps = env_steps_;
 

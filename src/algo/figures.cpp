@@ -118,11 +118,7 @@ EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTa
   const TeamFigures team = team_figures_of_batch(batch, task, peak_penalty, gamma);
   EvaluationResult r;
   r.episodes = batch.batch;
-  r.objective_return = team.objective_return;
-  r.utility_return = team.utility_return;
-  r.constraint_violation = team.constraint_violation;
-  r.peak_violation_rate = team.peak_violation_rate;
-  r.per_type = team.per_type;
+  assign_team_figures(team, r);
 
   // Per-episode values whose means are the figures (or their linearisation).
   const int n = batch.num_agents, episodes = batch.batch;

@@ -81,6 +81,16 @@ struct TeamFigures {
 TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span<const std::string> types,
                                  bool has_captures, bool shared_environment);
 
+// The team figures into an IterationStats or an EvaluationResult (same field names).
+template <class Out>
+void assign_team_figures(const TeamFigures& team, Out& out) {
+  out.objective_return = team.objective_return;
+  out.utility_return = team.utility_return;
+  out.constraint_violation = team.constraint_violation;
+  out.peak_violation_rate = team.peak_violation_rate;
+  out.per_type = team.per_type;
+}
+
 // Every agent of `task` scored on one batch that all of them acted in (evaluation, CMIX).
 TeamFigures team_figures_of_batch(const RolloutBuffer& batch, const env::BatchedTask& task, double peak_penalty,
                                   double gamma);

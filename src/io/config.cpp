@@ -701,13 +701,20 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
   return config;
 }
 
-std::string task_chosen_by(const std::vector<std::string>& overrides) {
+namespace {
+// The config that only the overrides of `key` make (the last one wins).
+RunConfig applying_only(const std::vector<std::string>& overrides, const std::string& key) {
   RunConfig c;
   PendingOptions ignored;
   std::string value;
   for (const auto& o : overrides)
-    if (override_key(o, value).key == "env.name") apply_override(o, c, ignored);
-  return c.task.name;
+    if (override_key(o, value).key == key) apply_override(o, c, ignored);
+  return c;
+}
+}  // namespace
+
+std::string task_chosen_by(const std::vector<std::string>& overrides) {
+  return applying_only(overrides, "env.name").task.name;
 }
 
 bool is_option_of_other_task(const std::string& override_text, const std::string& task_name) {
@@ -717,12 +724,7 @@ bool is_option_of_other_task(const std::string& override_text, const std::string
 }
 
 std::string algorithm_chosen_by(const std::vector<std::string>& overrides) {
-  RunConfig c;
-  PendingOptions ignored;
-  std::string value;
-  for (const auto& o : overrides)
-    if (override_key(o, value).key == "algorithm") apply_override(o, c, ignored);
-  return c.algorithm;
+  return applying_only(overrides, "algorithm").algorithm;
 }
 
 bool is_option_of_other_algorithm(const std::string& override_text, const std::string& algorithm) {
