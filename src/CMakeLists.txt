@@ -24,7 +24,7 @@ add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollou
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm Threads::Threads)
 
-add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp)
+add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp io/gnuplot.cpp)
 target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
@@ -33,12 +33,17 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 add_library(depaint_viz STATIC viz/rollout.cpp viz/render.cpp)
 target_include_directories(depaint_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_viz PUBLIC depaint_io PkgConfig::CAIRO)
+# zlib: PNG chunk checksums (crc32); giflib: animated GIFs.
+find_package(ZLIB REQUIRED)
+find_package(GIF REQUIRED)
+target_link_libraries(depaint_viz PUBLIC depaint_io PkgConfig::CAIRO PRIVATE ZLIB::ZLIB GIF::GIF)
 
 # Experiment sweeps and reports (depaint sweep / report).
 add_library(depaint_exp STATIC exp/sweep.cpp exp/report.cpp)
 target_include_directories(depaint_exp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(depaint_exp PUBLIC depaint_io)
+# Boost.Math (header-only): the Student-t quantile of the report's intervals.
+find_package(Boost REQUIRED)
+target_link_libraries(depaint_exp PUBLIC depaint_io PRIVATE Boost::headers)
 
 # The training run as a library (run/trainer.hpp): the CLI and the Python package call it.
 add_library(depaint_run STATIC run/trainer.cpp run/checkpoint.cpp run/process_mpi.cpp)

@@ -7,7 +7,9 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstdio>
 #include <cstring>
+#include <vector>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -34,6 +36,38 @@ MetricsRow row(int it, double base) {
   r.lambda_mean = base;
   r.wall_seconds = 0.5 * it;
   return r;
+}
+
+// The spelling metrics.csv files have always had: "%.15g", else "%.16g", else "%.17g",
+// the first that reads back bit-identical (the loop format_double used to run).
+std::string legacy_format(double v) {
+  char buf[64];
+  for (int precision : {15, 16, 17}) {
+    std::snprintf(buf, sizeof buf, "%.*g", precision, v);
+    const double back = std::strtod(buf, nullptr);
+    if (precision == 17 || std::memcmp(&back, &v, sizeof v) == 0) break;
+  }
+  return buf;
+}
+
+TEST(FormatDouble, SpellsEveryDoubleAsMetricsFilesAlwaysHave) {
+  std::vector<double> values = {0.0, -0.0, 0.1, 1.0 / 3, 2.0 / 3, 1e23, 5e-324, 1.7976931348623157e308, 100, 120000,
+                                1e15, 1e16, 1e17, 123456789012345678.0, 0.5, 9.999999999999999e22};
+  for (int e = -1074; e <= 1023; ++e) {  // powers of two: where the round-trip interval is lopsided
+    values.push_back(std::ldexp(1.0, e));
+    values.push_back(std::nextafter(std::ldexp(1.0, e), 0.0));
+    values.push_back(std::nextafter(std::ldexp(1.0, e), INFINITY));
+  }
+  unsigned long long state = 987654321;
+  for (int k = 0; k < 200000; ++k) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    double v;
+    std::memcpy(&v, &state, sizeof v);
+    if (std::isfinite(v)) values.push_back(v);
+    values.push_back(static_cast<double>(state >> 11) * 0x1p-53 * 200 - 100);  // metric-like magnitudes
+    values.push_back(static_cast<double>(static_cast<float>(values.back())));   // float-derived
+  }
+  for (double v : values) ASSERT_EQ(format_double(v), legacy_format(v)) << legacy_format(v);
 }
 
 TEST(FormatDouble, ShortestRoundTrip) {

@@ -1,8 +1,5 @@
 #include "exp/report.hpp"
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,58 +11,23 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include <boost/math/distributions/students_t.hpp>
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
+#include "io/gnuplot.hpp"
 #include "io/metrics.hpp"
-
-extern char** environ;
 
 namespace depaint::exp {
 
 namespace {
 
 namespace fs = std::filesystem;
+using io::gp_quote;
+using io::run_gnuplot;
 using Columns = std::map<std::string, std::vector<double>>;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// Continued fraction of the regularized incomplete beta function (modified Lentz).
-double beta_fraction(double a, double b, double x) {
-  constexpr double tiny = 1e-300, eps = 1e-15;
-  auto guard = [&](double v) { return std::fabs(v) < tiny ? tiny : v; };
-  double c = 1, d = 1 / guard(1 - (a + b) * x / (a + 1)), h = d;
-  for (int m = 1; m <= 500; ++m) {
-    const double m2 = 2.0 * m;
-    double aa = m * (b - m) * x / ((a - 1 + m2) * (a + m2));
-    d = 1 / guard(1 + aa * d);
-    c = guard(1 + aa / c);
-    h *= d * c;
-    aa = -(a + m) * (a + b + m) * x / ((a + m2) * (a + 1 + m2));
-    d = 1 / guard(1 + aa * d);
-    c = guard(1 + aa / c);
-    const double step = d * c;
-    h *= step;
-    if (std::fabs(step - 1) < eps) break;
-  }
-  return h;
-}
-
-double incomplete_beta(double a, double b, double x) {
-  if (x <= 0) return 0;
-  if (x >= 1) return 1;
-  const double front = std::exp(std::lgamma(a + b) - std::lgamma(a) - std::lgamma(b) + a * std::log(x) +
-                                b * std::log1p(-x));
-  // The fraction converges fast only below the mean; use the symmetry above it.
-  if (x < (a + 1) / (a + b + 2)) return front * beta_fraction(a, b, x) / a;
-  return 1 - front * beta_fraction(b, a, 1 - x) / b;
-}
-
-double student_t_cdf(double t, int df) {
-  const double v = df;
-  const double tail = 0.5 * incomplete_beta(v / 2, 0.5, v / (v + t * t));
-  return t >= 0 ? 1 - tail : tail;
-}
 
 double mean_of(const std::vector<double>& v, std::size_t first, std::size_t last) {
   double s = 0;
@@ -92,12 +54,6 @@ std::vector<double> smooth(const std::vector<double>& v, std::size_t window) {
   return out;
 }
 
-std::string gp_quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
-
 // The JSON form of one table cell: mean, half-width (null where undefined) and n.
 nlohmann::json interval_json(const Interval& i) {
   auto finite_or_null = [](double d) { return std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr); };
@@ -115,33 +71,6 @@ std::string cell(const Interval& i) {
   else
     std::snprintf(buf, sizeof buf, "%.4g", i.mean);
   return buf;
-}
-
-// Run gnuplot on a script; throws with its stderr on failure.
-void run_gnuplot(const std::string& script, const std::string& err_path) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  std::string prog = "gnuplot", arg = script;
-  char* argv[] = {prog.data(), arg.data(), nullptr};
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, "gnuplot", &fa, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc == ENOENT) throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
-  if (rc != 0) throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(rc));
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0)
-    if (errno != EINTR) throw std::runtime_error("waiting for gnuplot failed");
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    std::string err;
-    try {
-      err = io::read_file(err_path);
-    } catch (const std::exception&) {
-    }
-    throw std::runtime_error("gnuplot failed" + (err.empty() ? std::string() : ":\n" + err));
-  }
 }
 
 struct Metric {
@@ -258,8 +187,8 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
   const std::size_t nrows = (panels.size() + cols - 1) / cols;
   const std::string png = (out_dir / (s.name + "_" + metric.column + ".png")).string();
   const std::string tmp_png = png + ".tmp." + std::to_string(::getpid()) + ".png";
-  gp += "set terminal pngcairo size " + std::to_string(std::max<std::size_t>(900, 520 * cols)) + "," + std::to_string(400 * nrows + 40) +
-        " noenhanced font ',10'\n";
+  gp += io::gnuplot_terminal(png, static_cast<int>(std::max<std::size_t>(900, 520 * cols)),
+                             static_cast<int>(400 * nrows + 40));
   gp += "set output " + gp_quote(tmp_png) + "\n";
   gp += "set datafile missing 'NaN'\nset grid\nset key bottom right font ',9'\nset format x '%.1s%c'\n";
   gp += "set xlabel 'environment steps'\n";
@@ -360,14 +289,7 @@ struct ScratchDir {
 
 double student_t_quantile(double p, int df) {
   if (df < 1 || !(p > 0 && p < 1)) throw std::invalid_argument("student_t_quantile: need df >= 1 and 0 < p < 1");
-  if (p < 0.5) return -student_t_quantile(1 - p, df);
-  double lo = 0, hi = 1;
-  while (student_t_cdf(hi, df) < p) hi *= 2;
-  for (int k = 0; k < 200 && hi - lo > 1e-13 * hi; ++k) {
-    const double mid = 0.5 * (lo + hi);
-    (student_t_cdf(mid, df) < p ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
+  return boost::math::quantile(boost::math::students_t_distribution<double>(df), p);
 }
 
 Interval t_interval(const std::vector<double>& values) {

@@ -1,5 +1,6 @@
 #include "io/metrics.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -61,17 +62,18 @@ std::string format_double(double v) {
   // Fixed spellings for non-finite values: NaN bits do not survive a text round trip anyway.
   if (std::isnan(v)) return "nan";
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  // std::to_chars with a precision is "%.*g" without the locale dependence of printf.
+  // "%.15g" when 15 significant digits read back to the same double, else the
+  // fewest that do (16 or 17): the shortest round-trip digits (std::to_chars
+  // without a precision) decide how many, "%.*g" style (std::to_chars with one)
+  // spells them, so the text never depends on the locale.
   char buffer[64];
-  for (int precision : {15, 16, 17}) {
-    auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, precision);
-    if (ec != std::errc()) break;
-    double back = 0;
-    std::from_chars(buffer, end, back);
-    // Compare bits, not values, so -0.0 keeps its sign.
-    if (precision == 17 || std::memcmp(&back, &v, sizeof v) == 0) return std::string(buffer, end);
-  }
-  throw std::logic_error("format_double: to_chars failed");
+  auto shortest = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::scientific);
+  if (shortest.ec != std::errc()) throw std::logic_error("format_double: to_chars failed");
+  int digits = 0;
+  for (const char* c = buffer; c != shortest.ptr && *c != 'e'; ++c) digits += *c >= '0' && *c <= '9';
+  auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, std::max(15, digits));
+  if (ec != std::errc()) throw std::logic_error("format_double: to_chars failed");
+  return std::string(buffer, end);
 }
 
 MetricsWriter::MetricsWriter(std::string path) : path_(std::move(path)) {}

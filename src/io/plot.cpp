@@ -1,6 +1,5 @@
 #include "io/plot.hpp"
 
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -10,10 +9,12 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <stdexcept>
 
 #include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
 #include "io/metrics.hpp"
 
 namespace depaint::io {
@@ -22,22 +23,27 @@ namespace {
 
 namespace fs = std::filesystem;
 
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// Each panel: its column, title, y-axis label and the metric's natural range
+// (the +- one standard deviation band is clamped to it).
 struct Panel {
   const char* column;
   const char* title;
+  const char* ylabel;
+  double lo = -kInf, hi = kInf;
 };
 constexpr Panel kPanels[] = {
-    {"objective_return", "objective return (sum over agents)"},
-    {"utility_return", "utility return (sum over agents)"},
-    {"constraint_violation", "average-constraint violation"},
-    {"peak_violation_rate", "peak violation rate"},
-    {"consensus_error", "consensus error"},
-    {"lambda_mean", "mean lambda"},
+    {"objective_return", "objective return (sum over agents)", "return", -kInf, kInf},
+    {"utility_return", "utility return (sum over agents)", "utility return", -kInf, kInf},
+    {"constraint_violation", "average-constraint violation", "violation (>= 0)", 0, kInf},
+    {"peak_violation_rate", "peak violation rate", "fraction of episodes", 0, 1},
+    {"consensus_error", "consensus error", "mean pairwise distance", 0, kInf},
+    {"lambda_mean", "mean lambda", "multiplier (>= 0)", 0, kInf},
 };
 constexpr Panel kOptionalPanels[] = {
-    {"predator_return", "predator return"},
-    {"prey_return", "prey return"},
-    {"capture_rate", "captures per episode"},
+    {"predator_return", "predator return", "return", -kInf, kInf},
+    {"prey_return", "prey return", "return", -kInf, kInf},
+    {"capture_rate", "captures per episode", "captures", 0, kInf},
 };
 // Fixed colours so a label keeps its colour whatever the panel.
 constexpr const char* kColours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
@@ -53,36 +59,6 @@ struct Group {
   std::string label;
   std::vector<Run> runs;
 };
-
-// A gnuplot single-quoted string: the only escape is '' for '.
-std::string gp_quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
-
-// A POSIX shell single-quoted word.
-std::string sh_quote(const std::string& s) {
-  std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
-
-bool gnuplot_on_path() {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return false;
-  std::string p = path;
-  std::size_t start = 0;
-  while (start <= p.size()) {
-    std::size_t end = p.find(':', start);
-    if (end == std::string::npos) end = p.size();
-    const std::string dir = end > start ? p.substr(start, end - start) : ".";
-    const std::string exe = dir + "/gnuplot";
-    if (::access(exe.c_str(), X_OK) == 0 && !fs::is_directory(exe)) return true;
-    start = end + 1;
-  }
-  return false;
-}
 
 std::string number(double v) { return std::isfinite(v) ? format_double(v) : "NaN"; }
 
@@ -122,11 +98,12 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
   if (options.width < 1 || options.height < 1) throw std::runtime_error("plot: width and height must be >= 1");
   if (options.smooth < 1) throw std::runtime_error("plot: smoothing window must be >= 1");
   if (out_png.empty()) throw std::runtime_error("plot: empty output path");
+  const std::string ext = plot_extension(out_png);  // .png, .pdf or .svg, before any work
 
   // Group the folders by label, in order of first appearance.
   std::vector<Group> groups;
   for (const std::string& arg : run_dirs) {
-    std::string label = "runs", dir = arg;
+    std::string label, dir = arg;  // no label: the legend counts the runs
     // LABEL=DIR, where either side may itself contain '=': prefer the split that
     // names an existing folder, so neither "a=b/run" nor "lr=1e-3=run" is misread.
     if (!fs::is_directory(arg)) {
@@ -169,6 +146,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
   // Data: one block per group (gnuplot `index`), columns x then (mean, mean-std, mean+std) per panel.
   std::string data;
   double x_max = 0;
+  std::vector<double> y_min(panels.size(), kInf), y_max(panels.size(), -kInf);  // of the mean curves
   for (std::size_t gi = 0; gi < groups.size(); ++gi) {
     const auto& runs = groups[gi].runs;
     // Rows are compared by iteration; only the prefix every run shares is averaged.
@@ -182,7 +160,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
       len = k;
     }
     if (len == 0)
-      throw std::runtime_error("plot: the runs labelled \"" + groups[gi].label + "\" share no iteration (first: " +
+      throw std::runtime_error("plot: the runs labelled \"" + (groups[gi].label.empty() ? std::string("(none)") : groups[gi].label) + "\" share no iteration (first: " +
                                runs[0].dir + ")");
 
     std::vector<std::vector<std::vector<double>>> series(panels.size());  // [panel][run][row]
@@ -193,7 +171,7 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
                                    options.smooth));
       }
     if (gi > 0) data += "\n\n";
-    data += "# group " + groups[gi].label + ": " + std::to_string(runs.size()) + " run(s)\n";
+    data += "# group " + (groups[gi].label.empty() ? std::string("(unlabelled)") : groups[gi].label) + ": " + std::to_string(runs.size()) + " run(s)\n";
     const double m = static_cast<double>(runs.size());
     for (std::size_t k = 0; k < len; ++k) {
       double x = 0;
@@ -207,31 +185,35 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
         double var = 0;
         for (const auto& s : series[p]) var += (s[k] - mean) * (s[k] - mean);
         const double sd = runs.size() > 1 ? std::sqrt(var / (m - 1)) : 0.0;  // sample std
-        for (double v : {mean, mean - sd, mean + sd}) (line += ' ') += number(v);
+        // The band stays inside the metric's range (a rate in [0, 1], a violation >= 0).
+        const double lo = std::clamp(mean - sd, panels[p].lo, panels[p].hi);
+        const double hi = std::clamp(mean + sd, panels[p].lo, panels[p].hi);
+        for (double v : {mean, lo, hi}) (line += ' ') += number(v);
+        if (std::isfinite(mean)) {
+          y_min[p] = std::min(y_min[p], mean);
+          y_max[p] = std::max(y_max[p], mean);
+        }
       }
       data += line + "\n";
     }
   }
-
-  if (!gnuplot_on_path()) throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
 
   TempDir tmp;
   const std::string data_path = tmp.path + "/curves.dat";
   const std::string script_path = tmp.path + "/curves.gp";
   const std::string err_path = tmp.path + "/gnuplot.stderr";
   // gnuplot writes next to the target so the final rename stays on one file system.
-  const std::string tmp_png = out_png + ".tmp." + std::to_string(::getpid()) + ".png";
+  const std::string tmp_out = out_png + ".tmp." + std::to_string(::getpid()) + ext;
   write_file_atomic(data_path, data);
 
   const std::size_t cols = panels.size() <= 6 ? 3 : 4;
   const std::size_t rows = (panels.size() + cols - 1) / cols;
-  std::string gp;
-  // noenhanced: labels such as predator_return must not turn into subscripts.
-  gp += "set terminal pngcairo size " + std::to_string(options.width) + "," + std::to_string(options.height) +
-        " noenhanced font ',10'\n";
-  gp += "set output " + gp_quote(tmp_png) + "\n";
+  std::string gp = gnuplot_terminal(out_png, options.width, options.height);
+  gp += "set output " + gp_quote(tmp_out) + "\n";
   gp += "set datafile missing 'NaN'\n";
   gp += "set grid\nset key top left box opaque\nset format x '%.1s%c'\n";
+  // The x axis ends where the data does (not at gnuplot's next round tick).
+  gp += "set xrange [0:" + number(x_max > 0 ? x_max : 1) + "]\n";
   gp += "set xtics 0, " + number(nice_tick_step(x_max, cols == 4 ? 5 : 6)) + "\n";
   gp += "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols);
   if (!options.title.empty()) gp += " title " + gp_quote(options.title);
@@ -239,47 +221,55 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
   for (std::size_t p = 0; p < panels.size(); ++p) {
     gp += "set title " + gp_quote(panels[p].title) + "\n";
     gp += "set xlabel 'environment steps'\n";
+    gp += "set ylabel " + gp_quote(panels[p].ylabel) + "\n";
+    // A flat panel says so: a constant line alone reads like a drawing fault.
+    const bool constant = y_min[p] <= y_max[p] && y_max[p] - y_min[p] <= 1e-12 * std::max(1.0, std::fabs(y_max[p]));
+    if (constant) {
+      char value[32];
+      std::snprintf(value, sizeof value, "%g", y_max[p] == 0 ? 0.0 : y_max[p]);
+      gp += "set label 1 " + gp_quote(std::string("constant ") + value) + " at graph 0.5, graph 0.6 center font ',12'\n";
+      gp += "set yrange [" + number(y_max[p] - 1) + ":" + number(y_max[p] + 1) + "]\n";
+    }
     std::string plot;
     for (std::size_t gi = 0; gi < groups.size(); ++gi) {
       const std::string colour = gp_quote(kColours[gi % std::size(kColours)]);
       const std::string base = gp_quote(data_path) + " index " + std::to_string(gi) + " using 1:";
       const std::size_t mean_col = 2 + 3 * p;
+      const std::size_t n = groups[gi].runs.size();
       if (!plot.empty()) plot += ", ";
-      if (groups[gi].runs.size() > 1)
+      if (n > 1)
         plot += base + std::to_string(mean_col + 1) + ":" + std::to_string(mean_col + 2) +
                 " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
-      std::string title = groups[gi].label;
-      if (groups[gi].runs.size() > 1) title += " (" + std::to_string(groups[gi].runs.size()) + " runs)";
+      const std::string count = n == 1 ? "1 run" : std::to_string(n) + " runs";
+      const std::string title = groups[gi].label.empty() ? count : n == 1 ? groups[gi].label : groups[gi].label + " (" + count + ")";
       // The legend appears once, in the first panel: the colours are the same in all.
       plot += base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
               (p == 0 ? " title " + gp_quote(title) : std::string(" notitle"));
     }
     gp += "plot " + plot + "\n";
     if (p == 0) gp += "unset key\n";
+    if (constant) gp += "unset label 1\nset autoscale y\n";
   }
   gp += "unset multiplot\nset output\n";
   write_file_atomic(script_path, gp);
 
-  const std::string command = "gnuplot " + sh_quote(script_path) + " 2> " + sh_quote(err_path) + " >/dev/null";
-  const int status = std::system(command.c_str());
   std::error_code ec;
-  const bool ok = status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 0 && fs::exists(tmp_png, ec) &&
-                  fs::file_size(tmp_png, ec) > 0;
-  if (!ok) {
-    fs::remove(tmp_png, ec);
-    std::string err;
-    try {
-      err = read_file(err_path);
-    } catch (const std::exception&) {
-    }
-    if (status != -1 && WIFEXITED(status) && WEXITSTATUS(status) == 127)
-      throw std::runtime_error("gnuplot not found: apt-get install gnuplot-nox");
-    throw std::runtime_error("plot: gnuplot failed writing " + out_png + (err.empty() ? std::string() : ":\n" + err));
+  try {
+    run_gnuplot(script_path, err_path);
+  } catch (const std::exception& e) {
+    fs::remove(tmp_out, ec);
+    const std::string what = e.what();
+    if (what.rfind("gnuplot not found", 0) == 0) throw;
+    throw std::runtime_error("plot: writing " + out_png + ": " + what);
   }
-  if (std::rename(tmp_png.c_str(), out_png.c_str()) != 0) {
+  if (!fs::exists(tmp_out, ec) || fs::file_size(tmp_out, ec) == 0) {
+    fs::remove(tmp_out, ec);
+    throw std::runtime_error("plot: gnuplot wrote nothing to " + out_png);
+  }
+  if (std::rename(tmp_out.c_str(), out_png.c_str()) != 0) {
     const int err = errno;
-    fs::remove(tmp_png, ec);
-    throw std::runtime_error("plot: cannot rename " + tmp_png + " to " + out_png + ": " + std::strerror(err));
+    fs::remove(tmp_out, ec);
+    throw std::runtime_error("plot: cannot rename " + tmp_out + " to " + out_png + ": " + std::strerror(err));
   }
 }
 

@@ -1,4 +1,5 @@
-// Learning curves of one or more result folders into one PNG via gnuplot.
+// Learning curves of one or more result folders into one picture via gnuplot
+// (PNG, PDF or SVG, from the output's extension).
 #pragma once
 
 #include <string>
@@ -15,9 +16,11 @@ struct PlotOptions {
 // Panels: objective_return, utility_return, constraint_violation,
 // peak_violation_rate, consensus_error, lambda_mean (+ predator_return,
 // prey_return, capture_rate when present), x = env_steps. Each argument is DIR or LABEL=DIR;
-// folders sharing a label (default label: "runs") form one curve: the mean
-// across them and a shaded band of +- one standard deviation. Throws naming
-// the folder on bad input (missing metrics.csv, missing column).
+// folders sharing a label (unlabelled folders share one, shown as "N runs")
+// form one curve: the mean across them and a shaded band of +- one standard
+// deviation, clamped to the metric's range. Throws naming the folder on bad
+// input (missing metrics.csv, missing column), the extension on an unknown
+// format (.png, .pdf, .svg). All user text reaches gnuplot through gp_quote.
 void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png,
                const PlotOptions& options);
 

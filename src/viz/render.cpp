@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include <cairo.h>
+#include <zlib.h>
 
 namespace depaint::viz {
 
@@ -429,18 +430,14 @@ std::string render_animation_apng(const Rollout& r, int episode, int size, int d
 }
 
 std::uint32_t crc32(std::string_view bytes) {
-  static const auto table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t n = 0; n < 256; ++n) {
-      std::uint32_t c = n;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
-      t[n] = c;
-    }
-    return t;
-  }();
-  std::uint32_t c = 0xffffffffu;
-  for (unsigned char b : bytes) c = table[(c ^ b) & 0xff] ^ (c >> 8);
-  return c ^ 0xffffffffu;
+  uLong c = ::crc32(0L, Z_NULL, 0);
+  // zlib takes at most uInt bytes at a time.
+  for (std::size_t at = 0; at < bytes.size();) {
+    const auto n = static_cast<uInt>(std::min<std::size_t>(bytes.size() - at, 1u << 30));
+    c = ::crc32(c, reinterpret_cast<const Bytef*>(bytes.data() + at), n);
+    at += n;
+  }
+  return static_cast<std::uint32_t>(c);
 }
 
 std::string assemble_apng(const std::vector<std::string>& pngs, const std::vector<int>& delays_ms) {
