@@ -1,38 +1,38 @@
 # One static library per room; dependencies point one way:
 # cli -> {run, viz, exp} -> io -> algo -> comm -> {env, nn, graph}; every room -> util.
 add_library(depaint_util INTERFACE)  # header-only: random streams, byte serialisation
-target_include_directories(depaint_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_util INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 add_library(depaint_env STATIC
   env/particle_world.cpp env/cooperative_navigation.cpp env/predator_prey.cpp env/registry.cpp)
-target_include_directories(depaint_env PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_env PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_env PUBLIC depaint_util Eigen3::Eigen)
 
 add_library(depaint_graph STATIC graph/topology.cpp graph/mixing.cpp)
-target_include_directories(depaint_graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_graph PUBLIC Eigen3::Eigen)
 
 add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp nn/mixer.cpp nn/rmsprop.cpp)
-target_include_directories(depaint_nn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_nn PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_nn PUBLIC depaint_util Eigen3::Eigen)
 
 add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp)
-target_include_directories(depaint_comm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_comm PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 
 add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollout.cpp algo/figures.cpp
   algo/cmix.cpp algo/learners.cpp)
-target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_algo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm Threads::Threads)
 
 add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp io/gnuplot.cpp)
-target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 
 # Rollout recording and Cairo pictures of them (depaint rollout / render).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 add_library(depaint_viz STATIC viz/rollout.cpp viz/render.cpp)
-target_include_directories(depaint_viz PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_viz PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 # zlib: PNG chunk checksums (crc32); giflib: animated GIFs.
 find_package(ZLIB REQUIRED)
 find_package(GIF REQUIRED)
@@ -40,19 +40,19 @@ target_link_libraries(depaint_viz PUBLIC depaint_io PkgConfig::CAIRO PRIVATE ZLI
 
 # Experiment sweeps and reports (depaint sweep / report).
 add_library(depaint_exp STATIC exp/sweep.cpp exp/report.cpp)
-target_include_directories(depaint_exp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_exp PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 # Boost.Math (header-only): the Student-t quantile of the report's intervals.
 find_package(Boost REQUIRED)
 target_link_libraries(depaint_exp PUBLIC depaint_io PRIVATE Boost::headers)
 
 # The training run as a library (run/trainer.hpp): the CLI and the Python package call it.
 add_library(depaint_run STATIC run/trainer.cpp run/checkpoint.cpp run/process_mpi.cpp)
-target_include_directories(depaint_run PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(depaint_run PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_run PUBLIC depaint_io)
 # MPI backend (optional): its own library, so only the trainer links MPI.
 if(MPI_FOUND)
   add_library(depaint_comm_mpi STATIC comm/mpi.cpp)
-  target_include_directories(depaint_comm_mpi PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(depaint_comm_mpi PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
   target_link_libraries(depaint_comm_mpi PUBLIC depaint_comm MPI::MPI_CXX)
   target_link_libraries(depaint_run PUBLIC depaint_comm_mpi)
   target_compile_definitions(depaint_run PRIVATE DEPAINT_HAVE_MPI)
@@ -61,3 +61,40 @@ endif()
 add_executable(depaint cli/main.cpp cli/train.cpp cli/eval.cpp cli/progress.cpp cli/rollout.cpp cli/sweep.cpp)
 target_link_libraries(depaint PRIVATE depaint_run depaint_viz depaint_exp CLI11::CLI11)
 set_target_properties(depaint PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+# Installing: the CLI, the room libraries, their headers (include/depaint/<room>/*.hpp),
+# an exported package (find_package(depaint) -> depaint::depaint) and depaint.pc.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+add_library(depaint_library INTERFACE)  # every room: what depaint::depaint links
+target_link_libraries(depaint_library INTERFACE depaint_run depaint_viz depaint_exp)
+target_compile_definitions(depaint_library INTERFACE EIGEN_DONT_PARALLELIZE)
+set_target_properties(depaint_library PROPERTIES EXPORT_NAME depaint)
+set(depaint_rooms depaint_util depaint_env depaint_graph depaint_nn depaint_comm depaint_algo depaint_io
+    depaint_viz depaint_exp depaint_run)
+if(MPI_FOUND)
+  list(APPEND depaint_rooms depaint_comm_mpi)
+endif()
+install(TARGETS depaint RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS ${depaint_rooms} depaint_library EXPORT depaintTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/depaint)
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/depaint
+        FILES_MATCHING PATTERN "*.hpp" PATTERN "cli" EXCLUDE)
+set(depaint_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/depaint)
+install(EXPORT depaintTargets NAMESPACE depaint:: DESTINATION ${depaint_cmake_dir})
+set(DEPAINT_WITH_MPI ${MPI_FOUND})
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/depaintConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/depaintConfig.cmake INSTALL_DESTINATION ${depaint_cmake_dir})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/depaintConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/depaintConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/depaintConfigVersion.cmake
+        DESTINATION ${depaint_cmake_dir})
+# pkg-config: static libraries, users of a library first.
+set(depaint_pc_libs "-ldepaint_run")
+if(MPI_FOUND)
+  string(APPEND depaint_pc_libs " -ldepaint_comm_mpi")
+endif()
+string(APPEND depaint_pc_libs " -ldepaint_viz -ldepaint_exp -ldepaint_io -ldepaint_algo -ldepaint_comm -ldepaint_nn -ldepaint_graph -ldepaint_env")
+configure_file(${PROJECT_SOURCE_DIR}/cmake/depaint.pc.in ${CMAKE_CURRENT_BINARY_DIR}/depaint.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/depaint.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

@@ -26,3 +26,10 @@ endforeach()
 if(MPI_FOUND)
   add_subdirectory(mpi)
 endif()
+
+# The installed tree serves a program outside it (find_package(depaint) and pkg-config).
+add_test(NAME install_consumer
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)

@@ -100,6 +100,27 @@ double iterations_to_90(const std::vector<double>& it, const std::vector<double>
   return NAN;
 }
 
+// Issue 15 item 2: a newline in the report title used to end gnuplot's string and
+// run the next line as a command.
+TEST_F(CliSweepTest, AReportTitleCannotRunGnuplotCommands) {
+  const fs::path pwned = dir_ / "pwned";
+  const fs::path file = dir_ / "evil.toml";
+  std::ofstream(file) << "iterations = 3\neval_episodes = 1\n[depaint]\nbatch = 2\nhorizon = 5\n"
+                         "[sweep]\nname = \"evil\"\nseeds = [0]\n"
+                         "[[sweep.axis]]\nname = \"topology\"\nkey = \"topology\"\nvalues = [\"ring\"]\n"
+                         "[sweep.report]\ntitle = \"x\\nsystem(\\\"touch "
+                      << pwned.string() << "\\\")\\n# it's\"\n";
+  const fs::path out = dir_ / "out";
+  Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("report " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_FALSE(fs::exists(pwned)) << "the title ran a gnuplot command";
+  EXPECT_GT(fs::file_size(out / "report" / "evil_objective_return.png"), 1000u);
+  EXPECT_NE(depaint::io::read_file((out / "report" / "report.md").string()).find("touch " + pwned.string()),
+            std::string::npos);
+}
+
 TEST_F(CliSweepTest, SweepThenReportOnACiSizedGrid) {
   const fs::path file = dir_ / "ci.toml";
   std::ofstream(file) << "iterations = 24\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n[cmix]\nepisodes = 2\n"

@@ -9,8 +9,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
 #include "io/metrics.hpp"
 
 namespace {
@@ -103,6 +105,109 @@ TEST(Plot, MissingGnuplotIsExplained) {
   const std::string e = error_of([&] { plot_runs({tmp / "r"}, tmp / "x.png", {}); });
   ::setenv("PATH", saved.c_str(), 1);
   EXPECT_CONTAINS(e, "gnuplot not found: apt-get install gnuplot-nox");
+}
+
+// Issue 15 item 2: a newline in a title ended gnuplot's string and ran the next line.
+TEST(Plot, UserTextCannotRunGnuplotCommands) {
+  TempDir tmp;
+  const std::string pwned = tmp / "pwned";
+  make_run(tmp / "it's a run", 20, 0.0, false);
+  const std::string title = "x\nsystem(\"touch " + pwned + "\")\n#";
+  const std::string out = tmp / "p.svg";
+  plot_runs({"label\nsystem(\"touch " + pwned + "\")=" + (tmp / "it's a run")}, out, {title, 900, 600, 1});
+  EXPECT_FALSE(fs::exists(pwned)) << "user text ran a gnuplot command";
+  const std::string svg = read_file(out);
+  EXPECT_CONTAINS(svg, "touch " + pwned);  // the title is still drawn, newlines as spaces
+  EXPECT_EQ(gp_quote("a'b\nc\rd`e`@f"), "'a''b c d`e`@f'");
+}
+
+TEST(Plot, FormatFromTheExtension) {
+  TempDir tmp;
+  make_run(tmp / "r", 20, 0.0, false);
+  plot_runs({tmp / "r"}, tmp / "c.pdf", {});
+  EXPECT_EQ(read_file(tmp / "c.pdf").substr(0, 5), "%PDF-");
+  plot_runs({tmp / "r"}, tmp / "c.svg", {});
+  EXPECT_CONTAINS(read_file(tmp / "c.svg").substr(0, 400), "<svg");
+  plot_runs({tmp / "r"}, tmp / "c.PNG", {});
+  EXPECT_EQ(read_file(tmp / "c.PNG").substr(0, 4), "\x89PNG");
+  const std::string e = error_of([&] { plot_runs({tmp / "r"}, tmp / "c.jpg", {}); });
+  EXPECT_CONTAINS(e, "\".jpg\"");
+  EXPECT_CONTAINS(e, ".png, .pdf or .svg");
+  EXPECT_FALSE(fs::exists(tmp / "c.jpg"));
+}
+
+// Data lines of block `index` of plot_script's data, as numbers.
+std::vector<std::vector<double>> block(const std::string& data, int index) {
+  std::vector<std::vector<double>> rows;
+  int b = 0;
+  std::size_t pos = 0;
+  bool blank = false;
+  while (pos < data.size()) {
+    std::size_t end = data.find('\n', pos);
+    if (end == std::string::npos) end = data.size();
+    const std::string line = data.substr(pos, end - pos);
+    pos = end + 1;
+    if (line.empty()) {
+      if (!blank) ++b;
+      blank = true;
+      continue;
+    }
+    blank = false;
+    if (line[0] == '#' || b / 2 != index) continue;
+    std::vector<double> v;
+    std::size_t at = 0;
+    while (at < line.size()) {
+      std::size_t next = line.find(' ', at);
+      if (next == std::string::npos) next = line.size();
+      v.push_back(std::strtod(line.substr(at, next - at).c_str(), nullptr));
+      at = next + 1;
+    }
+    rows.push_back(v);
+  }
+  return rows;
+}
+
+TEST(Plot, AxesBandsLegendsAndFlatPanels) {
+  TempDir tmp;
+  // Two seeds far apart: mean +- sd leaves [0, 1] for the rate and 0 for the violation.
+  for (int s = 0; s < 2; ++s) {
+    ensure_writable_dir(tmp / ("s" + std::to_string(s)));
+    MetricsWriter w(tmp / ("s" + std::to_string(s)) + "/metrics.csv");
+    for (int it = 0; it < 200; ++it) {
+      MetricsRow r;
+      r.iteration = it;
+      r.env_steps = 600LL * (it + 1);  // ends at 120k
+      r.objective_return = s ? -10 : -50;
+      r.utility_return = 1;
+      r.constraint_violation = s ? 0.0 : 4.0;
+      r.peak_violation_rate = s ? 0.0 : 0.6;
+      r.consensus_error = 0;  // flat
+      r.lambda_mean = s;
+      w.append(r);
+    }
+    w.flush();
+  }
+  const PlotScript two = plot_script({tmp / "s0", tmp / "s1"}, tmp / "x.png", {}, "D", "T");
+  const auto rows = block(two.data, 0);
+  ASSERT_EQ(rows.size(), 200u);
+  for (const auto& r : rows) {
+    ASSERT_EQ(r.size(), 1u + 3 * 6);
+    EXPECT_GE(r[1 + 3 * 2 + 1], 0.0);  // violation band low
+    EXPECT_GE(r[1 + 3 * 3 + 1], 0.0);  // rate band low
+    EXPECT_LE(r[1 + 3 * 3 + 2], 1.0);  // rate band high
+    EXPECT_GE(r[1 + 3 * 5 + 1], 0.0);  // lambda band low
+  }
+  EXPECT_LT(rows.back()[1 + 3 * 2 + 1], rows.back()[1 + 3 * 2]);  // the band is still there
+  EXPECT_CONTAINS(two.gnuplot, "set xrange [0:120000]");
+  EXPECT_CONTAINS(two.gnuplot, "set ylabel 'fraction of episodes'");
+  EXPECT_CONTAINS(two.gnuplot, "title '2 runs'");
+  EXPECT_CONTAINS(two.gnuplot, "'constant 0'");  // the consensus panel
+  EXPECT_EQ(two.gnuplot.find("'constant -"), std::string::npos);
+  const PlotScript one = plot_script({tmp / "s0"}, tmp / "x.png", {}, "D", "T");
+  EXPECT_CONTAINS(one.gnuplot, "title '1 run'");
+  EXPECT_EQ(one.gnuplot.find("runs'"), std::string::npos);
+  const PlotScript named = plot_script({"mine=" + (tmp / "s0")}, tmp / "x.png", {}, "D", "T");
+  EXPECT_CONTAINS(named.gnuplot, "title 'mine'");
 }
 
 }  // namespace

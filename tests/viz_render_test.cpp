@@ -4,6 +4,8 @@
 // reader decodes.
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -104,25 +106,32 @@ void expect_colour(const Image& img, const std::array<double, 2>& p, const viz::
 TEST(VizRender, FrameAndSummaryHaveTheSizeAndTheAgentsWhereTheirPositionsSay) {
   const viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
   for (int size : {96, 200}) {
-    const viz::View v = viz::episode_view(r, 0, size);
+    const viz::View arena = viz::episode_view(r, 0, size);
     // The mapping itself: origin at the centre, x to the right, y up, the box inside.
-    EXPECT_EQ(v.to_pixel({0, 0}), (std::array<double, 2>{size / 2.0, size / 2.0}));
-    EXPECT_EQ(v.to_pixel({v.half_extent, v.half_extent}), (std::array<double, 2>{double(size), 0.0}));
-    EXPECT_GE(v.half_extent, r.header.box);
+    EXPECT_EQ(arena.to_pixel({0, 0}), (std::array<double, 2>{size / 2.0, size / 2.0}));
+    EXPECT_EQ(arena.to_pixel({arena.half_extent, arena.half_extent}), (std::array<double, 2>{double(size), 0.0}));
+    EXPECT_GE(arena.half_extent, r.header.box);
+    // Frames: the caption strip sits above the arena, not on it.
+    const viz::View v = viz::frame_view(r, {0}, size);
+    EXPECT_GT(v.top, 0);
+    EXPECT_EQ(v.half_extent, arena.half_extent);
+    EXPECT_EQ(v.to_pixel({0, arena.half_extent})[1], v.top);
     for (int frame : {0, 1}) {
       const Image img = decode(viz::render_frame_png(r, 0, frame, size));
       ASSERT_EQ(img.width(), size);
-      ASSERT_EQ(img.height(), size);
+      ASSERT_EQ(img.height(), size + v.top);
       const auto& s = frame == 0 ? r.episodes[0].initial : r.episodes[0].steps[0].state;
       for (int i = 0; i < 2; ++i)
         expect_colour(img, v.to_pixel(s.pos[i]), viz::body_colour(r.header, i),
                       "frame " + std::to_string(frame) + " agent " + std::to_string(i));
     }
     const Image summary = decode(viz::render_summary_png(r, 0, size));
+    const viz::View sv = viz::summary_view(r, 0, size);
     ASSERT_EQ(summary.width(), size);
-    ASSERT_EQ(summary.height(), size);
+    ASSERT_EQ(summary.height(), size + sv.top);
+    // The box's top-left corner is inside the image below the caption: nothing covers the arena.
     for (int i = 0; i < 2; ++i)
-      expect_colour(summary, v.to_pixel(r.episodes[0].steps[0].state.pos[i]), viz::body_colour(r.header, i),
+      expect_colour(summary, sv.to_pixel(r.episodes[0].steps[0].state.pos[i]), viz::body_colour(r.header, i),
                     "summary agent " + std::to_string(i));
   }
   // Distinct agents get distinct colours.
@@ -137,7 +146,7 @@ TEST(VizRender, CollisionsAndPeakViolationsAreRinged) {
   const viz::Rollout bad = tiny({{-0.5, -0.3}, {0.5, -0.3}}, {{-0.1, -0.5}, {0.1, -0.5}});
   const viz::Rollout out = tiny({{-0.5, -0.3}, {0.5, -0.3}}, {{-0.5, -0.3}, {1.2, -0.3}});
   const auto ring_point = [&](const viz::Rollout& r, int i, double extra) {
-    const viz::View v = viz::episode_view(r, 0, size);
+    const viz::View v = viz::frame_view(r, {0}, size);
     const double w = std::max(2.0, size / 128.0);
     const double radius = v.to_pixels(0.15) + extra * w + (extra > 1 ? 2 : 1);
     const auto c = v.to_pixel(r.episodes[0].steps[0].state.pos[i]);
@@ -161,7 +170,7 @@ TEST(VizRender, PredatorPreyBodiesAreColouredByType) {
   const viz::Rgb predator = viz::body_colour(r.header, 0), prey = viz::body_colour(r.header, 1);
   EXPECT_GT(predator[0], predator[1]);  // reddish
   EXPECT_GT(prey[1], prey[0]);          // greenish
-  const viz::View v = viz::episode_view(r, 0, 128);
+  const viz::View v = viz::frame_view(r, {0}, 128);
   const Image img = decode(viz::render_frame_png(r, 0, 1, 128));
   expect_colour(img, v.to_pixel(r.episodes[0].steps[0].state.pos[0]), predator, "predator");
   expect_colour(img, v.to_pixel(r.episodes[0].steps[0].state.pos[1]), prey, "prey");
@@ -178,6 +187,7 @@ TEST(VizRender, AnimationIsAWellFormedApngWithOneFramePerState) {
   r.episodes[0].steps[0].truncated = false;
   r.header.horizon = 2;
   const std::string apng = viz::render_animation_apng(r, 0, 64, 80);
+  const int height = viz::frame_view(r, {0}, 64).height();
   ASSERT_EQ(apng.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
   std::vector<std::string> types;
   std::vector<std::uint32_t> sequence;
@@ -192,7 +202,7 @@ TEST(VizRender, AnimationIsAWellFormedApngWithOneFramePerState) {
     if (type == "fcTL" || type == "fdAT") sequence.push_back(be32(apng, at + 8));
     if (type == "fcTL") {
       EXPECT_EQ(be32(apng, at + 12), 64u);  // width
-      EXPECT_EQ(be32(apng, at + 16), 64u);  // height
+      EXPECT_EQ(be32(apng, at + 16), static_cast<std::uint32_t>(height));
     }
     at += 12 + len;
   }
@@ -206,13 +216,81 @@ TEST(VizRender, AnimationIsAWellFormedApngWithOneFramePerState) {
   // A reader without APNG support still sees frame 0 at the full size.
   const Image first = decode(apng);
   EXPECT_EQ(first.width(), 64);
-  EXPECT_EQ(first.height(), 64);
+  EXPECT_EQ(first.height(), height);
+}
+
+TEST(VizRender, SeveralEpisodesPlayOneAfterAnotherAtOneScale) {
+  viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
+  viz::RolloutEpisode far = r.episodes[0];
+  far.steps[0].state.pos[0] = {2.5, 2.5};  // leaves the box: a wider view
+  r.episodes.push_back(far);
+  const viz::Animation both = viz::render_animation(r, {0, 1}, 64, 50);
+  EXPECT_EQ(both.png.size(), 4u);  // 2 states per episode
+  EXPECT_EQ(both.delays_ms, (std::vector<int>{50, 1050, 50, 1050}));
+  EXPECT_EQ(viz::frame_view(r, {0, 1}, 64).half_extent, viz::episode_view(r, 1, 64).half_extent);
+  EXPECT_GT(viz::episode_view(r, 1, 64).half_extent, viz::episode_view(r, 0, 64).half_extent);
+  // --view box: the same scale for both, whatever they visit.
+  EXPECT_EQ(viz::episode_view(r, 1, 64, viz::ViewMode::box).half_extent, 1.1 * r.header.box);
+  EXPECT_EQ(viz::episode_view(r, 0, 64, viz::ViewMode::box).half_extent, 1.1 * r.header.box);
+  EXPECT_THROW(viz::render_animation(r, {0, 2}, 64, 50), viz::RolloutError);
+}
+
+TEST(VizRender, GifIsAnAnimatedGifWithTheFramesColours) {
+  viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
+  const viz::Animation a = viz::render_animation(r, {0}, 96, 100);
+  const std::string gif = viz::encode_gif(a);
+  ASSERT_EQ(gif.substr(0, 6), "GIF89a");
+  EXPECT_EQ(static_cast<unsigned char>(gif[6]) | static_cast<unsigned char>(gif[7]) << 8, 96);
+  EXPECT_EQ(static_cast<unsigned char>(gif[8]) | static_cast<unsigned char>(gif[9]) << 8, a.height);
+  EXPECT_NE(gif.find("NETSCAPE2.0"), std::string::npos);  // loops
+  EXPECT_EQ(gif.back(), ';');                              // trailer
+  std::size_t frames = 0;
+  for (std::size_t at = gif.find("\x21\xf9\x04"); at != std::string::npos; at = gif.find("\x21\xf9\x04", at + 1)) ++frames;
+  EXPECT_EQ(frames, a.rgb.size());
+}
+
+// Issue 15 item 3: a huge goal radius or landmark size made Cairo work per
+// pixel of circumference (1e6 took 41 s); drawing is bounded by the image now.
+TEST(VizRender, HugeWorldSizesDrawInBoundedTime) {
+  for (double huge : {1e6, 1e12, 1e300}) {
+    viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
+    r.header.goal_radius = huge;
+    r.header.landmark_sizes.assign(r.header.landmark_sizes.size(), huge);
+    const auto start = std::chrono::steady_clock::now();
+    const Image img = decode(viz::render_summary_png(r, 0, 256));
+    viz::render_animation(r, {0}, 256, 100, viz::ViewMode::box);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_LT(seconds, 5.0) << huge;
+    EXPECT_EQ(img.width(), 256);
+  }
+  // A far landmark whose huge disc reaches into the image: still bounded, still drawn.
+  viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
+  r.header.landmark_sizes.assign(r.header.landmark_sizes.size(), 1e7);
+  r.episodes[0].initial.landmarks[0] = {1e7 + 0.5, 0};
+  r.episodes[0].steps[0].state.landmarks[0] = {1e7 + 0.5, 0};
+  const auto start = std::chrono::steady_clock::now();
+  viz::render_frame_png(r, 0, 1, 256, viz::ViewMode::box);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 5.0);
 }
 
 TEST(VizRender, Crc32AndOutputNamesAndBadArguments) {
   EXPECT_EQ(viz::crc32("123456789"), 0xcbf43926u);  // the CRC-32 check value
   EXPECT_EQ(viz::animation_path("out/team.png"), "out/team_anim.png");
   EXPECT_EQ(viz::animation_path("team"), "team_anim.png");
+  EXPECT_EQ(viz::render_outputs("out/t.png").animation, "out/t_anim.png");
+  EXPECT_EQ(viz::render_outputs("out/t.png").summary, "out/t.png");
+  EXPECT_EQ(viz::render_outputs("out/t.gif").animation, "out/t.gif");
+  EXPECT_EQ(viz::render_outputs("out/t.gif").summary, "out/t_summary.png");
+  EXPECT_EQ(viz::render_outputs("out/t.gif").format, "gif");
+  EXPECT_EQ(viz::render_outputs("t.MP4").format, "mp4");
+  EXPECT_EQ(viz::render_outputs("t.apng").format, "apng");
+  try {
+    viz::render_outputs("t.jpg");
+    ADD_FAILURE() << "t.jpg accepted";
+  } catch (const viz::RolloutError& e) {
+    EXPECT_NE(std::string(e.what()).find("\".jpg\""), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(".gif"), std::string::npos) << e.what();
+  }
   const viz::Rollout r = tiny({{-0.5, -0.2}, {0.5, -0.4}}, {{-0.4, -0.5}, {0.6, -0.6}});
   EXPECT_THROW(viz::render_summary_png(r, 1, 64), viz::RolloutError);
   EXPECT_THROW(viz::render_summary_png(r, 0, 4), viz::RolloutError);

@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   io::PlotOptions plot_options;
   auto* plot_cmd = app.add_subcommand("plot", "learning curves of one or more runs (DIR or LABEL=DIR) into a PNG");
   plot_cmd->add_option("dirs", plot_dirs, "run folders")->required();
-  plot_cmd->add_option("--out", plot_out, "PNG to write")->capture_default_str();
+  plot_cmd->add_option("--out", plot_out, "picture to write: .png, .pdf or .svg")->capture_default_str();
   plot_cmd->add_option("--title", plot_options.title, "figure title");
   plot_cmd->add_option("--smooth", plot_options.smooth, "moving-average window (iterations)")
       ->capture_default_str()->check(CLI::PositiveNumber);

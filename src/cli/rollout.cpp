@@ -113,14 +113,55 @@ int run_rollout(const VizArgs& a) {
   return 0;
 }
 
+// --episodes "0,2,5" or "1-3" (or both: "0,2-4"), in the order given.
+std::vector<int> parse_episode_list(const std::string& text) {
+  std::vector<int> out;
+  std::size_t start = 0;
+  auto bad = [&] {
+    return viz::RolloutError("--episodes " + text + ": expected episode numbers such as 0,1,2 or a range 0-3");
+  };
+  while (start <= text.size()) {
+    std::size_t end = text.find(',', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string item = text.substr(start, end - start);
+    const std::size_t dash = item.find('-');
+    auto number = [&](const std::string& t) {
+      if (t.empty() || t.size() > 9 || t.find_first_not_of("0123456789") != std::string::npos) throw bad();
+      return std::stoi(t);
+    };
+    if (dash == std::string::npos) {
+      out.push_back(number(item));
+    } else {
+      const int lo = number(item.substr(0, dash)), hi = number(item.substr(dash + 1));
+      if (hi < lo) throw bad();
+      if (hi - lo > 100000) throw viz::RolloutError("--episodes " + text + ": too many episodes");
+      for (int e = lo; e <= hi; ++e) out.push_back(e);
+    }
+    start = end + 1;
+  }
+  if (out.empty()) throw bad();
+  return out;
+}
+
 int run_render(const VizArgs& a) {
+  const viz::RenderOutputs outs = viz::render_outputs(a.render_out);  // the format first: no work for a bad name
+  viz::ViewMode mode = viz::ViewMode::episode;
+  if (a.view == "box")
+    mode = viz::ViewMode::box;
+  else if (a.view != "episode")
+    throw viz::RolloutError("--view " + a.view + ": choose episode (zoom to the episode) or box (the task's box)");
   const viz::Rollout r = viz::read_rollout(a.render_in);
-  const std::string summary = viz::render_summary_png(r, a.episode, a.size);
-  const std::string animation = viz::render_animation_apng(r, a.episode, a.size, a.delay_ms);
-  const std::string anim_path = viz::animation_path(a.render_out);
-  io::write_file_atomic(a.render_out, summary);
-  io::write_file_atomic(anim_path, animation);
-  std::cout << a.render_out << "\n" << anim_path << "\n";
+  const std::vector<int> episodes = a.episode_list.empty() ? std::vector<int>{a.episode} : parse_episode_list(a.episode_list);
+  const std::string summary = viz::render_summary_png(r, episodes.front(), a.size, mode);
+  const viz::Animation animation = viz::render_animation(r, episodes, a.size, a.delay_ms, mode);
+  if (outs.format == "mp4") {
+    viz::write_mp4(animation, outs.animation);
+  } else {
+    io::write_file_atomic(outs.animation, outs.format == "gif" ? viz::encode_gif(animation)
+                                                              : viz::assemble_apng(animation.png, animation.delays_ms));
+  }
+  io::write_file_atomic(outs.summary, summary);
+  std::cout << outs.summary << "\n" << outs.animation << "\n";
   return 0;
 }
 
@@ -137,10 +178,22 @@ void add_viz_commands(CLI::App& app, VizArgs& a) {
   a.rollout_cmd->add_option("--seed", a.seed, "seed of the episodes (as in eval)")->capture_default_str();
   a.rollout_cmd->add_option("--out", a.rollout_out, "rollout file to write (.jsonl)")->required();
 
-  a.render_cmd = app.add_subcommand("render", "draw a recorded episode: FILE (summary PNG) and FILE_anim.png (APNG)");
+  a.render_cmd = app.add_subcommand(
+      "render", "draw recorded episodes: a summary PNG and an animation (format from --out's extension)");
   a.render_cmd->add_option("rollout", a.render_in, "rollout file from `depaint rollout`")->required();
-  a.render_cmd->add_option("--out", a.render_out, "summary PNG; the animation goes beside it")->required();
+  a.render_cmd->add_option("--out", a.render_out,
+                           "X.png: summary X.png + animated X_anim.png; X.apng, X.gif, X.mp4 (ffmpeg): the "
+                           "animation X.* + summary X_summary.png")
+      ->required();
   a.render_cmd->add_option("--episode", a.episode, "episode to draw (0-based)")->capture_default_str();
+  a.render_cmd->add_option("--episodes", a.episode_list,
+                           "several episodes played one after another in the animation: 0,1,2 or 0-2 "
+                           "(the summary shows the first)")
+      ->excludes(a.render_cmd->get_option("--episode"));
+  a.render_cmd->add_option("--view", a.view,
+                           "episode: zoom to what the episode visits; box: the task's box plus a margin, the same "
+                           "scale for every team")
+      ->capture_default_str();
   a.render_cmd->add_option("--size", a.size, "image side in pixels")->capture_default_str();
   a.render_cmd->add_option("--delay", a.delay_ms, "milliseconds per animation frame")
       ->capture_default_str()->check(CLI::Range(1, 60000));

@@ -22,6 +22,8 @@ struct VizArgs {
   // render
   std::string render_in, render_out;
   int episode = 0;
+  std::string episode_list;  // --episodes 0,1,2 / 0-2
+  std::string view = "episode";
   int size = 512;
   int delay_ms = 100;
   CLI::App* rollout_cmd = nullptr;

@@ -93,12 +93,13 @@ struct TempDir {
 
 }  // namespace
 
-void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options) {
+PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options,
+                       const std::string& data_path, const std::string& tmp_out) {
   if (run_dirs.empty()) throw std::runtime_error("plot: no result folders given");
   if (options.width < 1 || options.height < 1) throw std::runtime_error("plot: width and height must be >= 1");
   if (options.smooth < 1) throw std::runtime_error("plot: smoothing window must be >= 1");
   if (out_png.empty()) throw std::runtime_error("plot: empty output path");
-  const std::string ext = plot_extension(out_png);  // .png, .pdf or .svg, before any work
+  plot_extension(out_png);  // .png, .pdf or .svg, before any work
 
   // Group the folders by label, in order of first appearance.
   std::vector<Group> groups;
@@ -198,14 +199,6 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
     }
   }
 
-  TempDir tmp;
-  const std::string data_path = tmp.path + "/curves.dat";
-  const std::string script_path = tmp.path + "/curves.gp";
-  const std::string err_path = tmp.path + "/gnuplot.stderr";
-  // gnuplot writes next to the target so the final rename stays on one file system.
-  const std::string tmp_out = out_png + ".tmp." + std::to_string(::getpid()) + ext;
-  write_file_atomic(data_path, data);
-
   const std::size_t cols = panels.size() <= 6 ? 3 : 4;
   const std::size_t rows = (panels.size() + cols - 1) / cols;
   std::string gp = gnuplot_terminal(out_png, options.width, options.height);
@@ -251,7 +244,21 @@ void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_
     if (constant) gp += "unset label 1\nset autoscale y\n";
   }
   gp += "unset multiplot\nset output\n";
-  write_file_atomic(script_path, gp);
+  return {data, gp};
+}
+
+void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options) {
+  if (out_png.empty()) throw std::runtime_error("plot: empty output path");
+  const std::string ext = plot_extension(out_png);
+  TempDir tmp;
+  const std::string data_path = tmp.path + "/curves.dat";
+  const std::string script_path = tmp.path + "/curves.gp";
+  const std::string err_path = tmp.path + "/gnuplot.stderr";
+  // gnuplot writes next to the target so the final rename stays on one file system.
+  const std::string tmp_out = out_png + ".tmp." + std::to_string(::getpid()) + ext;
+  const PlotScript script = plot_script(run_dirs, out_png, options, data_path, tmp_out);
+  write_file_atomic(data_path, script.data);
+  write_file_atomic(script_path, script.gnuplot);
 
   std::error_code ec;
   try {

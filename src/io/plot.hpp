@@ -24,6 +24,15 @@ struct PlotOptions {
 void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png,
                const PlotOptions& options);
 
+// What plot_runs hands gnuplot: the data (one block per curve: x, then mean,
+// band low, band high per panel) and the script, which reads `data_path` and
+// writes `tmp_out`. Exposed for tests.
+struct PlotScript {
+  std::string data, gnuplot;
+};
+PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options,
+                       const std::string& data_path, const std::string& tmp_out);
+
 // Largest-first "nice" tick spacing (1, 2 or 5 x 10^k) that puts at most
 // `max_ticks` intervals on [0, span]: keeps axis labels such as 800.0k from
 // running into each other in narrow panels. span <= 0 gives 1.

@@ -22,33 +22,73 @@ inline constexpr Rgb kPeakViolationColour{230, 0, 230};  // ring around bodies o
 // predators, greens for prey, shaded by index within the type).
 Rgb body_colour(const RolloutHeader& header, int body);
 
-// World -> pixel mapping of one episode's pictures: a square centred on the
-// origin, just large enough for the box and everything the episode visits; y up.
+// How far a picture reaches: `episode` zooms to the box and everything the
+// episode(s) visit; `box` is the task's box plus a 10% margin whatever happens,
+// so pictures of different teams on one task share one scale (--view box).
+enum class ViewMode { episode, box };
+
+// World -> pixel mapping: a square arena of `size` pixels centred on the
+// origin, y up, below a caption strip of `top` pixels (text and the legend).
 struct View {
-  double half_extent = 1;  // world units from the centre to an image edge
-  int size = 0;            // pixels per side
+  double half_extent = 1;  // world units from the centre to an arena edge
+  int size = 0;            // pixels per side of the arena (= the image width)
+  int top = 0;             // caption strip above the arena
+  int height() const { return size + top; }
   std::array<double, 2> to_pixel(const Vec2& p) const;
   double to_pixels(double length) const { return length / (2 * half_extent) * size; }
 };
-View episode_view(const Rollout& rollout, int episode, int size);
+// The arena alone (top = 0), covering the given episodes.
+View episode_view(const Rollout& rollout, int episode, int size, ViewMode mode = ViewMode::episode);
+View episode_view(const Rollout& rollout, const std::vector<int>& episodes, int size, ViewMode mode);
+// The views of the pictures: a frame (animations) and a summary, with their caption strips.
+View frame_view(const Rollout& rollout, const std::vector<int>& episodes, int size, ViewMode mode = ViewMode::episode);
+View summary_view(const Rollout& rollout, int episode, int size, ViewMode mode = ViewMode::episode);
 
 // Frame `frame` of an episode (0: the initial state, t: after step t), as PNG bytes.
-std::string render_frame_png(const Rollout& rollout, int episode, int frame, int size);
-// The same frame as raw pixels: size x size x 3 bytes, row-major RGB, top row first.
-std::vector<std::uint8_t> render_frame_rgb(const Rollout& rollout, int episode, int frame, int size);
+std::string render_frame_png(const Rollout& rollout, int episode, int frame, int size,
+                             ViewMode mode = ViewMode::episode);
+// The same frame as raw pixels: width x height x 3 bytes (frame_view's), row-major RGB, top row first.
+std::vector<std::uint8_t> render_frame_rgb(const Rollout& rollout, int episode, int frame, int size,
+                                           ViewMode mode = ViewMode::episode);
 // Every trail of an episode on one picture, as PNG bytes.
-std::string render_summary_png(const Rollout& rollout, int episode, int size);
-// All frames of an episode as one animated PNG (APNG), `delay_ms` per frame
-// (the last frame holds one second longer).
-std::string render_animation_apng(const Rollout& rollout, int episode, int size, int delay_ms);
+std::string render_summary_png(const Rollout& rollout, int episode, int size, ViewMode mode = ViewMode::episode);
+
+// The frames of one or more episodes played one after another, at one scale:
+// each frame as PNG and as RGB, `delay_ms` each, each episode's last frame one
+// second longer.
+struct Animation {
+  int width = 0, height = 0;
+  std::vector<std::string> png;
+  std::vector<std::vector<std::uint8_t>> rgb;
+  std::vector<int> delays_ms;
+};
+Animation render_animation(const Rollout& rollout, const std::vector<int>& episodes, int size, int delay_ms,
+                           ViewMode mode = ViewMode::episode);
+// One episode's animation as an animated PNG (APNG).
+std::string render_animation_apng(const Rollout& rollout, int episode, int size, int delay_ms,
+                                  ViewMode mode = ViewMode::episode);
+// An animation as an animated GIF (giflib): a palette of the 256 commonest
+// colours, the others mapped to the nearest; loops forever.
+std::string encode_gif(const Animation& animation);
+// An animation as MP4 (H.264) at `path` by piping frames to ffmpeg; throws
+// "MP4 needs ffmpeg ..." when ffmpeg is not on PATH.
+void write_mp4(const Animation& animation, const std::string& path);
 
 // APNG container from same-sized PNGs: frame 0 is also the default image, so a
 // viewer without APNG support shows the first frame.
 std::string assemble_apng(const std::vector<std::string>& pngs, const std::vector<int>& delays_ms);
 std::uint32_t crc32(std::string_view bytes);  // PNG's CRC-32 (ISO-HDLC)
 
-// The two files `depaint render` writes for --out FILE: FILE (summary) and, with
-// FILE's ".png" dropped, FILE_anim.png (animation). Returns the animation path.
+// What `depaint render --out FILE` writes, by FILE's extension:
+//   .png               FILE = summary PNG, STEM_anim.png = animated PNG
+//   .apng, .gif, .mp4  FILE = the animation in that format, STEM_summary.png = summary
+// Anything else throws naming the extension and these choices.
+struct RenderOutputs {
+  std::string summary, animation;
+  std::string format;  // "apng", "gif" or "mp4"
+};
+RenderOutputs render_outputs(const std::string& out_path);
+// The .png case: FILE with ".png" dropped, plus "_anim.png".
 std::string animation_path(const std::string& summary_path);
 
 }  // namespace depaint::viz
