@@ -77,7 +77,7 @@ TEST_F(CliRollout, RecordsATrainedTeamAndRendersTheSummaryAndTheAnimation) {
   ASSERT_GT(summary.size(), 24u);
   EXPECT_EQ(summary.substr(1, 3), "PNG");
   EXPECT_EQ(be32(summary, 16), 120u);  // IHDR width
-  EXPECT_EQ(be32(summary, 20), 120u);  // IHDR height
+  EXPECT_GT(be32(summary, 20), 120u);  // IHDR height: the arena and the caption strip above it
   EXPECT_NE(anim.find("acTL"), std::string::npos);
   EXPECT_NE(anim.find("fdAT"), std::string::npos);
   for (const auto& e : fs::directory_iterator(dir_))
@@ -112,11 +112,18 @@ TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
   const fs::path small = dir_ / "small.jsonl";
   ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=3 --out " + small.string()).exit_code, 0);
   const std::string out = " --out " + (dir_ / "x").string();
+  const std::string png = " --out " + (dir_ / "x.png").string();
   const std::vector<BadInput> cases = {
-      {"render " + (dir_ / "missing.jsonl").string() + out, "missing.jsonl"},
-      {"render " + garbage.string() + out, garbage.string() + ":1"},
-      {"render " + small.string() + out + " --episode 3", "--episode"},
-      {"render " + small.string() + out + " --size 2", "--size"},
+      {"render " + (dir_ / "missing.jsonl").string() + png, "missing.jsonl"},
+      {"render " + garbage.string() + png, garbage.string() + ":1"},
+      {"render " + small.string() + png + " --episode 3", "--episode"},
+      {"render " + small.string() + png + " --size 2", "--size"},
+      {"render " + small.string() + out, "choose .png"},
+      {"render " + small.string() + " --out " + (dir_ / "x.jpg").string(), "\".jpg\""},
+      {"render " + small.string() + png + " --episodes 0,x", "--episodes 0,x"},
+      {"render " + small.string() + png + " --episodes 3-1", "--episodes 3-1"},
+      {"render " + small.string() + png + " --episodes 0,7", "--episode 7"},
+      {"render " + small.string() + png + " --view wide", "--view wide"},
       {"rollout --policy " + policy() + " --set agents=5" + out, "env.agents"},
       {"rollout --policy " + policy() + " --set agents=5" + out, policy()},
       {"rollout --policy " + policy() + " --set env.name=predator_prey" + out, "env.name"},
@@ -130,6 +137,27 @@ TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
   // Every one of these is our own check, so each says "error".
   for (const auto& r : depaint::testing::expect_clear_errors(DEPAINT_BIN, cases)) EXPECT_CONTAINS(r.output, "error");
   EXPECT_FALSE(fs::exists(dir_ / "x"));
+  EXPECT_FALSE(fs::exists(dir_ / "x.png"));
+}
+
+TEST_F(CliRollout, RenderFormatsFollowTheExtension) {
+  const fs::path in = dir_ / "two.jsonl";
+  ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=4 --episodes 3 --out " + in.string()).exit_code, 0);
+  Result r = run("render " + in.string() + " --out " + (dir_ / "t.gif").string() + " --episodes 0-2 --view box --size 96");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(slurp(dir_ / "t.gif").substr(0, 6), "GIF89a");
+  EXPECT_EQ(slurp(dir_ / "t_summary.png").substr(1, 3), "PNG");
+  EXPECT_FALSE(fs::exists(dir_ / "t.gif_anim.png"));
+  r = run("render " + in.string() + " --out " + (dir_ / "a.apng").string() + " --episodes 0,2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(slurp(dir_ / "a.apng").find("acTL"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir_ / "a_summary.png"));
+  // MP4 needs ffmpeg: without it on PATH, an error that names it (CI does not install ffmpeg).
+  r = depaint::testing::run_command("PATH=" + (dir_ / "no-bin").string() + " " + std::string(DEPAINT_BIN),
+                                    "render " + in.string() + " --out " + (dir_ / "v.mp4").string());
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_CONTAINS(r.output, "ffmpeg");
+  EXPECT_FALSE(fs::exists(dir_ / "v.mp4"));
 }
 
 }  // namespace

@@ -202,7 +202,7 @@ TEST(Plot, AxesBandsLegendsAndFlatPanels) {
   EXPECT_CONTAINS(two.gnuplot, "set ylabel 'fraction of episodes'");
   EXPECT_CONTAINS(two.gnuplot, "title '2 runs'");
   EXPECT_CONTAINS(two.gnuplot, "'constant 0'");  // the consensus panel
-  EXPECT_EQ(two.gnuplot.find("'constant -"), std::string::npos);
+  EXPECT_CONTAINS(two.gnuplot, "'constant -30'");  // the objective's mean (-50 and -10) is flat too
   const PlotScript one = plot_script({tmp / "s0"}, tmp / "x.png", {}, "D", "T");
   EXPECT_CONTAINS(one.gnuplot, "title '1 run'");
   EXPECT_EQ(one.gnuplot.find("runs'"), std::string::npos);

@@ -458,7 +458,7 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
           if (it != run.numbers.task_columns.end()) vals.push_back(it->second);
         }
         const Interval i = t_interval(vals);
-        md += " " + cell(i) + " |";  // n/a where no run of the row logs the column
+        (md += ' ') += cell(i) + " |";  // n/a where no run of the row logs the column
         if (i.n > 0) jsum[m.column] = interval_json(i);
       }
       md += "\n";

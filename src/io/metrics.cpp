@@ -63,17 +63,24 @@ std::string format_double(double v) {
   if (std::isnan(v)) return "nan";
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
   // "%.15g" when 15 significant digits read back to the same double, else the
-  // fewest that do (16 or 17): the shortest round-trip digits (std::to_chars
-  // without a precision) decide how many, "%.*g" style (std::to_chars with one)
-  // spells them, so the text never depends on the locale.
+  // fewer of 16 or 17 that do (the spelling metrics.csv has always had). No
+  // precision below the shortest round-trip digit count (std::to_chars without
+  // a precision) can read back, so the search starts there; the nearest
+  // decimal of that length may still miss (the shortest is not always the
+  // nearest), hence the check. to_chars: no locale in the text.
   char buffer[64];
-  auto shortest = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::scientific);
+  const auto shortest = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::scientific);
   if (shortest.ec != std::errc()) throw std::logic_error("format_double: to_chars failed");
   int digits = 0;
   for (const char* c = buffer; c != shortest.ptr && *c != 'e'; ++c) digits += *c >= '0' && *c <= '9';
-  auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, std::max(15, digits));
-  if (ec != std::errc()) throw std::logic_error("format_double: to_chars failed");
-  return std::string(buffer, end);
+  for (int precision = std::max(15, digits);; ++precision) {
+    const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::general, precision);
+    if (ec != std::errc()) throw std::logic_error("format_double: to_chars failed");
+    double back = 0;
+    std::from_chars(buffer, end, back);
+    // Compare bits, not values, so -0.0 keeps its sign.
+    if (precision >= 17 || std::memcmp(&back, &v, sizeof v) == 0) return std::string(buffer, end);
+  }
 }
 
 MetricsWriter::MetricsWriter(std::string path) : path_(std::move(path)) {}

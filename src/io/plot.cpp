@@ -221,7 +221,9 @@ PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::stri
       char value[32];
       std::snprintf(value, sizeof value, "%g", y_max[p] == 0 ? 0.0 : y_max[p]);
       gp += "set label 1 " + gp_quote(std::string("constant ") + value) + " at graph 0.5, graph 0.6 center font ',12'\n";
-      gp += "set yrange [" + number(y_max[p] - 1) + ":" + number(y_max[p] + 1) + "]\n";
+      const double span = std::max(1.0, std::fabs(y_max[p]) * 0.1);  // inside the metric's range
+      gp += "set yrange [" + number(std::max(panels[p].lo, y_max[p] - span)) + ":" +
+            number(std::min(panels[p].hi, y_max[p] + span)) + "]\n";
     }
     std::string plot;
     for (std::size_t gi = 0; gi < groups.size(); ++gi) {
