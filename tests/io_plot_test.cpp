@@ -119,6 +119,10 @@ TEST(Plot, UserTextCannotRunGnuplotCommands) {
   const std::string svg = read_file(out);
   EXPECT_CONTAINS(svg, "touch " + pwned);  // the title is still drawn, newlines as spaces
   EXPECT_EQ(gp_quote("a'b\nc\rd`e`@f"), "'a''b c d`e`@f'");
+  // Nor can a label add lines to the data file through its comment line.
+  const PlotScript ps = plot_script({"a\n1 2 3=" + (tmp / "it's a run")}, out, {}, "D", "T");
+  EXPECT_EQ(ps.data.find("\n1 2 3"), std::string::npos);
+  EXPECT_CONTAINS(ps.gnuplot, "title 'a 1 2 3'");
 }
 
 TEST(Plot, FormatFromTheExtension) {

@@ -235,7 +235,7 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
     for (const auto& c : cs) x_end = std::min(x_end, c.x.back());
     std::string plot;
     for (const auto& c : cs) {
-      data += "# " + panel + " / " + c.label + ": " + std::to_string(c.runs) + " seed(s)\n";
+      data += "# " + io::one_line(panel) + " / " + io::one_line(c.label) + ": " + std::to_string(c.runs) + " seed(s)\n";
       for (std::size_t k = 0; k < c.x.size(); ++k) {
         if (s.common_budget && c.x[k] > x_end) break;
         data += num(c.x[k]) + " " + num(c.mean[k]) + " " + num(c.lo[k]) + " " + num(c.hi[k]) + "\n";

@@ -18,17 +18,16 @@ extern char** environ;
 
 namespace depaint::io {
 
+std::string one_line(const std::string& text) {
+  std::string out = text;
+  for (char& c : out)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = ' ';
+  return out;
+}
+
 std::string gp_quote(const std::string& text) {
   std::string out = "'";
-  for (char c : text) {
-    const auto u = static_cast<unsigned char>(c);
-    if (c == '\'')
-      out += "''";
-    else if (u < 0x20 || u == 0x7f)
-      out += ' ';
-    else
-      out += c;
-  }
+  for (char c : one_line(text)) out += c == '\'' ? std::string("''") : std::string(1, c);
   return out + "'";
 }
 

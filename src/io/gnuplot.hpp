@@ -12,6 +12,9 @@ namespace depaint::io {
 // ' is doubled, and control characters (a newline would end the command and
 // start the next one) become spaces. Every piece of user text must pass here.
 std::string gp_quote(const std::string& text);
+// `text` with its control characters as spaces: for user text in the comment
+// lines of a gnuplot data file (a newline there would start a data line).
+std::string one_line(const std::string& text);
 
 // The `set terminal ...` line for a picture at `path`, from its extension:
 // .png (pngcairo), .pdf (pdfcairo), .svg (svg); width and height in pixels

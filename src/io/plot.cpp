@@ -172,7 +172,7 @@ PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::stri
                                    options.smooth));
       }
     if (gi > 0) data += "\n\n";
-    data += "# group " + (groups[gi].label.empty() ? std::string("(unlabelled)") : groups[gi].label) + ": " + std::to_string(runs.size()) + " run(s)\n";
+    data += "# group " + (groups[gi].label.empty() ? std::string("(unlabelled)") : one_line(groups[gi].label)) + ": " + std::to_string(runs.size()) + " run(s)\n";
     const double m = static_cast<double>(runs.size());
     for (std::size_t k = 0; k < len; ++k) {
       double x = 0;
