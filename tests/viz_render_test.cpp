@@ -230,8 +230,8 @@ TEST(VizRender, SeveralEpisodesPlayOneAfterAnotherAtOneScale) {
   EXPECT_EQ(viz::frame_view(r, {0, 1}, 64).half_extent, viz::episode_view(r, 1, 64).half_extent);
   EXPECT_GT(viz::episode_view(r, 1, 64).half_extent, viz::episode_view(r, 0, 64).half_extent);
   // --view box: the same scale for both, whatever they visit.
-  EXPECT_EQ(viz::episode_view(r, 1, 64, viz::ViewMode::box).half_extent, 1.1 * r.header.box);
-  EXPECT_EQ(viz::episode_view(r, 0, 64, viz::ViewMode::box).half_extent, 1.1 * r.header.box);
+  EXPECT_EQ(viz::episode_view(r, 1, 64, viz::ViewMode::box).half_extent, viz::kBoxViewScale * r.header.box);
+  EXPECT_EQ(viz::episode_view(r, 0, 64, viz::ViewMode::box).half_extent, viz::kBoxViewScale * r.header.box);
   EXPECT_THROW(viz::render_animation(r, {0, 2}, 64, 50), viz::RolloutError);
 }
 

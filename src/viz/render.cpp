@@ -428,7 +428,9 @@ View episode_view(const Rollout& r, const std::vector<int>& episodes, int size, 
   if (episodes.empty()) throw RolloutError("render: no episode given");
   if (!std::isfinite(r.header.box) || r.header.box <= 0 || r.header.box > 1e12)
     throw RolloutError("rollout: the box half-size " + std::to_string(r.header.box) + " cannot be drawn");
-  double half = 1.1 * r.header.box;  // ViewMode::box: the task's box and a 10% margin, whatever the episode
+  // ViewMode::box: the task's box and half its half-width around it, whatever
+  // the episode (room to see a team leave the box); episode: at least the box and 10%.
+  double half = (mode == ViewMode::box ? kBoxViewScale : 1.1) * r.header.box;
   if (mode == ViewMode::episode) {
     double biggest = 0;
     for (const auto& b : r.header.bodies) biggest = std::max(biggest, b.size);

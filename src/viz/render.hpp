@@ -23,12 +23,15 @@ inline constexpr Rgb kPeakViolationColour{230, 0, 230};  // ring around bodies o
 Rgb body_colour(const RolloutHeader& header, int body);
 
 // How far a picture reaches: `episode` zooms to the box and everything the
-// episode(s) visit; `box` is the task's box plus a 10% margin whatever happens,
+// episode(s) visit; `box` is the task's box plus a margin of half its
+// half-width (half_extent = kBoxViewScale * box) whatever happens,
 // so pictures of different teams on one task share one scale (--view box).
 enum class ViewMode { episode, box };
 
 // World -> pixel mapping: a square arena of `size` pixels centred on the
 // origin, y up, below a caption strip of `top` pixels (text and the legend).
+inline constexpr double kBoxViewScale = 1.5;
+
 struct View {
   double half_extent = 1;  // world units from the centre to an arena edge
   int size = 0;            // pixels per side of the arena (= the image width)
