@@ -175,8 +175,9 @@ TEST(Plot, AxesBandsLegendsAndFlatPanels) {
   TempDir tmp;
   // Two seeds far apart: mean +- sd leaves [0, 1] for the rate and 0 for the violation.
   for (int s = 0; s < 2; ++s) {
-    ensure_writable_dir(tmp / ("s" + std::to_string(s)));
-    MetricsWriter w(tmp / ("s" + std::to_string(s)) + "/metrics.csv");
+    const std::string dir = tmp / (s ? "s1" : "s0");
+    ensure_writable_dir(dir);
+    MetricsWriter w(dir + "/metrics.csv");
     for (int it = 0; it < 200; ++it) {
       MetricsRow r;
       r.iteration = it;
