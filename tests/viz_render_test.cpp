@@ -283,6 +283,7 @@ TEST(VizRender, Crc32AndOutputNamesAndBadArguments) {
   EXPECT_EQ(viz::render_outputs("out/t.gif").summary, "out/t_summary.png");
   EXPECT_EQ(viz::render_outputs("out/t.gif").format, "gif");
   EXPECT_EQ(viz::render_outputs("t.MP4").format, "mp4");
+  EXPECT_EQ(viz::render_outputs("T.PNG").animation, "T_anim.png");
   EXPECT_EQ(viz::render_outputs("t.apng").format, "apng");
   try {
     viz::render_outputs("t.jpg");

@@ -825,7 +825,7 @@ RenderOutputs render_outputs(const std::string& out) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   const std::string stem = out.substr(0, out.size() - ext.size());
-  if (ext == ".png") return {out, animation_path(out), "apng"};
+  if (ext == ".png") return {out, stem + "_anim.png", "apng"};  // T.PNG too
   if (ext == ".apng" || ext == ".gif" || ext == ".mp4") return {stem + "_summary.png", out, ext.substr(1)};
   throw RolloutError("render --out " + out + ": unknown picture format \"" +
                      (ext.empty() ? std::string("(no extension)") : ext) +
