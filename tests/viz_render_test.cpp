@@ -134,6 +134,8 @@ TEST(VizRender, FrameAndSummaryHaveTheSizeAndTheAgentsWhereTheirPositionsSay) {
       expect_colour(summary, sv.to_pixel(r.episodes[0].steps[0].state.pos[i]), viz::body_colour(r.header, i),
                     "summary agent " + std::to_string(i));
   }
+  // The raw pixels (Python's render()) are the arena alone, size x size.
+  EXPECT_EQ(viz::render_frame_rgb(r, 0, 1, 96).size(), 96u * 96u * 3u);
   // Distinct agents get distinct colours.
   EXPECT_NE(viz::body_colour(r.header, 0), viz::body_colour(r.header, 1));
 }

@@ -463,7 +463,7 @@ int caption_height(int size, int lines) {  // text lines and the legend line
   return static_cast<int>(std::ceil(font * 0.8 + font * (1.0 + 1.25 * lines) + font * 0.3));
 }
 
-void draw_frame(Canvas& canvas, const Rollout& r, const View& v, int episode, int frame) {
+void draw_frame(Canvas& canvas, const Rollout& r, const View& v, int episode, int frame, bool caption = true) {
   const RolloutEpisode& ep = episode_of(r, episode);
   if (frame < 0 || frame > static_cast<int>(ep.steps.size()))
     throw RolloutError("frame " + std::to_string(frame) + " is out of range (0.." + std::to_string(ep.steps.size()) + ")");
@@ -474,6 +474,7 @@ void draw_frame(Canvas& canvas, const Rollout& r, const View& v, int episode, in
   draw_trails(cr, r, v, ep, frame);
   draw_bodies(cr, r, v, s);
   draw_highlights(cr, r, v, ep, frame);
+  if (!caption) return;
 
   std::string status;
   if (frame > 0 && ep.steps[static_cast<std::size_t>(frame) - 1].episode_done) status = "  (done)";
@@ -528,9 +529,9 @@ std::string render_frame_png(const Rollout& r, int episode, int frame, int size,
 }
 
 std::vector<std::uint8_t> render_frame_rgb(const Rollout& r, int episode, int frame, int size, ViewMode mode) {
-  const View v = frame_view(r, {episode}, size, mode);
+  const View v = episode_view(r, episode, size, mode);  // the arena alone: no caption strip
   Canvas canvas(v);
-  draw_frame(canvas, r, v, episode, frame);
+  draw_frame(canvas, r, v, episode, frame, false);
   return canvas_rgb(canvas);
 }
 

@@ -50,7 +50,8 @@ View summary_view(const Rollout& rollout, int episode, int size, ViewMode mode =
 // Frame `frame` of an episode (0: the initial state, t: after step t), as PNG bytes.
 std::string render_frame_png(const Rollout& rollout, int episode, int frame, int size,
                              ViewMode mode = ViewMode::episode);
-// The same frame as raw pixels: width x height x 3 bytes (frame_view's), row-major RGB, top row first.
+// The same frame's arena alone (no caption strip: what an environment's
+// render() returns) as raw pixels: size x size x 3 bytes, row-major RGB, top row first.
 std::vector<std::uint8_t> render_frame_rgb(const Rollout& rollout, int episode, int frame, int size,
                                            ViewMode mode = ViewMode::episode);
 // Every trail of an episode on one picture, as PNG bytes.
