@@ -212,4 +212,51 @@ TEST(VizRollout, MalformedFilesAreRejectedNamingTheFileLineAndKey) {
   EXPECT_THROW(viz::read_rollout("/nonexistent/dir/r.jsonl"), viz::RolloutError);
 }
 
+// Replaces the value of the first "key": in text (up to the next ',' or '}' or ']').
+std::string with_value(std::string text, const std::string& key, const std::string& value) {
+  const auto at = text.find("\"" + key + "\":");
+  EXPECT_NE(at, std::string::npos) << key;
+  const auto from = at + key.size() + 3;
+  const auto to = text.find_first_of(",}]", text[from] == '[' ? from + 1 : from);
+  text.replace(from, to - from, value);
+  return text;
+}
+
+// Issue 15 (3, 9): every number the reader takes is checked, none wraps, none
+// escapes as a raw json exception.
+TEST(VizRollout, HeaderNumbersOutOfRangeAreRefusedNamingTheKey) {
+  const std::string good = viz::to_jsonl(record(small_config({"agents=2", "horizon=3"}), 1));
+  EXPECT_NO_THROW(viz::parse_jsonl(good, "bad.jsonl"));
+  expect_error(with_value(good, "version", "4294967297"), "bad.jsonl:1: key 'version'");
+  expect_error(with_value(good, "box", "-1"), "key 'box' must be in (0, 1e6]");
+  expect_error(with_value(good, "box", "\"nan\""), "key 'box'");
+  expect_error(with_value(good, "box", "1e309"), "bad.jsonl:1: not valid JSON");
+  expect_error(with_value(good, "goal_radius", "1e300"), "key 'goal_radius'");
+  expect_error(with_value(good, "goal_radius", "\"inf\""), "key 'goal_radius'");
+  expect_error(with_value(good, "size", "\"nan\""), "key 'bodies.size'");
+  expect_error(with_value(good, "size", "0"), "key 'bodies.size'");
+  expect_error(with_value(good, "size", "1000"), "key 'bodies.size'");
+  expect_error(with_value(good, "landmark_sizes", "[\"nan\""), "key 'landmark_sizes'");
+  expect_error(with_value(good, "landmark_sizes", "[-0.1"), "key 'landmark_sizes'");
+  expect_error(with_value(good, "dt", "0"), "key 'dt'");
+  expect_error(with_value(good, "damping", "\"nan\""), "key 'physics.damping'");
+  expect_error(with_value(good, "contact_force", "-5"), "key 'physics.contact_force'");
+  expect_error(with_value(good, "contact_margin", "0"), "key 'physics.contact_margin'");
+  expect_error(with_value(good, "default_sensitivity", "\"inf\""), "key 'physics.default_sensitivity'");
+  expect_error(with_value(good, "num_agents", "4294967298"), "key 'num_agents'");
+  expect_error(with_value(good, "horizon", "4294967299"), "key 'horizon'");
+}
+
+TEST(VizRollout, StepNumbersThatWouldWrapAreRefusedNamingKeyAndLine) {
+  const std::string good = viz::to_jsonl(record(small_config({"agents=2", "horizon=3"}), 1));
+  const auto step = good.find("\"kind\":\"step\"");
+  const std::string head = good.substr(0, step), tail = good.substr(step);
+  expect_error(head + with_value(tail, "action", "[4294967296"), "bad.jsonl:3: key 'action'");
+  expect_error(head + with_value(tail, "action", "[18446744073709551615"), "bad.jsonl:3: key 'action'");
+  expect_error(head + with_value(tail, "agent_done", "[4294967297"), "bad.jsonl:3: key 'agent_done'");
+  expect_error(head + with_value(tail, "t", "4294967296"), "bad.jsonl:3: key 't'");
+  expect_error(head + with_value(tail, "pos", "[[\"nan\""), "bad.jsonl:3: key 'pos'");
+  expect_error(head + with_value(tail, "reward", "[1e999"), "bad.jsonl:3: not valid JSON");
+}
+
 }  // namespace

@@ -79,10 +79,32 @@ struct Line {
     fail("key '" + key + "' must be a number");
   }
   double number_of(const char* key) const { return as_double(field(key), key); }
-  long long integer(const char* key) const {
-    const json& v = field(key);
-    if (!v.is_number_integer()) fail("key '" + std::string(key) + "' must be an integer");
-    return v.get<long long>();
+  // A finite number in [lo, hi] (a NaN fails the comparison too).
+  double bounded(const std::string& key, double v, double lo, double hi, const char* range) const {
+    if (!(std::isfinite(v) && v >= lo && v <= hi)) fail("key '" + key + "' must be " + range + ", got " + shown(v));
+    return v;
+  }
+  static std::string shown(double v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+  }
+  // An integer in [lo, hi], read without wrapping (4294967297 is not 1).
+  long long integer_in(const json& v, const std::string& key, long long lo, long long hi) const {
+    const std::string range = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    if (!v.is_number_integer()) fail("key '" + key + "' must be " + range);
+    if (v.is_number_unsigned()) {
+      const auto u = v.get<std::uint64_t>();
+      if (u > static_cast<std::uint64_t>(hi)) fail("key '" + key + "' must be " + range + ", got " + std::to_string(u));
+      return static_cast<long long>(u);
+    }
+    const auto x = v.get<std::int64_t>();
+    if (x < lo || x > hi) fail("key '" + key + "' must be " + range + ", got " + std::to_string(x));
+    return x;
+  }
+  long long integer(const char* key, long long lo = 0,
+                    long long hi = std::numeric_limits<int>::max()) const {
+    return integer_in(field(key), key, lo, hi);
   }
   bool boolean(const char* key) const {
     const json& v = field(key);
@@ -111,7 +133,9 @@ struct Line {
     std::vector<Vec2> out;
     for (const auto& v : array(key, size)) {
       if (!v.is_array() || v.size() != 2) fail("key '" + std::string(key) + "' must hold [x, y] pairs");
-      out.push_back({as_double(v[0], key), as_double(v[1], key)});
+      const Vec2 q{as_double(v[0], key), as_double(v[1], key)};
+      if (!std::isfinite(q[0]) || !std::isfinite(q[1])) fail("key '" + std::string(key) + "' must hold finite numbers");
+      out.push_back(q);
     }
     return out;
   }
@@ -124,6 +148,12 @@ struct Line {
   }
 };
 
+// Bounds on the header's numbers (docs/formats.md, "rollout"): the drawing
+// scales by box, so a size or radius may be at most kSizeBound x box, and box
+// itself at most kBoxBound (the tasks use 1; a larger one only zooms out).
+constexpr double kBoxBound = 1e6;
+constexpr double kSizeBound = 100.0;
+
 RolloutHeader parse_header(const Line& l) {
   if (l.string("kind") != "header") l.fail("the first line must be the header ({\"kind\":\"header\",...})");
   if (l.string("format") != "depaint-rollout") l.fail("key 'format' must be \"depaint-rollout\"");
@@ -131,38 +161,48 @@ RolloutHeader parse_header(const Line& l) {
   h.version = static_cast<int>(l.integer("version"));
   if (h.version != 1) l.fail("unsupported version " + std::to_string(h.version) + " (expected 1)");
   h.task = l.string("task");
-  h.num_agents = static_cast<int>(l.integer("num_agents"));
-  if (h.num_agents < 1) l.fail("key 'num_agents' must be >= 1");
+  h.num_agents = static_cast<int>(l.integer("num_agents", 1, 1 << 20));
+  h.box = l.bounded("box", l.number_of("box"), std::numeric_limits<double>::min(), kBoxBound, "in (0, 1e6]");
+  const double size_max = kSizeBound * h.box;
+  const std::string size_range = "in (0, 100 x box]";
   for (const auto& b : l.array("bodies", std::numeric_limits<std::size_t>::max())) {
     const Line bl{l.source, l.number, b};
     if (!b.is_object()) l.fail("key 'bodies' must hold objects");
-    h.bodies.push_back({bl.string("type"), bl.number_of("size"), bl.boolean("learner")});
+    const double size = bl.bounded("bodies.size", bl.number_of("size"), std::numeric_limits<double>::min(),
+                                   size_max, size_range.c_str());
+    h.bodies.push_back({bl.string("type"), size, bl.boolean("learner")});
   }
   if (h.bodies.size() < static_cast<std::size_t>(h.num_agents)) l.fail("key 'bodies' has fewer entries than num_agents");
   h.landmark_sizes = l.doubles("landmark_sizes", std::numeric_limits<std::size_t>::max());
-  h.goal_radius = l.number_of("goal_radius");
-  h.box = l.number_of("box");
+  for (double s : h.landmark_sizes)
+    l.bounded("landmark_sizes", s, std::numeric_limits<double>::min(), size_max, size_range.c_str());
+  h.goal_radius = l.bounded("goal_radius", l.number_of("goal_radius"), 0.0, size_max, "in [0, 100 x box]");
   // Optional (absent in files without an inner prey wall).
   h.prey_wall = l.j.contains("prey_wall") ? l.number_of("prey_wall") : 0.0;
   if (!(h.prey_wall >= 0.0 && h.prey_wall <= h.box)) l.fail("key 'prey_wall' must be in [0, box]");
   h.peak_thresholds = l.doubles("peak_thresholds", static_cast<std::size_t>(h.num_agents));
-  h.horizon = static_cast<int>(l.integer("horizon"));
-  h.episodes = static_cast<int>(l.integer("episodes"));
-  if (h.horizon < 1 || h.episodes < 1) l.fail("keys 'horizon' and 'episodes' must be >= 1");
+  for (double k : h.peak_thresholds)
+    if (std::isnan(k)) l.fail("key 'peak_thresholds' must hold numbers, not nan");
+  h.horizon = static_cast<int>(l.integer("horizon", 1));
+  h.episodes = static_cast<int>(l.integer("episodes", 1));
   const json& seed = l.field("seed");
   if (!seed.is_number_unsigned() && !(seed.is_number_integer() && seed.get<long long>() >= 0))
     l.fail("key 'seed' must be a non-negative integer");
   h.seed = seed.get<std::uint64_t>();
-  h.dt = l.number_of("dt");
+  h.dt = l.bounded("dt", l.number_of("dt"), std::numeric_limits<double>::min(), 1e3, "in (0, 1000]");
   h.physics.dt = h.dt;
   if (l.j.contains("physics")) {  // optional: files from before it was written hold the defaults
     const json& p = l.field("physics");
     if (!p.is_object()) l.fail("key 'physics' must be an object");
     const Line pl{l.source, l.number, p};
-    h.physics.damping = pl.number_of("damping");
-    h.physics.contact_force = pl.number_of("contact_force");
-    h.physics.contact_margin = pl.number_of("contact_margin");
-    h.physics.default_sensitivity = pl.number_of("default_sensitivity");
+    const double big = 1e12;
+    h.physics.damping = pl.bounded("physics.damping", pl.number_of("damping"), 0.0, 1.0, "in [0, 1]");
+    h.physics.contact_force =
+        pl.bounded("physics.contact_force", pl.number_of("contact_force"), 0.0, big, "in [0, 1e12]");
+    h.physics.contact_margin = pl.bounded("physics.contact_margin", pl.number_of("contact_margin"),
+                                          std::numeric_limits<double>::min(), size_max, "in (0, 100 x box]");
+    h.physics.default_sensitivity = pl.bounded("physics.default_sensitivity", pl.number_of("default_sensitivity"),
+                                               0.0, big, "in [0, 1e12]");
   }
   h.policy = l.string("policy");
   h.config_toml = l.string("config");
@@ -355,7 +395,7 @@ Rollout parse_jsonl(const std::string& text, const std::string& source) {
     json j;
     try {
       j = json::parse(raw);
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // parse_error, or out_of_range for 1e309
       throw RolloutError(source + ":" + std::to_string(number) + ": not valid JSON (" + e.what() + ")");
     }
     const Line l{source, number, j};
@@ -375,8 +415,7 @@ Rollout parse_jsonl(const std::string& text, const std::string& source) {
                std::to_string(expected_steps));
       if (l.integer("episode") != static_cast<long long>(r.episodes.size()))
         l.fail("key 'episode' must be " + std::to_string(r.episodes.size()) + " (episodes in order)");
-      const long long steps = l.integer("steps");
-      if (steps < 1 || steps > h.horizon) l.fail("key 'steps' must be in [1, horizon]");
+      const long long steps = l.integer("steps", 1, h.horizon);
       expected_steps = static_cast<std::size_t>(steps);
       r.episodes.push_back({l.state(h), {}});
     } else if (kind == "step") {
@@ -388,11 +427,8 @@ Rollout parse_jsonl(const std::string& text, const std::string& source) {
                std::to_string(ep.steps.size()) + " (steps in order)");
       if (ep.steps.size() >= expected_steps) l.fail("more steps than the episode line said");
       RolloutStep s;
-      for (const auto& a : l.array("action", n)) {
-        if (!a.is_number_integer() || a.get<int>() < 0 || a.get<int>() >= env::kNumActions)
-          l.fail("key 'action' must hold integers in [0, " + std::to_string(env::kNumActions) + ")");
-        s.action.push_back(a.get<int>());
-      }
+      for (const auto& a : l.array("action", n))
+        s.action.push_back(static_cast<int>(l.integer_in(a, "action", 0, env::kNumActions - 1)));
       for (const auto& pr : l.array("prob", n)) {
         if (!pr.is_array() || pr.size() != env::kNumActions)
           l.fail("key 'prob' must hold " + std::to_string(env::kNumActions) + " probabilities per agent");
@@ -403,11 +439,8 @@ Rollout parse_jsonl(const std::string& text, const std::string& source) {
       s.reward = l.doubles("reward", n);
       s.utility = l.doubles("utility", n);
       s.peak_margin = l.doubles("peak_margin", n);
-      for (const auto& d : l.array("agent_done", n)) {
-        if (!d.is_number_integer() || (d.get<int>() != 0 && d.get<int>() != 1))
-          l.fail("key 'agent_done' must hold 0 or 1");
-        s.agent_done.push_back(static_cast<std::uint8_t>(d.get<int>()));
-      }
+      for (const auto& d : l.array("agent_done", n))
+        s.agent_done.push_back(static_cast<std::uint8_t>(l.integer_in(d, "agent_done", 0, 1)));
       s.episode_done = l.boolean("episode_done");
       s.truncated = l.boolean("truncated");
       s.capture_count = l.number_of("capture_count");
