@@ -106,7 +106,7 @@ class Corruption : public ::testing::Test {
   // Write `bytes` as bad.bin and return the read error.
   std::string read_error(const std::string& bytes) {
     write_file_atomic(dir_ / "bad.bin", bytes);
-    const std::string e = error_of([&] { read_policy_file(dir_ / "bad.bin"); });
+    const std::string e = error_of<PolicyError>([&] { read_policy_file(dir_ / "bad.bin"); });
     EXPECT_CONTAINS(e, dir_ / "bad.bin");
     return e;
   }
@@ -119,7 +119,7 @@ class Corruption : public ::testing::Test {
 };
 
 TEST_F(Corruption, MissingFile) {
-  EXPECT_CONTAINS(error_of([&] { read_policy_file(dir_ / "absent.bin"); }), dir_ / "absent.bin");
+  EXPECT_CONTAINS(error_of<PolicyError>([&] { read_policy_file(dir_ / "absent.bin"); }), dir_ / "absent.bin");
 }
 
 TEST_F(Corruption, BadMagic) {
@@ -161,6 +161,28 @@ TEST_F(Corruption, TruncatedPayload) {
 
 TEST_F(Corruption, TrailingBytes) {
   EXPECT_CONTAINS(read_error(good_ + "xyz"), "3 trailing bytes");
+}
+
+// Issue 15 (8): NaN or inf weights are refused naming the agent whose copy holds
+// them; num_agents x params_per_member is multiplied with an overflow check.
+TEST_F(Corruption, NonFiniteWeightsNameTheAgent) {
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), -std::numeric_limits<float>::infinity()}) {
+    PolicyFile p = sample();
+    p.theta[1][40] = bad;  // agent 1's copy, member 1 (parameters 35..69)
+    write_policy_file(dir_ / "nan.bin", p);
+    const std::string e = error_of<PolicyError>([&] { read_policy_file(dir_ / "nan.bin"); });
+    EXPECT_CONTAINS(e, dir_ / "nan.bin");
+    EXPECT_CONTAINS(e, "agent 1's copy holds a non-finite weight");
+    EXPECT_CONTAINS(e, "at parameter 40 (member 1's network)");
+  }
+}
+
+TEST_F(Corruption, TeamSizeTimesParametersOverflowIsRefused) {
+  // 1e6 agents x a member of 2^63 / 1e6 + 1 parameters wraps an unsigned 64-bit product.
+  const std::string e = read_error(with_json(
+      "{\"num_agents\":1000000,\"layer_sizes\":[100000000,100000000,100000000,100000000],"
+      "\"params_per_member\":30000000300000000,\"params_per_agent\":1,\"dtype\":\"float32\",\"config\":\"\"}"));
+  EXPECT_CONTAINS(e, "overflows");
 }
 
 }  // namespace

@@ -65,6 +65,9 @@ struct LearnerKind {
   std::unique_ptr<Learner> (*make)(const LearnerSettings&, comm::Communicator* comm) = nullptr;
   EvaluationResult (*evaluate)(const LearnerSettings&, std::span<const std::vector<float>> thetas, int episodes,
                                std::uint64_t seed) = nullptr;
+  // One member's network as this learner builds it for these settings (what
+  // Learner::member_layer_sizes returns, without building the learner).
+  std::vector<int> (*member_layer_sizes)(const LearnerSettings&) = nullptr;
 };
 
 // The registered learners ("depaint", "cmix"); throws std::invalid_argument for another name.

@@ -25,14 +25,16 @@ const std::vector<LearnerKind>& kinds() {
        },
        [](const LearnerSettings& s, std::span<const std::vector<float>> thetas, int episodes, std::uint64_t seed) {
          return evaluate_team(s.task, s.depaint, thetas, episodes, seed);
-       }},
+       },
+       [](const LearnerSettings& s) { return policy_layer_sizes(env::task_shape(s.task).state_dim); }},
       {"cmix", "CMIX", true, false,
        [](const LearnerSettings& s, comm::Communicator*) -> std::unique_ptr<Learner> {
          return std::make_unique<Cmix>(s.cmix, s.depaint, s.task);
        },
        [](const LearnerSettings& s, std::span<const std::vector<float>> thetas, int episodes, std::uint64_t seed) {
          return evaluate_cmix(s.task, s.depaint, s.cmix, thetas, episodes, seed);
-       }},
+       },
+       [](const LearnerSettings& s) { return cmix_agent_layer_sizes(s.cmix, env::task_shape(s.task).num_agents); }},
   };
   return table;
 }

@@ -12,13 +12,9 @@
 namespace depaint::cli {
 
 int run_eval(const EvalArgs& args) {
-  const io::PolicyFile policy = io::read_policy_file(args.policy_path);
-  io::RunConfig config;
-  try {
-    config = io::parse_config(policy.config_toml, args.policy_path + " (embedded config)", {});
-  } catch (const io::ConfigError& e) {
-    throw io::ConfigError(std::string("policy file ") + args.policy_path + ": " + e.what());
-  }
+  const run::SavedTeam saved = run::load_saved_team(args.policy_path);
+  const io::PolicyFile& policy = saved.policy;
+  const io::RunConfig& config = saved.config;
   // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
   const auto r = run::evaluate(config, policy.theta, args.episodes, args.seed);
   if (args.json) {

@@ -1,4 +1,7 @@
 // depaint: train, evaluate and plot decentralized safe multi-agent policies.
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -9,7 +12,27 @@
 #include "io/config.hpp"
 #include "io/plot.hpp"
 
+namespace {
+
+int run_command(int argc, char** argv);
+
+}  // namespace
+
+// Output that could not be written (a full disk behind stdout, a closed pipe)
+// is a failure too: the exit code says so, stderr says why.
 int main(int argc, char** argv) {
+  const int rc = run_command(argc, argv);
+  std::cout.flush();
+  if (!std::cout || std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    std::cerr << "error: cannot write to standard output: " << std::strerror(errno) << "\n";
+    return rc != 0 ? rc : depaint::cli::kExitRuntime;
+  }
+  return rc;
+}
+
+namespace {
+
+int run_command(int argc, char** argv) {
   using namespace depaint;
   CLI::App app{"DePAint: decentralized safe multi-agent RL with peak and average constraints"};
   app.require_subcommand(1);
@@ -96,3 +119,5 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+
+}  // namespace

@@ -12,6 +12,7 @@
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/policy_file.hpp"
+#include "run/trainer.hpp"
 #include "viz/render.hpp"
 #include "viz/rollout.hpp"
 
@@ -75,14 +76,10 @@ int run_rollout(const VizArgs& a) {
     team = viz::untrained_team(config);
     label = "random";
   } else {
-    io::PolicyFile policy;
-    try {
-      policy = io::read_policy_file(a.policy_path);
-    } catch (const std::runtime_error& e) {
-      throw viz::RolloutError(e.what());  // a bad input file: exit code 2, like a bad config
-    }
+    run::SavedTeam saved = run::load_saved_team(a.policy_path);  // PolicyError: exit code 2
+    io::PolicyFile& policy = saved.policy;
     const std::string source = a.policy_path + " (embedded config)";
-    const io::RunConfig trained = io::parse_config(policy.config_toml, source, {});
+    const io::RunConfig& trained = saved.config;
     // Another task first: its keys would not fit the embedded config's [env].
     std::vector<std::string> naming{"env.name=" + trained.task.name};
     naming.insert(naming.end(), a.overrides.begin(), a.overrides.end());
@@ -93,10 +90,7 @@ int run_rollout(const VizArgs& a) {
       throw io::ConfigError("rollout: " + a.policy_path + " is a " + trained.algorithm +
                             " policy; rollout records DePAint teams only");
     check_same_team(trained.task, config.task, a.policy_path);
-    const int state_dim = env::task_shape(config.task).state_dim;
-    if (policy.layer_sizes != algo::policy_layer_sizes(state_dim))
-      throw viz::RolloutError("policy file " + a.policy_path + ": layer_sizes do not fit the task's state (size " +
-                              std::to_string(state_dim) + ")");
+    run::check_team_fits(policy, config, a.policy_path);
     team = std::move(policy.theta);
     label = a.policy_path;
   }

@@ -16,7 +16,7 @@ namespace depaint::io {
 namespace {
 
 [[noreturn]] void fail(const std::string& what, const std::string& path, int err) {
-  throw std::runtime_error(what + " " + path + ": " + std::strerror(err));
+  throw FileError(what + " " + path + ": " + std::strerror(err));
 }
 
 // Write all bytes, retrying short writes and EINTR (write(2) may do either).
@@ -63,7 +63,7 @@ void write_file_atomic(const std::string& path, std::string_view contents) {
 
 std::string read_file(const std::string& path) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error("cannot read " + path + ": is a directory");
+  if (std::filesystem::is_directory(path, ec)) throw FileError("cannot read " + path + ": is a directory");
   std::FILE* f = std::fopen(path.c_str(), "rb");
   if (f == nullptr) fail("cannot open", path, errno);
   std::string out;
@@ -79,11 +79,11 @@ std::string read_file(const std::string& path) {
 
 void ensure_writable_dir(const std::string& dir) {
   namespace fs = std::filesystem;
-  if (dir.empty()) throw std::runtime_error("output directory: empty path");
+  if (dir.empty()) throw FileError("output directory: empty path");
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec) throw std::runtime_error("cannot create directory " + dir + ": " + ec.message());
-  if (!fs::is_directory(dir, ec)) throw std::runtime_error("not a directory: " + dir);
+  if (ec) throw FileError("cannot create directory " + dir + ": " + ec.message());
+  if (!fs::is_directory(dir, ec)) throw FileError("not a directory: " + dir);
   // access(W_OK) can be wrong (root, read-only mounts, ACLs); creating a file is the real test.
   const std::string probe = (fs::path(dir) / (".write-probe." + std::to_string(::getpid()))).string();
   int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);

@@ -1,6 +1,7 @@
 #include "io/policy_file.hpp"
 
 #include <bit>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
@@ -49,7 +50,8 @@ void write_policy_file(const std::string& path, const PolicyFile& policy) {
   }
   unsigned long long p = 0;
   if (!params_per_member(sizes, p)) throw bad("layer sizes overflow");
-  const unsigned long long per_agent = static_cast<unsigned long long>(n) * p;
+  unsigned long long per_agent = 0;
+  if (__builtin_mul_overflow(static_cast<unsigned long long>(n), p, &per_agent)) throw bad("team size overflows");
   if (policy.theta.size() != static_cast<std::size_t>(n))
     throw bad("theta has " + std::to_string(policy.theta.size()) + " local copies, expected num_agents = " +
               std::to_string(n));
@@ -84,8 +86,13 @@ void write_policy_file(const std::string& path, const PolicyFile& policy) {
 }
 
 PolicyFile read_policy_file(const std::string& path) {
-  const std::string data = read_file(path);
-  auto bad = [&](const std::string& what) { return std::runtime_error("policy file " + path + ": " + what); };
+  std::string data;
+  try {
+    data = read_file(path);
+  } catch (const FileError& e) {
+    throw PolicyError(std::string("policy file: ") + e.what());
+  }
+  auto bad = [&](const std::string& what) { return PolicyError("policy file " + path + ": " + what); };
 
   const std::size_t magic_end = data.find('\n');
   const std::string_view magic = std::string_view(data).substr(0, magic_end == std::string::npos ? 0 : magic_end);
@@ -113,7 +120,7 @@ PolicyFile read_policy_file(const std::string& path) {
   };
   auto positive_int = [&](const nlohmann::json& v, const std::string& name) {
     if (!v.is_number_integer() || v.get<long long>() < 1)
-      throw bad("JSON header: \"" + name + "\" must be a positive integer, got " + v.dump());
+      throw bad("JSON header: \"" + name + "\" must be a positive integer, got " + v.dump().substr(0, 40));
     return v.get<long long>();
   };
 
@@ -136,7 +143,9 @@ PolicyFile read_policy_file(const std::string& path) {
   if (static_cast<unsigned long long>(stored_p) != p)
     throw bad("JSON header: params_per_member = " + std::to_string(stored_p) + " but layer_sizes give " +
               std::to_string(p));
-  const unsigned long long per_agent = static_cast<unsigned long long>(n) * p;
+  unsigned long long per_agent = 0;
+  if (__builtin_mul_overflow(static_cast<unsigned long long>(n), p, &per_agent))
+    throw bad("JSON header: num_agents * params_per_member overflows");
   const auto stored_per_agent = positive_int(field("params_per_agent"), "params_per_agent");
   if (static_cast<unsigned long long>(stored_per_agent) != per_agent)
     throw bad("JSON header: params_per_agent = " + std::to_string(stored_per_agent) +
@@ -161,12 +170,17 @@ PolicyFile read_policy_file(const std::string& path) {
 
   const char* src = data.data() + payload_start;
   policy.theta.assign(static_cast<std::size_t>(n), std::vector<float>(per_agent));
-  for (auto& theta : policy.theta)
-    for (float& f : theta) {
+  for (std::size_t i = 0; i < policy.theta.size(); ++i)
+    for (std::size_t k = 0; k < per_agent; ++k) {
       std::uint32_t bits;
       std::memcpy(&bits, src, 4);
       src += 4;
-      f = std::bit_cast<float>(to_le(bits));
+      const float f = std::bit_cast<float>(to_le(bits));
+      if (!std::isfinite(f))
+        throw bad("agent " + std::to_string(i) + "'s copy holds a non-finite weight (" +
+                  (std::isnan(f) ? "nan" : "inf") + ") at parameter " + std::to_string(k) + " (member " +
+                  std::to_string(k / p) + "'s network); the file is damaged or the run diverged");
+      policy.theta[i][k] = f;
     }
   return policy;
 }

@@ -7,10 +7,17 @@
 //   n * n * P float32: agent 0's local copy theta_0 (members 0..n-1), then agent 1's, ...
 #pragma once
 
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace depaint::io {
+
+// A missing, unreadable or malformed policy file (what() names the file and the
+// problem): bad input, exit code 2 in the CLI.
+struct PolicyError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
 
 struct PolicyFile {
   int num_agents = 0;
@@ -20,6 +27,8 @@ struct PolicyFile {
 };
 
 void write_policy_file(const std::string& path, const PolicyFile& policy);  // atomic
-PolicyFile read_policy_file(const std::string& path);  // throws naming the file and the problem
+// Throws PolicyError naming the file and the problem: also for a NaN or inf
+// weight (naming the agent whose copy holds it, and the member).
+PolicyFile read_policy_file(const std::string& path);
 
 }  // namespace depaint::io

@@ -198,6 +198,41 @@ algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<s
   return algo::learner_kind(config.algorithm).evaluate(settings_of(config), thetas, episodes, seed);
 }
 
+void check_team_fits(const io::PolicyFile& policy, const io::RunConfig& config, const std::string& path) {
+  const auto bad = [&](const std::string& what) { return io::PolicyError("policy file " + path + ": " + what); };
+  const auto list = [](const std::vector<int>& v) {
+    std::string s;
+    for (int x : v) s += (s.empty() ? "" : ", ") + std::to_string(x);
+    return "[" + s + "]";
+  };
+  std::vector<int> expected;
+  int agents = 0;
+  try {
+    expected = algo::learner_kind(config.algorithm).member_layer_sizes(settings_of(config));
+    agents = env::task_shape(config.task).num_agents;
+  } catch (const std::invalid_argument& e) {
+    throw bad(std::string("embedded config: ") + e.what());
+  }
+  if (policy.num_agents != agents)
+    throw bad("num_agents = " + std::to_string(policy.num_agents) + " but its config's task has " +
+              std::to_string(agents) + " agents");
+  if (policy.layer_sizes != expected)
+    throw bad("layer_sizes = " + list(policy.layer_sizes) + " but its config (" + config.algorithm + ", " +
+              config.task.name + ") builds " + list(expected));
+}
+
+SavedTeam load_saved_team(const std::string& path) {
+  SavedTeam t;
+  t.policy = io::read_policy_file(path);
+  try {
+    t.config = io::parse_config(t.policy.config_toml, path + " (embedded config)", {});
+  } catch (const io::ConfigError& e) {
+    throw io::PolicyError(std::string("policy file ") + path + ": " + e.what());
+  }
+  check_team_fits(t.policy, t.config, path);
+  return t;
+}
+
 TrainResult run_training(const io::RunConfig& config, const TrainOptions& options,
                          const IterationCallback& on_iteration, Process& process) {
   const algo::LearnerKind& kind = algo::learner_kind(config.algorithm);

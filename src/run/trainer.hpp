@@ -73,4 +73,15 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
 algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                                 int episodes, std::uint64_t seed);
 
+// A saved team and the config embedded in it, checked to fit each other: the
+// team size is the task's and layer_sizes are what the config's learner builds
+// (eval and rollout both load through this). Throws io::PolicyError naming the file.
+struct SavedTeam {
+  io::PolicyFile policy;
+  io::RunConfig config;  // the embedded one
+};
+SavedTeam load_saved_team(const std::string& path);
+// The check load_saved_team makes, for a config changed after loading (rollout --set).
+void check_team_fits(const io::PolicyFile& policy, const io::RunConfig& config, const std::string& path);
+
 }  // namespace depaint::run
