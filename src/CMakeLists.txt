@@ -24,7 +24,8 @@ add_library(depaint_algo STATIC algo/depaint.cpp algo/advantages.cpp algo/rollou
 target_include_directories(depaint_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_algo PUBLIC depaint_env depaint_nn depaint_graph depaint_comm Threads::Threads)
 
-add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp)
+add_library(depaint_io STATIC io/config.cpp io/metrics.cpp io/policy_file.cpp io/atomic_file.cpp io/plot.cpp
+  io/footprint.cpp)
 target_include_directories(depaint_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(depaint_io PUBLIC depaint_algo tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 

@@ -231,7 +231,7 @@ TEST(Config, OutOfRange) {
   const Case cases[] = {
       {"beta=0", "depaint.beta = 0 is out of range (0, 1]"},
       {"beta=1.5", "depaint.beta = 1.5 is out of range (0, 1]"},
-      {"agents=1", "env.agents = 1 is out of range [2, inf)"},
+      {"agents=1", "env.agents = 1 is out of range [2, 100000]"},
       {"horizon=0", "depaint.horizon = 0 is out of range [1, inf)"},
       {"batch=0", "depaint.batch = 0 is out of range [1, inf)"},
       {"batch=-1", "depaint.batch = -1 is out of range [1, inf)"},
@@ -259,8 +259,8 @@ TEST(Config, OutOfRange) {
   const auto pp_error = [](const std::string& set) {
     return error_of([&] { parse_config("", "t", {"name=predator_prey", set}); });
   };
-  EXPECT_CONTAINS(pp_error("predators=0"), "env.predators = 0 is out of range [1, inf) for predator_prey");
-  EXPECT_CONTAINS(pp_error("prey=-1"), "env.prey = -1 is out of range [1, inf) for predator_prey");
+  EXPECT_CONTAINS(pp_error("predators=0"), "env.predators = 0 is out of range [1, 100000] for predator_prey");
+  EXPECT_CONTAINS(pp_error("prey=-1"), "env.prey = -1 is out of range [1, 100000] for predator_prey");
   EXPECT_CONTAINS(pp_error("pursuit_shaping=-1"), "env.pursuit_shaping = -1 is out of range [0, inf)");
   // The pursuit settings are refused where they would change nothing or leave no room.
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"pursuit_shaping=1"}); }),
@@ -423,9 +423,9 @@ TEST(Config, TaskKeysBelongToTheirTask) {
   // A shared key is one key, valid for every task that has it.
   EXPECT_EQ(parse_config("", "t", {"name=predator_prey", "box=2"}).task.options.number("box"), 2.0);
   EXPECT_EQ(parse_config("", "t", {"box=2"}).task.options.number("box"), 2.0);
-  EXPECT_CONTAINS(set_error("agents=1"), "env.agents = 1 is out of range [2, inf) for cooperative_navigation");
+  EXPECT_CONTAINS(set_error("agents=1"), "env.agents = 1 is out of range [2, 100000] for cooperative_navigation");
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=0"}); }),
-                  "env.prey = 0 is out of range [1, inf) for predator_prey");
+                  "env.prey = 0 is out of range [1, 100000] for predator_prey");
   // The resolved config lists the chosen task's keys only.
   const std::string text = depaint::io::to_toml(parse_config("", "t", {}));
   EXPECT_CONTAINS(text, "\nagents = 3");

@@ -43,13 +43,13 @@ TaskShape shape_of(const TaskOptions& o) {
 TaskSpec predator_prey_spec() {
   TaskSpec spec;
   spec.name = "predator_prey";
-  TaskOption prey = int_option("prey", 1, at_least(1),
+  TaskOption prey = int_option("prey", 1, closed(1, 100000),
                                "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping"
                                " the prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
   prey.word = "scripted";
   prey.word_sets = "scripted_prey";
   spec.options = {
-      int_option("predators", 1, at_least(1), "predators (predator_prey)"),
+      int_option("predators", 1, closed(1, 100000), "predators (predator_prey; at most 100000)"),
       prey,
       bool_option("scripted_prey", false, "predator_prey: prey flee the nearest predator and are not learners"),
       float_option("scripted_prey_inset", 0.0, at_least(0),

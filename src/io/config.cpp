@@ -18,6 +18,7 @@
 
 #include "env/registry.hpp"
 #include "io/metrics.hpp"  // format_double: one canonical spelling of a double
+#include "io/footprint.hpp"
 
 namespace depaint::io {
 
@@ -325,6 +326,13 @@ std::string suggestion(const std::string& name) {
   return best != nullptr && best_d <= limit ? " (did you mean " + best->key + "?)" : "";
 }
 
+// A value echoed back in an error, cut to a readable length.
+std::string shortened(const std::string& s) {
+  constexpr std::size_t kMax = 64;
+  if (s.size() <= kMax) return s;
+  return s.substr(0, kMax) + "... (" + std::to_string(s.size()) + " characters)";
+}
+
 std::string quote(const std::string& s) {
   std::string out = "\"";
   for (unsigned char ch : s) {
@@ -357,7 +365,7 @@ std::string toml_float(double v) {
 }
 
 std::string describe(const toml::node& node) {
-  if (auto s = node.as_string()) return "string " + quote(s->get());
+  if (auto s = node.as_string()) return "string " + quote(shortened(s->get()));
   if (auto i = node.as_integer()) return "integer " + std::to_string(i->get());
   if (auto f = node.as_floating_point()) return "float " + toml_float(f->get());
   if (auto b = node.as_boolean()) return std::string("boolean ") + (b->get() ? "true" : "false");
@@ -419,7 +427,7 @@ std::string type_text(const Spec& s) {
 std::string check_string(const Spec& s, const std::string& v) {
   if (!s.choices.empty()) {
     if (std::find(s.choices.begin(), s.choices.end(), v) != s.choices.end()) return "";
-    return "unknown value " + quote(v) + "; expected " + type_text(s).substr(8);
+    return "unknown value " + quote(shortened(v)) + "; expected " + type_text(s).substr(8);
   }
   if (s.key == "topology") {
     if (v == "ring" || v == "dense" || v == "bipartite") return "";
@@ -427,7 +435,7 @@ std::string check_string(const Spec& s, const std::string& v) {
       const std::size_t n = std::strlen(prefix);
       if (v.compare(0, n, prefix) == 0) return v.size() > n ? "" : std::string(prefix) + " needs a path";
     }
-    return "unknown topology " + quote(v) + "; expected ring, dense, bipartite, file:PATH or matrix:PATH";
+    return "unknown topology " + quote(shortened(v)) + "; expected ring, dense, bipartite, file:PATH or matrix:PATH";
   }
   return "";
 }
@@ -616,7 +624,7 @@ void apply_override(const std::string& text, RunConfig& c, PendingOptions& pendi
     holder = toml::table{};
     holder.insert_or_assign("v", value);
   }
-  const std::string where = "--set " + text + ": ";
+  const std::string where = "--set " + shortened(text) + ": ";
   if (s->task_option) {
     pending.holders.push_back(std::move(holder));
     pending.items.push_back({s->key.substr(4), pending.holders.back().get("v"), where});
@@ -665,6 +673,7 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
   for (const auto& o : overrides) apply_override(o, config, pending);
   resolve_task(config, pending);
   validate(config);
+  check_footprint(config);  // before anything is allocated (io/footprint.hpp)
   return config;
 }
 
