@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -310,6 +311,39 @@ TEST_F(SweepTest, ExecuteRunsWhatIsMissingRestartsPartialsAndNamesFailures) {
   int lines = 0;
   for (std::string l; std::getline(starts, l);) ++lines;
   EXPECT_EQ(lines, 6);
+}
+
+// Issue 15 (13): the duplicate-label checks were quadratic (a 300 x 300 grid,
+// 90 000 folder names, took 12 s to plan); now they sort. Repeats are still found.
+TEST(SweepScale, A300By300GridExpandsQuicklyAndRepeatsAreStillFound) {
+  std::string a, b;
+  for (int i = 0; i < 300; ++i) {
+    a += (i ? ", " : "") + std::to_string(i + 1);
+    b += (i ? ", \"b" : "\"b") + std::to_string(i) + "\"";
+  }
+  const std::string head = "[sweep]\nname = \"big\"\nseeds = [0]\n";
+  const std::string axes = "[[sweep.axis]]\nname = \"a\"\nkey = \"horizon\"\nvalues = [" + a +
+                           "]\n[[sweep.axis]]\nname = \"b\"\nkey = \"topology\"\nvalues = [" + b + "]\n";
+  const auto start = std::chrono::steady_clock::now();
+  const exp::SweepSpec spec = exp::parse_sweep(head + axes, "big.toml");
+  const auto points = exp::expand(spec);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_EQ(points.size(), 90000u);
+  EXPECT_LT(seconds, 3.0) << "parse + expand of 90 000 points";
+
+  // Labels x + y_z and x_y + z join to the same folder name.
+  const std::string clash = head +
+                            "[[sweep.axis]]\nname = \"a\"\nkey = \"horizon\"\nvalues = [3, 4]\nlabels = [\"x\", \"x_y\"]\n"
+                            "[[sweep.axis]]\nname = \"b\"\nkey = \"topology\"\nvalues = [\"ring\", \"dense\"]\n"
+                            "labels = [\"y_z\", \"z\"]\n";
+  try {
+    exp::expand(exp::parse_sweep(clash, "clash.toml"));
+    ADD_FAILURE() << "no error for x_y_z twice";
+  } catch (const io::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("share the folder name \"x_y_z\""), std::string::npos) << e.what();
+  }
+  std::string twice = head + "[[sweep.axis]]\nname = \"a\"\nkey = \"horizon\"\nvalues = [" + a + ", 17]\n";
+  EXPECT_THROW(exp::parse_sweep(twice, "twice.toml"), io::ConfigError);
 }
 
 TEST(ReportStats, StudentTQuantilesMatchTables) {

@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -89,6 +90,20 @@ void flatten(const toml::table& table, const std::string& prefix, const std::str
     out.push_back(key + "=" + value_text(node, key, where(source, node)));
     if (locations) locations->push_back(where(source, node));
   }
+}
+
+// A label that appears more than once among items[k].label (the smallest such, in
+// byte order), or null: sorting views of the labels, O(n log n) (a 300 x 300 grid
+// is 90 000 folder names).
+template <class Items>
+const std::string* first_repeated(const Items& items) {
+  std::vector<const std::string*> labels;
+  labels.reserve(items.size());
+  for (const auto& item : items) labels.push_back(&item.label);
+  std::sort(labels.begin(), labels.end(), [](const std::string* x, const std::string* y) { return *x < *y; });
+  for (std::size_t k = 1; k < labels.size(); ++k)
+    if (*labels[k] == *labels[k - 1]) return labels[k];
+  return nullptr;
 }
 
 // Labels become folder names and gnuplot legends: keep them to a safe alphabet.
@@ -267,11 +282,8 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     for (std::size_t b = 0; b < a; ++b)
       if (spec.axes[a].name == spec.axes[b].name)
         throw ConfigError(source + ": sweep: two axes are named \"" + spec.axes[a].name + "\"");
-    const auto& vals = spec.axes[a].values;
-    for (std::size_t i = 0; i < vals.size(); ++i)
-      for (std::size_t j = 0; j < i; ++j)
-        if (vals[i].label == vals[j].label)
-          throw ConfigError(source + ": sweep axis " + spec.axes[a].name + ": label \"" + vals[i].label + "\" appears twice");
+    if (const std::string* twice = first_repeated(spec.axes[a].values))
+      throw ConfigError(source + ": sweep axis " + spec.axes[a].name + ": label \"" + *twice + "\" appears twice");
   }
 
   // Report layout: defaults put the first axis in panels and the rest as curves.
@@ -381,11 +393,9 @@ std::vector<Point> expand(const SweepSpec& spec) {
       }
     points = std::move(next);
   }
-  for (std::size_t i = 0; i < points.size(); ++i)
-    for (std::size_t j = 0; j < i; ++j)
-      if (points[i].label == points[j].label)
-        throw ConfigError(spec.source + ": two grid points share the folder name \"" + points[i].label +
-                          "\"; make the labels distinct");
+  if (const std::string* twice = first_repeated(points))
+    throw ConfigError(spec.source + ": two grid points share the folder name \"" + *twice +
+                      "\"; make the labels distinct");
   return points;
 }
 
