@@ -362,6 +362,11 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
       if (stopping) {
         result.status = RunStatus::kStopped;
         result.message = callback_stop ? "stopped by the callback" : "interrupted";
+        // Under mpirun a signal is followed by SIGKILL about a second later and
+        // output after it may be lost: say so now, before saving (docs/mpi.md).
+        if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n) && process.root)
+          log("# " + result.message + ": stopping after iteration " + std::to_string(learner->iterations_done()) +
+              "; writing metrics.csv and policy.bin\n");
         break;
       }
       record(learner->iterate());

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # MPI backend tests, run by CTest: mpi_test.sh DEPAINT MPIEXEC CASE [ARGS].
-# Cases: equal N (MPI == in-process, bit for bit), equal_pursuit (the same for predator-prey), audit, fault, mismatch, resume_in_process.
+# Cases: equal N (MPI == in-process, bit for bit), equal_pursuit (the same for predator-prey), audit, fault, mismatch,
+# resume_in_process, interrupt (SIGINT / SIGTERM to mpirun).
 set -euo pipefail
 BIN=$1 MPIEXEC=$2 CASE=$3
 shift 3
 HERE=$(cd "$(dirname "$0")" && pwd)
 CONFIG=$HERE/short.toml
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/depaint-mpi-$CASE.XXXXXX")
-trap 'rm -rf "$WORK"' EXIT
+trap '[[ -n ${KEEP_WORK:-} ]] || rm -rf "$WORK"' EXIT
 cd "$WORK"
 MPIRUN=("$MPIEXEC" --oversubscribe)
 
@@ -165,6 +166,41 @@ case $CASE in
     if train_ip "${SET[@]}" --set gamma=0.9 --resume crashed > changed.log 2>&1; then fail "resumed with another config"; fi
     grep -q "cannot change on resume: depaint.gamma (0.99 vs 0.9)" changed.log || { cat changed.log; fail "unclear config-mismatch error"; }
     echo "ok: in-process resume is bit-identical (and MPI resumes its checkpoints)"
+    ;;
+
+  interrupt)
+    # Ctrl-C (SIGINT) or SIGTERM to mpirun: Open MPI 4.1's mpirun forwards SIGTERM
+    # to every rank, SIGKILLs them odls_base_sigkill_timeout seconds later
+    # (default 1) and exits 1 itself whatever the ranks return (docs/mpi.md). The
+    # ranks agree to stop after the iteration in progress, say so, and keep
+    # metrics.csv and policy.bin. The same signal to the ranks themselves (what
+    # a scheduler's scancel --full or `kill -INT -- -PGID` does) ends the job with 130.
+    for target in mpirun ranks; do
+      for sig in INT TERM; do
+        out="run_${target}_$sig"
+        ( exec "${MPIRUN[@]}" -n 3 "$BIN" train --config "$CONFIG" --quiet --no-plot --backend mpi \
+            --set iterations=1000000 --out "$out" > "$out.log" 2>&1 ) &
+        job=$!
+        for _ in $(seq 1 600); do  # until a few iterations are on disk (metrics flush every second)
+          [[ -f "$out/metrics.csv" ]] && [[ $(wc -l < "$out/metrics.csv") -gt 2 ]] && break
+          sleep 0.1
+        done
+        [[ -f "$out/metrics.csv" ]] || { kill -KILL $job; cat "$out.log"; fail "$out: no metrics.csv before the signal"; }
+        if [[ $target == mpirun ]]; then kill -$sig $job; else pkill -$sig -P $job; fi
+        rc=0; wait $job || rc=$?
+        if [[ $target == mpirun ]]; then
+          [[ $rc -ne 0 ]] || { cat "$out.log"; fail "$out: exited 0"; }
+        else
+          [[ $rc -eq 130 ]] || { cat "$out.log"; fail "$out: exited $rc, expected 130"; }
+        fi
+        [[ -s "$out/policy.bin" ]] || { cat "$out.log"; fail "$out: no policy.bin"; }
+        rows=$(($(wc -l < "$out/metrics.csv") - 1))
+        [[ $rows -ge 2 ]] || fail "$out: metrics.csv has $rows rows"
+        grep -q "# interrupted: stopping after iteration" "$out.log" || { cat "$out.log"; fail "$out: no message"; }
+        "$BIN" eval --policy "$out/policy.bin" --episodes 2 > /dev/null || fail "$out: the kept policy does not evaluate"
+        echo "ok: SIG$sig to $target: exit $rc after $rows iterations, policy.bin and metrics.csv kept"
+      done
+    done
     ;;
 
   *) fail "unknown case $CASE" ;;
