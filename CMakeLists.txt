@@ -13,6 +13,19 @@ option(DEPAINT_NATIVE "Compile for this machine's CPU (-march=native). Results s
 option(DEPAINT_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DEPAINT_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
+# Sanitizers (scripts/sanitize.sh, docs/testing.md): AddressSanitizer and
+# UndefinedBehaviorSanitizer on every target; any report fails the test.
+option(DEPAINT_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+# libFuzzer targets for the readers (tests/fuzz); needs clang with compiler-rt.
+option(DEPAINT_FUZZ "Build the libFuzzer targets (clang only)" OFF)
+if(DEPAINT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(DEPAINT_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "DEPAINT_FUZZ needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-14) with libFuzzer (libclang-rt-14-dev)")
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(tomlplusplus REQUIRED)
@@ -74,6 +87,9 @@ if(DEPAINT_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+  if(DEPAINT_FUZZ)
+    add_subdirectory(tests/fuzz)
+  endif()
 endif()
 if(DEPAINT_BUILD_BENCH)
   find_package(benchmark REQUIRED)

@@ -9,7 +9,9 @@ PACKAGES=(build-essential cmake libeigen3-dev libcli11-dev libtomlplusplus-dev
           openmpi-bin libopenmpi-dev openssh-client libcairo2-dev pkg-config
           # the Python package (docs/python.md), for Debian's /usr/bin/python3
           python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
-          python3-pip python3-setuptools python3-wheel)
+          python3-pip python3-setuptools python3-wheel
+          # the sanitizer build and the libFuzzer targets (scripts/sanitize.sh)
+          clang-14 libclang-rt-14-dev)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
-# Command 2 of the README: set up, build, and run the whole test suite.
+# Command 2 of the README: set up, build, and run the whole test suite, then the
+# sanitizer build's subset and the fuzz targets (scripts/sanitize.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cd build
-ctest --output-on-failure -j "${JOBS:-$(nproc)}" "$@"
+(cd build && ctest --output-on-failure -j "${JOBS:-$(nproc)}" "$@")
+# ASan + UBSan on the unit tests and a short CLI run, then each fuzz target for a
+# few seconds (SANITIZE=0 skips it; docs/testing.md).
+if [[ ${SANITIZE:-1} != 0 ]]; then
+  bash scripts/sanitize.sh
+fi

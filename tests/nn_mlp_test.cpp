@@ -14,7 +14,25 @@
 #include "nn/mlp.hpp"
 #include "support/nn_support.hpp"
 
-#if defined(__GLIBC__)
+#if defined(__SANITIZE_ADDRESS__)
+#define DEPAINT_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define DEPAINT_ASAN 1
+#endif
+#endif
+
+#if defined(DEPAINT_ASAN)
+// Under AddressSanitizer, replacing malloc breaks its allocator (the test crashed
+// at discovery): count through the sanitizer's own allocation hook instead, which
+// sees every malloc, operator new and Eigen aligned allocation alike.
+#include <sanitizer/allocator_interface.h>
+static std::atomic<long> g_mallocs{0};
+static void count_malloc(const volatile void*, std::size_t) { g_mallocs.fetch_add(1, std::memory_order_relaxed); }
+static void ignore_free(const volatile void*) {}
+[[maybe_unused]] static const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(count_malloc, ignore_free);
+#define DEPAINT_COUNT_MALLOC 1
+#elif defined(__GLIBC__)
 // Count every malloc in the process. Eigen allocates with std::malloc (not
 // operator new), so counting operator new alone would miss its temporaries;
 // libstdc++'s operator new also ends up here. glibc lets the program
