@@ -13,8 +13,7 @@ namespace depaint::env {
 TaskSpec cooperative_navigation_spec() {
   TaskSpec spec;
   spec.name = "cooperative_navigation";
-  spec.options = {int_option("agents", 3, closed(2, 100000),
-                                  "n: agents (and landmarks) of cooperative navigation (at most 100000: the state holds 4n numbers)")};
+  spec.options = {int_option("agents", 3, closed(2, 100000), "n: agents (and landmarks) of cooperative navigation")};
   for (auto& o : constraint_options()) spec.options.push_back(std::move(o));
   spec.shape = [](const TaskOptions& o) {
     const int n = o.integer("agents");

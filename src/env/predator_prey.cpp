@@ -49,7 +49,7 @@ TaskSpec predator_prey_spec() {
   prey.word = "scripted";
   prey.word_sets = "scripted_prey";
   spec.options = {
-      int_option("predators", 1, closed(1, 100000), "predators (predator_prey; at most 100000)"),
+      int_option("predators", 1, closed(1, 100000), "predators (predator_prey)"),
       prey,
       bool_option("scripted_prey", false, "predator_prey: prey flee the nearest predator and are not learners"),
       float_option("scripted_prey_inset", 0.0, at_least(0),
