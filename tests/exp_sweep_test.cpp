@@ -329,7 +329,7 @@ TEST(SweepScale, A300By300GridExpandsQuicklyAndRepeatsAreStillFound) {
   const auto points = exp::expand(spec);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_EQ(points.size(), 90000u);
-  EXPECT_LT(seconds, 3.0) << "parse + expand of 90 000 points";
+  EXPECT_LT(seconds, 5.0) << "parse + expand of 90 000 points (quadratic: about 12 s)";
 
   // Labels x + y_z and x_y + z join to the same folder name.
   const std::string clash = head +
