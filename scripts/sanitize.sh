@@ -32,10 +32,12 @@ cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER="$
   -DDEPAINT_FUZZ_SECONDS="${DEPAINT_FUZZ_SECONDS:-3}" > "$BUILD.configure.log" 2>&1 \
   || { cat "$BUILD.configure.log"; exit 1; }
 
-# The subset: tests that take seconds under ASan.
+# The subset: tests that take seconds under ASan and hold no bit-exact golden
+# numbers (run_trainer_test and the learning tests pin GCC's results; clang
+# builds round differently).
 TESTS=(env_physics_test env_cooperative_navigation_test env_predator_prey_test graph_topology_test graph_mixing_test
        nn_mlp_test nn_categorical_test nn_adam_test nn_mixer_test comm_in_process_test io_config_test
-       io_policy_file_test io_metrics_test viz_rollout_test run_trainer_test cli_exit_codes_test cli_run_safety_test)
+       io_policy_file_test io_metrics_test viz_rollout_test cli_exit_codes_test cli_run_safety_test)
 targets=(depaint "${TESTS[@]}")
 [[ $fuzz == ON ]] && targets+=(config_fuzz topology_fuzz policy_fuzz rollout_fuzz)
 cmake --build "$BUILD" -j "$JOBS" --target "${targets[@]}"

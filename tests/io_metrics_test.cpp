@@ -154,7 +154,7 @@ TEST(Metrics, MalformedCsvNamesFileAndLine) {
   EXPECT_CONTAINS(error_of([&] { read_metrics_csv(p); }), "empty file");
   write_file_atomic(p, "a,a\n1,2\n");
   EXPECT_CONTAINS(error_of([&] { read_metrics_csv(p); }), "duplicate column");
-  EXPECT_CONTAINS(error_of([&] { read_metrics_csv(dir / "missing.csv"); }), dir / "missing.csv");
+  EXPECT_CONTAINS(error_of<FileError>([&] { read_metrics_csv(dir / "missing.csv"); }), dir / "missing.csv");
 }
 
 TEST(AtomicFile, WriteReplacesAndLeavesNoTmp) {
@@ -180,9 +180,9 @@ TEST(AtomicFile, UnwritablePathsAreNamed) {
   const std::string regular = dir / "plain";
   write_file_atomic(regular, "x");
   const std::string under_file = regular + "/sub/out.txt";
-  EXPECT_CONTAINS(error_of([&] { write_file_atomic(under_file, "y"); }), under_file);
-  EXPECT_CONTAINS(error_of([&] { write_file_atomic("/proc/depaint-x", "y"); }), "/proc/depaint-x");
-  EXPECT_CONTAINS(error_of([&] { read_file(dir / "nope"); }), dir / "nope");
+  EXPECT_CONTAINS(error_of<FileError>([&] { write_file_atomic(under_file, "y"); }), under_file);
+  EXPECT_CONTAINS(error_of<FileError>([&] { write_file_atomic("/proc/depaint-x", "y"); }), "/proc/depaint-x");
+  EXPECT_CONTAINS(error_of<FileError>([&] { read_file(dir / "nope"); }), dir / "nope");
   int files = 0;
   for ([[maybe_unused]] const auto& entry : fs::directory_iterator(dir.path())) ++files;
   EXPECT_EQ(files, 1);  // no tmp left behind by the failures
@@ -197,9 +197,9 @@ TEST(AtomicFile, EnsureWritableDir) {
   ensure_writable_dir(nested);        // existing folder: fine
   const std::string regular = dir / "plain";
   write_file_atomic(regular, "x");
-  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir(regular + "/sub"); }), regular + "/sub");
-  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir(regular); }), regular);
-  EXPECT_CONTAINS(error_of([&] { ensure_writable_dir("/proc/depaint-x"); }), "/proc/depaint-x");
+  EXPECT_CONTAINS(error_of<FileError>([&] { ensure_writable_dir(regular + "/sub"); }), regular + "/sub");
+  EXPECT_CONTAINS(error_of<FileError>([&] { ensure_writable_dir(regular); }), regular);
+  EXPECT_CONTAINS(error_of<FileError>([&] { ensure_writable_dir("/proc/depaint-x"); }), "/proc/depaint-x");
   if (::geteuid() != 0) {  // root writes anywhere; the mode test only means something for others
     const std::string ro = dir / "ro";
     fs::create_directory(ro);
