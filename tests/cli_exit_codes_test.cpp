@@ -105,7 +105,7 @@ TEST_F(CliExitCodes, BadOrUnreadableInputAndUnwritablePathsExitTwo) {
   ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=3 --episodes 1 --out " + jsonl).exit_code, 0);
   const Result render = run("render " + jsonl + " --size 64 --out /proc/no/such/r.png");
   EXPECT_EQ(render.exit_code, 2) << render.output;
-  EXPECT_NE(render.output.find("/proc/no/such/r.png"), std::string::npos) << render.output;
+  EXPECT_NE(render.output.find("cannot create /proc/no/such/r"), std::string::npos) << render.output;  // the first file it writes
   // A damaged checkpoint: bad input too.
   const std::string run_dir = (dir_ / "ck").string();
   ASSERT_EQ(run("train --quiet --no-plot --out " + run_dir +

@@ -65,6 +65,7 @@ int run_train(const TrainArgs& args) {
   options.audit_dir = args.audit_dir;
   // --quiet: nothing but errors and the final results.
   if (!args.quiet) options.log = [](const std::string& line) { std::cout << line << std::flush; };
+  options.notice = [](const std::string& line) { std::cout << line << std::flush; };
   // The bar shows team figures, so only a process that has them draws it.
   ProgressBar progress(config.depaint.iterations, !args.quiet);
   run::TrainResult result;

@@ -377,8 +377,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
         result.message = callback_stop ? "stopped by the callback" : "interrupted";
         // Under mpirun a signal is followed by SIGKILL about a second later and
         // output after it may be lost: say so now, before saving (docs/mpi.md).
-        if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n) && process.root)
-          log("# " + result.message + ": stopping after iteration " + std::to_string(learner->iterations_done()) +
+        if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n) && process.root && options.notice)
+          options.notice("# " + result.message + ": stopping after iteration " + std::to_string(learner->iterations_done()) +
               "; writing metrics.csv and policy.bin\n");
         break;
       }

@@ -27,6 +27,9 @@ struct TrainOptions {
   bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
   std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
   bool catch_hangup = true;             // SIGHUP (terminal or ssh closed) too, when catch_signals
+  // Said at once even to a quiet caller: a run under mpirun that is stopping (mpirun
+  // kills the ranks soon after a signal, so a message after saving may be lost).
+  std::function<void(const std::string&)> notice;
   // The resolved configuration, as the run starts, goes here; empty: nowhere.
   std::function<void(const std::string&)> log;
 };
