@@ -62,10 +62,14 @@ def test_python_and_cli_runs_are_the_same_bit_for_bit(tmp_path):
     result = depaint.train(out=tmp_path / "py", plot=False, **sets)
     assert read_metrics(tmp_path / "cli" / "metrics.csv") == read_metrics(result["metrics_path"])
     assert policy_params(tmp_path / "cli" / "policy.bin") == policy_params(result["policy_path"])
-    assert (tmp_path / "cli" / "config.toml").read_text() == (tmp_path / "py" / "config.toml").read_text()
+    # The last line names the build that wrote it (the binary and the module may be built apart).
+    def config_of(run):
+        return [l for l in (tmp_path / run / "config.toml").read_text().splitlines() if not l.startswith("# written by")]
+    assert config_of("cli") == config_of("py")
     cli_summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
     for s in (cli_summary, result["summary"]):
         s.pop("wall_seconds")
+        s.pop("depaint")  # the build, as above
     assert cli_summary == result["summary"]
 
 
