@@ -134,7 +134,8 @@ TEST(Plot, FormatFromTheExtension) {
   EXPECT_CONTAINS(read_file(tmp / "c.svg").substr(0, 400), "<svg");
   plot_runs({tmp / "r"}, tmp / "c.PNG", {});
   EXPECT_EQ(read_file(tmp / "c.PNG").substr(0, 4), "\x89PNG");
-  const std::string e = error_of([&] { plot_runs({tmp / "r"}, tmp / "c.jpg", {}); });
+  // Bad input (exit 2 from the CLI), not a runtime failure.
+  const std::string e = error_of<std::invalid_argument>([&] { plot_runs({tmp / "r"}, tmp / "c.jpg", {}); });
   EXPECT_CONTAINS(e, "\".jpg\"");
   EXPECT_CONTAINS(e, ".png, .pdf or .svg");
   EXPECT_FALSE(fs::exists(tmp / "c.jpg"));

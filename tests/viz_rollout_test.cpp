@@ -154,6 +154,27 @@ TEST(VizRollout, ReplayingPredatorPreyWithScriptedPreyReproducesItExactly) {
   }
 }
 
+// Every body's physics is in the header, so a replay needs nothing else (spec: simple_tag's bodies).
+TEST(VizRollout, HeaderCarriesEachBodysMassForceScaleAndSpeedClamp) {
+  const auto config = depaint::io::load_config("", {"env.name=predator_prey", "predators=2", "prey=1", "horizon=3"});
+  const auto r = depaint::viz::record_rollout(config, depaint::viz::untrained_team(config), 1, 3, "untrained");
+  ASSERT_EQ(r.header.bodies.size(), 3u);
+  for (int e : {0, 1}) {
+    EXPECT_EQ(r.header.bodies[e].accel, 3.0);
+    EXPECT_EQ(r.header.bodies[e].max_speed, 1.0);
+    EXPECT_EQ(r.header.bodies[e].mass, 1.0);
+  }
+  EXPECT_EQ(r.header.bodies[2].accel, 4.0);
+  EXPECT_EQ(r.header.bodies[2].max_speed, 1.3);
+  const auto back = depaint::viz::parse_jsonl(depaint::viz::to_jsonl(r), "t.jsonl");
+  EXPECT_EQ(back.header.bodies[2].max_speed, 1.3);
+  EXPECT_EQ(back.header.bodies[0].accel, 3.0);
+  const auto coop = depaint::io::load_config("", {"agents=2", "horizon=2"});
+  const auto c = depaint::viz::record_rollout(coop, depaint::viz::untrained_team(coop), 1, 3, "untrained");
+  EXPECT_EQ(c.header.bodies[0].accel, 5.0);  // the default sensitivity
+  EXPECT_EQ(c.header.bodies[0].max_speed, 0.0);  // no clamp
+}
+
 TEST(VizRollout, RecordsTheEpisodesEvalScores) {
   const io::RunConfig c = small_config({"agents=3"});
   const auto team = viz::untrained_team(c);

@@ -210,7 +210,7 @@ void CooperativeNavigation::set_landmark(int b, int i, double x, double y) {
 
 TaskView CooperativeNavigation::view() const {
   TaskView v;
-  for (int i = 0; i < n_; ++i) v.bodies.push_back({"agent", model_.size[i], true});
+  for (int i = 0; i < n_; ++i) v.bodies.push_back(body_view(model_, i, "agent", true));
   for (int i = 0; i < n_; ++i) v.landmark_sizes.push_back(model_.size[n_ + i]);
   v.goal_radius = kGoalRadius;
   v.box = box_;

@@ -167,4 +167,13 @@ void step_world_forces(const WorldModel& m, WorldData& d, const double* agent_fo
   }
 }
 
+BodyView body_view(const WorldModel& model, int entity, std::string type, bool learner) {
+  const auto e = static_cast<std::size_t>(entity);
+  BodyView b{std::move(type), model.size[e], learner};
+  b.mass = model.mass[e];
+  b.accel = e < model.sensitivity.size() ? model.sensitivity[e] : 0.0;
+  b.max_speed = model.max_speed[e] > 0 ? model.max_speed[e] : 0.0;
+  return b;
+}
+
 }  // namespace depaint::env

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace depaint::env {
@@ -29,6 +30,10 @@ struct WorldModel {
   std::vector<std::uint8_t> collide;   // per entity
   PhysicsConstants constants;
 };
+
+// Entity e of `model` as a rollout file's body: its size, mass, action force scale and speed clamp.
+struct BodyView;
+BodyView body_view(const WorldModel& model, int entity, std::string type, bool learner);
 
 // Positions and velocities, entity-major per copy: index (b * num_entities + e) * 2 + axis.
 struct WorldData {

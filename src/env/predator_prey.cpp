@@ -328,7 +328,7 @@ TaskView PredatorPrey::view() const {
   TaskView v;
   const int n = num_agents();
   for (int e = 0; e < model_.num_entities; ++e)
-    v.bodies.push_back({e < predators_ ? "predator" : "prey", model_.size[e], e < n});
+    v.bodies.push_back(body_view(model_, e, e < predators_ ? "predator" : "prey", e < n));
   v.box = box_;
   v.prey_wall = prey_inset_ ? prey_wall_ : 0.0;
   v.physics = model_.constants;

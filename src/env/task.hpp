@@ -51,6 +51,9 @@ struct BodyView {
   std::string type;  // "agent", "predator", "prey", ...
   double size = 0;   // radius
   bool learner = true;
+  double mass = 1;       // F = m a
+  double accel = 0;      // force scale of its action (the particle world's "sensitivity"); 0: no action
+  double max_speed = 0;  // speed clamp after each step; 0: none
 };
 struct TaskView {
   std::vector<BodyView> bodies;

@@ -35,7 +35,7 @@ std::string plot_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext == ".png" || ext == ".pdf" || ext == ".svg") return ext;
-  throw std::runtime_error(path + ": unknown picture format \"" + (ext.empty() ? std::string("(no extension)") : ext) +
+  throw std::invalid_argument(path + ": unknown picture format \"" + (ext.empty() ? std::string("(no extension)") : ext) +
                            "\": choose .png, .pdf or .svg");
 }
 

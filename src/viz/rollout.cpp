@@ -170,7 +170,13 @@ RolloutHeader parse_header(const Line& l) {
     if (!b.is_object()) l.fail("key 'bodies' must hold objects");
     const double size = bl.bounded("bodies.size", bl.number_of("size"), std::numeric_limits<double>::min(),
                                    size_max, size_range.c_str());
-    h.bodies.push_back({bl.string("type"), size, bl.boolean("learner")});
+    env::BodyView body{bl.string("type"), size, bl.boolean("learner")};
+    // Mass, action force scale and speed clamp: absent in files written before they were recorded.
+    if (b.contains("mass")) body.mass = bl.bounded("bodies.mass", bl.number_of("mass"), std::numeric_limits<double>::min(), 1e12, "in (0, 1e12]");
+    if (b.contains("accel")) body.accel = bl.bounded("bodies.accel", bl.number_of("accel"), 0.0, 1e12, "in [0, 1e12]");
+    if (b.contains("max_speed"))
+      body.max_speed = bl.bounded("bodies.max_speed", bl.number_of("max_speed"), 0.0, 1e12, "in [0, 1e12]");
+    h.bodies.push_back(body);
   }
   if (h.bodies.size() < static_cast<std::size_t>(h.num_agents)) l.fail("key 'bodies' has fewer entries than num_agents");
   h.landmark_sizes = l.doubles("landmark_sizes", std::numeric_limits<std::size_t>::max());
@@ -333,7 +339,9 @@ std::string to_jsonl(const Rollout& r) {
   const RolloutHeader& h = r.header;
   std::string text;
   json bodies = json::array();
-  for (const auto& b : h.bodies) bodies.push_back({{"type", b.type}, {"size", b.size}, {"learner", b.learner}});
+  for (const auto& b : h.bodies)
+    bodies.push_back({{"type", b.type}, {"size", b.size}, {"learner", b.learner}, {"mass", b.mass}, {"accel", b.accel},
+                      {"max_speed", b.max_speed}});
   json header = {{"kind", "header"},
                        {"format", "depaint-rollout"},
                        {"version", h.version},
