@@ -5,5 +5,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 OUT=${OUT:-runs/quickstart}
-./build/depaint train --config configs/default.toml --out "$OUT" "$@"
+# --force: running the quickstart again replaces its own previous run (runs/quickstart).
+./build/depaint train --config configs/default.toml --out "$OUT" --force "$@"
 echo "metrics: $OUT/metrics.csv   plot: $OUT/curves.png   policy: $OUT/policy.bin"
