@@ -36,7 +36,7 @@ constexpr Panel kPanels[] = {
     {"objective_return", "objective return (sum over agents)", "return", -kInf, kInf},
     {"utility_return", "utility return (sum over agents)", "utility return", -kInf, kInf},
     {"constraint_violation", "average-constraint violation", "violation (>= 0)", 0, kInf},
-    {"peak_violation_rate", "peak violation rate", "fraction of episodes", 0, 1},
+    {"peak_violation_rate", "peak violation rate", "fraction of agent-steps", 0, 1},
     {"consensus_error", "consensus error", "mean pairwise distance", 0, kInf},
     {"lambda_mean", "mean lambda", "multiplier (>= 0)", 0, kInf},
 };
