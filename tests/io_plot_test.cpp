@@ -205,7 +205,7 @@ TEST(Plot, AxesBandsLegendsAndFlatPanels) {
   }
   EXPECT_LT(rows.back()[1 + 3 * 2 + 1], rows.back()[1 + 3 * 2]);  // the band is still there
   EXPECT_CONTAINS(two.gnuplot, "set xrange [0:120000]");
-  EXPECT_CONTAINS(two.gnuplot, "set ylabel 'fraction of episodes'");
+  EXPECT_CONTAINS(two.gnuplot, "set ylabel 'fraction of agent-steps'");
   EXPECT_CONTAINS(two.gnuplot, "title '2 runs'");
   EXPECT_CONTAINS(two.gnuplot, "'constant 0'");  // the consensus panel
   EXPECT_CONTAINS(two.gnuplot, "'constant -30'");  // the objective's mean (-50 and -10) is flat too
