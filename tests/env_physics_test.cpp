@@ -187,7 +187,7 @@ TEST(EnvPhysics, NonCollidingAndStaticBodies) {
   EXPECT_EQ(d.pos[2], 0.2);
 }
 
-TEST(EnvPhysics, CoincidentBodiesGiveFiniteValues) {
+TEST(EnvPhysics, CoincidentBodiesArePushedApartAlongX) {
   WorldModel m = make_model(2, 2);
   WorldData d;
   d.resize(m, 1);
@@ -196,11 +196,15 @@ TEST(EnvPhysics, CoincidentBodiesGiveFiniteValues) {
   step_world(m, d, none);
   for (double x : d.pos) EXPECT_TRUE(std::isfinite(x));
   for (double x : d.vel) EXPECT_TRUE(std::isfinite(x));
-  EXPECT_EQ(d.vel[0], 0.0);  // no direction: no contact force
-  const int push[] = {1, 0};
-  step_world(m, d, push);  // still coincident before this step: only the action forces act
-  EXPECT_NEAR(d.vel[0], 0.5, kTol);
-  EXPECT_NEAR(d.vel[2], -0.5, kTol);
+  // No direction between coincident centres: the fixed rule pushes the lower
+  // index along +x and the other along -x with the full-overlap force.
+  const double f = 100.0 * contact_penetration(0.0, 0.3, 0.001);
+  EXPECT_NEAR(d.vel[0], f * 0.1, kTol);
+  EXPECT_NEAR(d.vel[2], -f * 0.1, kTol);
+  EXPECT_EQ(d.vel[1], 0.0);
+  EXPECT_EQ(d.vel[3], 0.0);
+  EXPECT_GT(d.pos[0], d.pos[2]);  // apart after one step
+  EXPECT_EQ(d.pos[1], d.pos[3]);
 }
 
 TEST(EnvPhysics, PenetrationIsOverflowSafe) {

@@ -294,7 +294,9 @@ TEST(EnvPredatorPrey, ScriptedPreyFleeTheNearestPredator) {
   const double norm = std::hypot(0.5, 0.3);
   EXPECT_NEAR(f[0], 4.0 * 0.5 / norm, 1e-15);
   EXPECT_NEAR(f[1], 4.0 * 0.3 / norm, 1e-15);
-  // Coincident with the nearest predator: no direction, no force (and no NaN after a step).
+  // Coincident with the nearest predator: no direction, no flee force (and no
+  // NaN after a step); the contact rule for coincident bodies pushes the lower
+  // index (the predator) along +x and the prey along -x.
   task.set_body(0, 2, -0.5, 0.0);
   f = task.flee_force(0, 0);
   EXPECT_EQ(f[0], 0.0);
@@ -302,7 +304,9 @@ TEST(EnvPredatorPrey, ScriptedPreyFleeTheNearestPredator) {
   const int none[] = {4, 4};
   task.step(none, out);
   EXPECT_TRUE(std::isfinite(task.body_position(0, 2)[0]));
-  EXPECT_EQ(out.capture_count[0], 1.0);
+  EXPECT_LT(task.body_position(0, 2)[0], -0.5);
+  EXPECT_GT(task.body_position(0, 0)[0], -0.5);
+  EXPECT_EQ(task.body_position(0, 2)[1], 0.0);
 }
 
 TEST(EnvPredatorPrey, ScriptedPreyStayInsideTheBox) {
@@ -370,6 +374,28 @@ TEST(EnvPredatorPrey, ScriptedPreyStayInsideTheBox) {
         ASSERT_LE(std::abs(big.body_position(b, e)[1]), 1.0);
       }
   }
+}
+
+TEST(EnvPredatorPrey, ScriptedPreyCorneredTogetherDoNotStayMerged) {
+  // Two scripted prey put on the same corner point (as the wall clamp used to
+  // leave them) are pushed apart by the contact rule and stay apart, so a
+  // predator touching the corner no longer scores two captures each step.
+  PredatorPrey task(pp_config(1, 2, true), 1, 0, 0);
+  task.set_body(0, 0, 0.4, 0.4);  // predator chasing them into the +x,+y corner
+  task.set_body(0, 1, 1.0, 1.0);
+  task.set_body(0, 2, 1.0, 1.0);
+  StepOutput out;
+  const int push[] = {1};
+  double widest = 0.0;
+  for (int t = 0; t < 25; ++t) {
+    task.step(push, out);
+    const auto p = task.body_position(0, 1);
+    const auto q = task.body_position(0, 2);
+    const double gap = std::hypot(p[0] - q[0], p[1] - q[1]);
+    ASSERT_GT(gap, 0.0) << "step " << t;  // never the identical point again
+    widest = std::max(widest, gap);
+  }
+  EXPECT_GT(widest, 0.2);  // one slid away along the wall (seen: 0.274 apart)
 }
 
 TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
@@ -522,7 +548,8 @@ TEST(EnvPredatorPrey, LongRandomRolloutsStayFinite) {
     const auto trace = rollout(pp_config(3, 2, scripted), 5, 2000);
     for (double x : trace) ASSERT_TRUE(std::isfinite(x)) << "scripted=" << scripted;
   }
-  // Every body on the same spot: no direction anywhere, still finite.
+  // Every body on the same spot: no direction anywhere, still finite, and the
+  // fixed coincident-contact rule spreads them out along x in index order.
   PredatorPrey task(pp_config(2, 2), 1, 0, 0);
   for (int e = 0; e < 4; ++e) task.set_body(0, e, 0.25, 0.25);
   const int none[] = {4, 4, 4, 4};
@@ -530,7 +557,15 @@ TEST(EnvPredatorPrey, LongRandomRolloutsStayFinite) {
   task.step(none, out);
   for (double x : task.world_data().pos) EXPECT_TRUE(std::isfinite(x));
   for (double x : out.utility) EXPECT_TRUE(std::isfinite(x));
-  EXPECT_EQ(out.capture_count[0], 4.0);
+  EXPECT_TRUE(std::isfinite(out.capture_count[0]));
+  // One step: the two predators (lower indices) move +x, the prey -x; both
+  // predators hit their speed clamp and so still share a point, which the
+  // next step's contact pulls apart as well.
+  EXPECT_GT(task.body_position(0, 1)[0], 0.25);
+  EXPECT_LT(task.body_position(0, 2)[0], 0.25);
+  task.step(none, out);
+  for (int e = 0; e < 4; ++e)
+    for (int o = e + 1; o < 4; ++o) EXPECT_NE(task.body_position(0, e), task.body_position(0, o)) << e << " " << o;
 }
 
 TEST(EnvPredatorPrey, SavedStateReplaysExactly) {

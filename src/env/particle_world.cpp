@@ -53,12 +53,20 @@ void contacts_and_integrate(const WorldModel& m, WorldData& d, int b) {
       const double dx = p[2 * a] - p[2 * o];
       const double dy = p[2 * a + 1] - p[2 * o + 1];
       const double dist = std::sqrt(dx * dx + dy * dy);
-      // Coincident centres: the direction is undefined, so no force rather than NaN.
-      if (dist == 0.0) continue;
       const double pen = contact_penetration(dist, m.size[a] + m.size[o], c.contact_margin);
       if (pen == 0.0) continue;  // far apart: exp underflowed, the force is exactly zero
-      const double scale = c.contact_force * pen / dist;
-      const double fx = scale * dx, fy = scale * dy;
+      double fx, fy;
+      if (dist == 0.0) {
+        // Coincident centres have no direction; without a force they would stay
+        // merged for good (two prey clamped into one corner did). A fixed
+        // direction keeps it deterministic: the lower index is pushed along +x.
+        fx = c.contact_force * pen;
+        fy = 0.0;
+      } else {
+        const double scale = c.contact_force * pen / dist;
+        fx = scale * dx;
+        fy = scale * dy;
+      }
       if (m.movable[a]) { f[2 * a] += fx; f[2 * a + 1] += fy; }
       if (m.movable[o]) { f[2 * o] -= fx; f[2 * o + 1] -= fy; }
     }
