@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <vector>
@@ -193,6 +194,87 @@ TEST(Depaint, NonFiniteUpdateStopsWithANamedErrorAndKeepsTheLastGoodState) {
     EXPECT_NE(std::string(e.what()).find("theta"), std::string::npos) << e.what();
   }
   EXPECT_EQ(copy(r.learner->theta(0)), before);
+}
+
+// The in-process backend, plus what other processes would answer in the
+// failure agreement: remote[k] is the smallest failure code elsewhere at the
+// k-th agreement (none after the list ends).
+class WithRemoteProcesses final : public comm::Communicator {
+ public:
+  WithRemoteProcesses(comm::Communicator& inner, std::vector<int> remote) : inner_(inner), remote_(std::move(remote)) {}
+  int num_agents() const override { return inner_.num_agents(); }
+  const std::vector<int>& local_agents() const override { return inner_.local_agents(); }
+  void mix(comm::Round round, std::span<const float* const> msgs, std::span<float* const> outs,
+           std::size_t len) override {
+    inner_.mix(round, msgs, outs, len);
+  }
+  void gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) override {
+    inner_.gather_for_logging(local, len, all);
+  }
+  int min_over_processes(int value) override {
+    const std::size_t k = offered.size();
+    offered.push_back(value);
+    return k < remote_.size() ? std::min(value, remote_[k]) : value;
+  }
+  std::size_t floats_sent() const override { return inner_.floats_sent(); }
+  std::vector<int> offered;  // what this process's agents offered, once an iteration
+
+ private:
+  comm::Communicator& inner_;
+  std::vector<int> remote_;
+};
+
+TEST(Depaint, AFailureFoundByAnotherProcessStopsThisOneBeforeItCommits) {
+  constexpr int kNone = std::numeric_limits<int>::max();
+  auto topo = graph::make_topology("ring", 3);
+  env::TaskConfig task;
+  task.set("agents", 3);
+  task.set("average_threshold", 10.0);
+
+  // What a failing process offers to the agreement (eta1 = inf: theta fails).
+  DepaintOptions bad = small_options();
+  bad.primal_clip = 0.0;
+  bad.eta1 = 1e300;
+  comm::InProcessCommunicator bad_inner(topo.graph, topo.weights, 1);
+  WithRemoteProcesses bad_comm(bad_inner, {});
+  Depaint failing(bad, task, bad_comm);
+  failing.initialise();
+  std::string failing_error;
+  try {
+    failing.iterate();
+  } catch (const NonFiniteError& e) {
+    failing_error = e.what();
+  }
+  ASSERT_EQ(bad_comm.offered.size(), 2u);  // initialise, then iteration 1
+  EXPECT_EQ(bad_comm.offered[0], kNone);
+  const int code = bad_comm.offered[1];
+  ASSERT_NE(code, kNone);
+  ASSERT_FALSE(failing_error.empty());
+
+  // A healthy process told that code at iteration 1 stops there too, with the
+  // same error, its own agents left at theta^1; its own offer was "none".
+  comm::InProcessCommunicator inner(topo.graph, topo.weights, 1);
+  WithRemoteProcesses told(inner, {kNone, code});
+  Depaint healthy(small_options(), task, told);
+  healthy.initialise();
+  const auto before = copy(healthy.theta(1));
+  try {
+    healthy.iterate();
+    FAIL() << "a failure elsewhere must stop this process too";
+  } catch (const NonFiniteError& e) {
+    EXPECT_EQ(std::string(e.what()), failing_error);
+    EXPECT_EQ(e.iteration, 1);
+  }
+  EXPECT_EQ(copy(healthy.theta(1)), before);
+  EXPECT_EQ(told.offered, (std::vector<int>{kNone, kNone}));
+
+  // Told nothing, the same process commits iteration 1.
+  comm::InProcessCommunicator inner2(topo.graph, topo.weights, 1);
+  WithRemoteProcesses alone(inner2, {});
+  Depaint same(small_options(), task, alone);
+  same.initialise();
+  same.iterate();
+  EXPECT_NE(copy(same.theta(1)), before);
 }
 
 TEST(Depaint, EvaluationUsesEachAgentsOwnCopyAndRejectsAWrongTeamSize) {

@@ -26,6 +26,20 @@ std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64,
 
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
 
+// The quantities an iteration checks, in the order it computes them.
+constexpr int kFailureKinds = 5;
+constexpr const char* kFailureNames[kFailureKinds] = {"policy gradient u", "momentum estimate uhat",
+                                                      "dual gradient vhat", "tracking variable x",
+                                                      "policy parameters theta"};
+
+// Which failure the error names when several agents fail: the earliest step of
+// the iteration (the estimates, then round (a), then round (b)), then the
+// lowest agent, then the first quantity; the same in every backend.
+int failure_order(int failure, int agent, int num_agents) {
+  const int step = failure <= 2 ? 0 : failure - 2;
+  return (step * num_agents + agent) * kFailureKinds + failure;
+}
+
 }  // namespace
 
 // What agent i carries from one iteration to the next: the state its messages
@@ -75,6 +89,7 @@ struct Depaint::AgentScratch {
   std::vector<float> weight;                            // [H*B] per-sample policy-gradient weight
   VectorXf message, mixed, x_next;   // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
+  int failure = -1;                  // this iteration's first non-finite quantity (kFailureNames), -1 if none
   AgentFigures figures;              // logging only
 };
 
@@ -390,9 +405,9 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
     a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
   }
-  if (!all_finite(a.u)) throw NonFiniteError(a.id, iteration_, "policy gradient u");
-  if (!all_finite(a.uhat)) throw NonFiniteError(a.id, iteration_, "momentum estimate uhat");
-  if (!std::isfinite(a.vhat)) throw NonFiniteError(a.id, iteration_, "dual gradient vhat");
+  // Noted, not thrown: under MPI this agent's neighbours wait for its messages,
+  // so it still sends them and every agent stops together before the commit.
+  a.failure = !all_finite(a.u) ? 0 : !all_finite(a.uhat) ? 1 : !std::isfinite(a.vhat) ? 2 : -1;
 }
 
 // Steps 5-6: the two neighbour exchanges, then the commit of the new state.
@@ -419,7 +434,7 @@ void Depaint::exchange_and_update(double primal_lr) {
   for (auto& a : agents_) {
     a->x_next = a->mixed.head(d);
     a->y_next = share_dual ? static_cast<double>(a->mixed[d]) : 0.0;
-    if (!all_finite(a->x_next)) throw NonFiniteError(a->id, iteration_, "tracking variable x");
+    if (a->failure < 0 && !all_finite(a->x_next)) a->failure = 3;
   }
 
   // 6. Parameter update (eq. theta_update, lambda_update), round (b):
@@ -437,9 +452,19 @@ void Depaint::exchange_and_update(double primal_lr) {
   }
   comm_.mix(comm::Round::kParameters, sends, receives, len);
 
-  // Check every agent before committing any, so a failure leaves all of them at theta^t.
-  for (auto& a : agents_)
-    if (!a->mixed.allFinite()) throw NonFiniteError(a->id, iteration_, "policy parameters theta");
+  // Check every agent, in every process, before committing any, so a failure
+  // leaves all of them at theta^t (the last good state, which the run saves).
+  const int n = comm_.num_agents();
+  int first_failure = std::numeric_limits<int>::max();
+  for (auto& a : agents_) {
+    if (a->failure < 0 && !a->mixed.allFinite()) a->failure = 4;
+    if (a->failure >= 0) first_failure = std::min(first_failure, failure_order(a->failure, a->id, n));
+  }
+  first_failure = comm_.min_over_processes(first_failure);
+  if (first_failure != std::numeric_limits<int>::max()) {
+    const int failure = first_failure % kFailureKinds, agent = first_failure % (n * kFailureKinds) / kFailureKinds;
+    throw NonFiniteError(agent, iteration_, kFailureNames[failure]);
+  }
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
     const double lambda_half = share_dual ? static_cast<double>(a.mixed[d])

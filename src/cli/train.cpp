@@ -66,6 +66,7 @@ int run_train(const TrainArgs& args) {
   // --quiet: nothing but errors and the final results.
   if (!args.quiet) options.log = [](const std::string& line) { std::cout << line << std::flush; };
   options.notice = [](const std::string& line) { std::cout << line << std::flush; };
+  options.error = [](const std::string& text) { std::cerr << text << std::flush; };
   // The bar shows team figures, so only a process that has them draws it.
   ProgressBar progress(config.depaint.iterations, !args.quiet);
   run::TrainResult result;
@@ -83,9 +84,7 @@ int run_train(const TrainArgs& args) {
   std::cout << result.traffic << std::flush;
   switch (result.status) {
     case run::RunStatus::kNonFinite:
-      std::cerr << "error: " << result.message << "\n  saved the last good policy and the metrics in " << args.out_dir
-                << "\n";
-      return kExitNonFinite;
+      return kExitNonFinite;  // said by options.error (on MPI by rank 0 alone)
     case run::RunStatus::kStopped:
       if (result.writes_team_outputs)
         std::cerr << "interrupted after iteration " << result.iterations_done << "; metrics and policy saved in "

@@ -52,6 +52,12 @@ class Communicator {
   virtual void gather_for_logging(std::span<const double* const> local, std::size_t len,
                                   double* all) = 0;
 
+  // Agreement, not learning: the smallest `value` over every process (one int
+  // each; the identity in-process). DePAint uses it once an iteration, before
+  // committing, so that a non-finite update found by any agent stops every
+  // agent at the same state (the last good one).
+  virtual int min_over_processes(int value) = 0;
+
   // Total floats this process has sent to other agents so far (payload only).
   virtual std::size_t floats_sent() const = 0;
 };

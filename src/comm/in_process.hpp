@@ -25,6 +25,7 @@ class InProcessCommunicator final : public Communicator {
            std::size_t len) override;
   void gather_for_logging(std::span<const double* const> local, std::size_t len,
                           double* all) override;
+  int min_over_processes(int value) override { return value; }
   std::size_t floats_sent() const override { return floats_sent_; }
 
  private:

@@ -188,6 +188,15 @@ int MpiCommunicator::min_over_ranks(int value) {
   return result;
 }
 
+int MpiCommunicator::min_over_processes(int value) {
+  int result = value;
+  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
+  MPI_Iallreduce(&value, &result, 1, MPI_INT, MPI_MIN, world_, &request[0]);
+  audit(-1, "failure_agreement", 1);
+  wait_all(request, {-1}, "non-finite update agreement");
+  return result;
+}
+
 bool MpiCommunicator::any_rank(bool stop) {
   int mine = stop ? 1 : 0, result = 0;
   std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);

@@ -51,6 +51,8 @@ class MpiCommunicator final : public Communicator {
            std::size_t len) override;
   void gather_for_logging(std::span<const double* const> local, std::size_t len,
                           double* all) override;
+  // One MPI_MIN all-reduce of one int, audited as "failure_agreement".
+  int min_over_processes(int value) override;
   std::size_t floats_sent() const override { return floats_sent_; }
 
   // Output, not learning: every rank's `len` floats to rank 0 (`all`, rank-major,

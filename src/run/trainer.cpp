@@ -389,7 +389,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
     // The last iteration reached is always resumable (to extend the run, or after a stop).
     if (config.checkpoint_every > 0 && last_checkpoint != learner->iterations_done()) checkpoint();
   } catch (const algo::NonFiniteError& e) {
-    if (process.comm != nullptr && locals.size() != static_cast<std::size_t>(n)) throw;  // MPI: the others are waiting
+    // Every process gets here after the same iteration: the learner agrees on a
+    // failure before committing (comm::Communicator::min_over_processes).
     result.status = RunStatus::kNonFinite;
     result.message = e.what();
   }
@@ -401,6 +402,12 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
     const int ran = learner->iterations_done() - first + 1 + (options.resume ? 0 : 1);
     result.traffic = process.traffic_report(*learner, ran);
   }
+  if (result.status == RunStatus::kNonFinite && process.root && options.error)
+    options.error("error: " + result.message + "\n  saved the last good policy and the metrics in " +
+                  options.out_dir + "\n");
+  // mpirun ends the job as soon as one rank exits non-zero: no rank leaves a
+  // stopped run before the root has written its files and said why.
+  if (result.status != RunStatus::kCompleted) process.min_over_all(0);
   if (result.status != RunStatus::kCompleted || !team) return result;
 
   // Final decentralized evaluation: every agent acts from its own copy.

@@ -30,6 +30,9 @@ struct TrainOptions {
   // Said at once even to a quiet caller: a run under mpirun that is stopping (mpirun
   // kills the ranks soon after a signal, so a message after saving may be lost).
   std::function<void(const std::string&)> notice;
+  // Why a run stopped on a numerical failure, said by the writing process once
+  // the last good policy is on disk (before the MPI ranks exit); empty: nowhere.
+  std::function<void(const std::string&)> error;
   // The resolved configuration, as the run starts, goes here; empty: nowhere.
   std::function<void(const std::string&)> log;
 };

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # MPI backend tests, run by CTest: mpi_test.sh DEPAINT MPIEXEC CASE [ARGS].
 # Cases: equal N (MPI == in-process, bit for bit), equal_pursuit (the same for predator-prey), audit, fault, mismatch,
-# resume_in_process, interrupt (SIGINT / SIGTERM to mpirun).
+# resume_in_process, interrupt (SIGINT / SIGTERM to mpirun), nonfinite (a numerical failure keeps the last good policy).
 set -euo pipefail
 BIN=$1 MPIEXEC=$2 CASE=$3
 shift 3
@@ -87,7 +87,7 @@ case $CASE in
       bad=$(grep -E ' (logging|final_policy) ' "$file" | awk -v i="$i" '$1 != 0 || i == 0' | head -3 || true)
       [[ -z $bad ]] || fail "rank $i: logging/output message not to rank 0: $bad"
     }
-    EXTRA="logging final_policy stop_agreement"
+    EXTRA="logging final_policy stop_agreement failure_agreement"
     for i in $(seq 0 $((n - 1))); do check_rank "$i" $((d + 1)) $(neighbours_ring $n "$i"); done
     grep -q ' logging ' audit/rank1.txt || fail "the logging gather was not audited"
 
@@ -97,7 +97,7 @@ case $CASE in
     train_mpi $n --set agents=$n --set topology=bipartite --set private_dual=true --private-metrics \
       --out private --audit audit_private > private.log 2>&1 || { cat private.log; fail "private mpi run"; }
     rm -rf audit && mv audit_private audit
-    EXTRA="final_policy stop_agreement"
+    EXTRA="final_policy stop_agreement failure_agreement"
     check_rank 0 "$d" 2 3
     check_rank 1 "$d" 2 3
     check_rank 2 "$d" 0 1
@@ -137,6 +137,23 @@ case $CASE in
       || { cat hung.log; fail "no timeout error naming the hung neighbour"; }
     [[ $took -le 30 ]] || fail "hung run took $took s to stop"
     echo "ok: a crash stopped the job in ${crash_took} s; resume is bit-identical; a hang was reported and aborted in ${took} s"
+    ;;
+
+  nonfinite)
+    # A numerical failure at iteration 1 (eta1 = 1e300 rounds to inf): every rank
+    # stops before committing, exit 3, and the last good policy and the metrics
+    # are kept, equal to the in-process run's.
+    SET=(--set iterations=4 --set depaint.eta1=1e300 --set depaint.primal_clip=0)
+    rc=0; train_ip "${SET[@]}" --out ip > ip.log 2>&1 || rc=$?
+    [[ $rc -eq 3 ]] || { cat ip.log; fail "in-process non-finite run exited $rc, expected 3"; }
+    rc=0; train_mpi 3 "${SET[@]}" --out mpi > mpi.log 2>&1 || rc=$?
+    [[ $rc -eq 3 ]] || { cat mpi.log; fail "MPI non-finite run exited $rc, expected 3"; }
+    [[ -f mpi/policy.bin ]] || { cat mpi.log; fail "no policy.bin after a numerical failure under MPI"; }
+    grep -q "policy parameters theta" mpi.log || { cat mpi.log; fail "the error does not name the quantity"; }
+    [[ $(grep -c "saved the last good policy" mpi.log) -eq 1 ]] || { cat mpi.log; fail "rank 0 alone should report"; }
+    same_policy_payload ip/policy.bin mpi/policy.bin
+    same_metrics ip/metrics.csv mpi/metrics.csv
+    echo "ok: a non-finite update under MPI stops every rank with exit 3 and keeps the in-process run's last good policy"
     ;;
 
   mismatch)
