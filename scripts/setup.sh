@@ -13,6 +13,9 @@ PACKAGES=(build-essential cmake libeigen3-dev libcli11-dev libtomlplusplus-dev
           python3-pip python3-setuptools python3-wheel
           # the sanitizer build and the libFuzzer targets (scripts/sanitize.sh)
           clang-14 libclang-rt-14-dev)
+# Packages only some jobs need (scripts/test.sh: ffmpeg, so the MP4 render test runs).
+read -r -a extra <<< "${DEPAINT_EXTRA_PACKAGES:-}"
+PACKAGES+=("${extra[@]}")
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

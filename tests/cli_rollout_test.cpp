@@ -1,6 +1,7 @@
 // depaint rollout / render end to end: a trained and an untrained team are
 // recorded and drawn, the same seed gives the same file, and bad input gets a
 // clear error naming the file or key with a non-zero exit.
+#include <cstdlib>
 #include <gtest/gtest.h>
 
 #include "support/test_support.hpp"
@@ -158,6 +159,20 @@ TEST_F(CliRollout, RenderFormatsFollowTheExtension) {
   EXPECT_NE(r.exit_code, 0);
   EXPECT_CONTAINS(r.output, "ffmpeg");
   EXPECT_FALSE(fs::exists(dir_ / "v.mp4"));
+}
+
+TEST_F(CliRollout, RenderWritesAnMp4WhenFfmpegIsInstalled) {
+  if (std::system("command -v ffmpeg > /dev/null 2>&1") != 0)
+    GTEST_SKIP() << "ffmpeg is not on PATH (apt-get install ffmpeg to run this test)";
+  const fs::path in = dir_ / "two.jsonl";
+  ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=4 --episodes 2 --out " + in.string()).exit_code, 0);
+  const Result r = run("render " + in.string() + " --out " + (dir_ / "v.mp4").string() + " --episodes 0-1 --size 96");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string mp4 = slurp(dir_ / "v.mp4");
+  ASSERT_GT(mp4.size(), 8u);
+  EXPECT_EQ(mp4.substr(4, 4), "ftyp");  // an ISO media file's first box
+  EXPECT_NE(mp4.find("avc1"), std::string::npos);  // H.264 video track
+  EXPECT_TRUE(fs::exists(dir_ / "v_summary.png"));
 }
 
 }  // namespace
