@@ -179,31 +179,22 @@ void MpiCommunicator::gather_to_root(const float* mine, std::size_t len, float* 
   if (audit_ != nullptr) std::fflush(audit_);
 }
 
-int MpiCommunicator::min_over_ranks(int value) {
+// One all-reduce of one int over every rank (the agreements), audited as `kind`.
+int MpiCommunicator::agree(int value, MPI_Op op, const char* kind, const char* what) {
   int result = value;
   std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
-  MPI_Iallreduce(&value, &result, 1, MPI_INT, MPI_MIN, world_, &request[0]);
-  audit(-1, "resume_agreement", 1);
-  wait_all(request, {-1}, "resume agreement");
+  MPI_Iallreduce(&value, &result, 1, MPI_INT, op, world_, &request[0]);
+  audit(-1, kind, 1);
+  wait_all(request, {-1}, what);
   return result;
 }
+
+int MpiCommunicator::min_over_ranks(int value) { return agree(value, MPI_MIN, "resume_agreement", "resume agreement"); }
 
 int MpiCommunicator::min_over_processes(int value) {
-  int result = value;
-  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
-  MPI_Iallreduce(&value, &result, 1, MPI_INT, MPI_MIN, world_, &request[0]);
-  audit(-1, "failure_agreement", 1);
-  wait_all(request, {-1}, "non-finite update agreement");
-  return result;
+  return agree(value, MPI_MIN, "failure_agreement", "non-finite update agreement");
 }
 
-bool MpiCommunicator::any_rank(bool stop) {
-  int mine = stop ? 1 : 0, result = 0;
-  std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
-  MPI_Iallreduce(&mine, &result, 1, MPI_INT, MPI_MAX, world_, &request[0]);
-  audit(-1, "stop_agreement", 1);
-  wait_all(request, {-1}, "stop agreement");
-  return result != 0;
-}
+bool MpiCommunicator::any_rank(bool stop) { return agree(stop ? 1 : 0, MPI_MAX, "stop_agreement", "stop agreement") != 0; }
 
 }  // namespace depaint::comm

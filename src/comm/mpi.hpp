@@ -75,6 +75,7 @@ class MpiCommunicator final : public Communicator {
   void wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of,
                 const std::string& what);
   void audit(int dest, const char* kind, std::size_t len);
+  int agree(int value, MPI_Op op, const char* kind, const char* what);
 
   MPI_Comm world_ = MPI_COMM_NULL;    // logging, output, coordination (a duplicate)
   MPI_Comm neighbours_ = MPI_COMM_NULL;  // distributed graph: learning messages only
