@@ -10,6 +10,7 @@
 
 #include "algo/advantages.hpp"
 #include "algo/figures.hpp"
+#include "algo/work_pool.hpp"
 #include "util/bytes.hpp"
 #include "nn/categorical.hpp"
 
@@ -25,6 +26,45 @@ namespace {
 std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64, 1}; }
 
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
+
+// (1/n^2) sum_{i != j} ||theta_i - theta_j||_2, each squared distance summed in
+// double in element order and the pairs added in (i, j) order, whatever the
+// thread count. Rows i run on the pool; four pairs share a pass over theta_i so
+// the four sums' additions overlap (the serial chain of one sum was the cost).
+template <typename T>
+double consensus_error_of(std::span<const T* const> thetas, std::size_t d, WorkPool& pool) {
+  const std::size_t n = thetas.size();
+  std::vector<double> sq(n * n, 0.0);
+  pool.parallel_for(static_cast<int>(n), [&](int row) {
+    const auto i = static_cast<std::size_t>(row);
+    const T* ti = thetas[i];
+    std::size_t j = i + 1;
+    for (; j + 4 <= n; j += 4) {
+      const T *t0 = thetas[j], *t1 = thetas[j + 1], *t2 = thetas[j + 2], *t3 = thetas[j + 3];
+      double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+      for (std::size_t e = 0; e < d; ++e) {
+        const double a = ti[e];
+        const double d0 = a - static_cast<double>(t0[e]), d1 = a - static_cast<double>(t1[e]);
+        const double d2 = a - static_cast<double>(t2[e]), d3 = a - static_cast<double>(t3[e]);
+        s0 += d0 * d0, s1 += d1 * d1, s2 += d2 * d2, s3 += d3 * d3;
+      }
+      sq[i * n + j] = s0, sq[i * n + j + 1] = s1, sq[i * n + j + 2] = s2, sq[i * n + j + 3] = s3;
+    }
+    for (; j < n; ++j) {
+      const T* tj = thetas[j];
+      double s0 = 0;
+      for (std::size_t e = 0; e < d; ++e) {
+        const double d0 = static_cast<double>(ti[e]) - static_cast<double>(tj[e]);
+        s0 += d0 * d0;
+      }
+      sq[i * n + j] = s0;
+    }
+  });
+  double total = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = i + 1; j < n; ++j) total += 2.0 * std::sqrt(sq[i * n + j]);
+  return total / (static_cast<double>(n) * static_cast<double>(n));
+}
 
 }  // namespace
 
@@ -69,9 +109,11 @@ struct Depaint::AgentScratch {
   std::vector<double> reward, chat, values, targets, adv_r, adv_c;  // [H*B] ([(H+1)B] for values)
   std::vector<double> logp_new, logp_old;  // [H*B] joint log-probabilities at theta^t, theta^(t-1)
   std::vector<double> log_omega, return_c;  // [B] per trajectory
-  std::vector<nn::MlpWorkspace<float>> ws_new, ws_old;  // per team member
+  // Per team member (so members run on any thread): one workspace, reused at
+  // theta^(t-1) once the gradient at theta^t is done; log-probs; logits' gradient.
+  std::vector<nn::MlpWorkspace<float>> ws;
   std::vector<Eigen::MatrixXf> lp_new, lp_old;          // per member [A x H*B] log-probs
-  Eigen::MatrixXf logits_grad;                          // [A x H*B]
+  std::vector<Eigen::MatrixXf> logits_grad;             // per member [A x H*B]
   std::vector<float> weight;                            // [H*B] per-sample policy-gradient weight
   VectorXf message, mixed, x_next;   // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
@@ -149,15 +191,11 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
     a->values.assign(samples + batch, 0.0);
     a->log_omega.assign(batch, 0.0);
     a->return_c.assign(batch, 0.0);
-    a->ws_new.resize(num_agents_);
-    a->ws_old.resize(num_agents_);
-    for (int j = 0; j < num_agents_; ++j) {
-      policy_net_.prepare(a->ws_new[j], static_cast<Index>(samples));
-      policy_net_.prepare(a->ws_old[j], static_cast<Index>(samples));
-    }
+    a->ws.resize(num_agents_);
+    for (int j = 0; j < num_agents_; ++j) policy_net_.prepare(a->ws[j], static_cast<Index>(samples));
     a->lp_new.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
     a->lp_old.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
-    a->logits_grad.resize(env::kNumActions, samples);
+    a->logits_grad.assign(num_agents_, Eigen::MatrixXf(env::kNumActions, samples));
     a->weight.assign(samples, 0.0f);
     a->x_next = VectorXf::Zero(d);
     a->message.resize(message_len);
@@ -166,6 +204,7 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
   }
   threads_ = options_.threads > 0 ? options_.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads_ = std::max(1, std::min<int>(threads_, static_cast<int>(agents_.size())));
+  pool_ = std::make_unique<WorkPool>(threads_);
 }
 
 Depaint::~Depaint() = default;
@@ -323,31 +362,32 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   // 3. Gradient estimates at theta^t (eq. obj_grad_est, util_grad_est,
   //    lagrange_grad_theta_est): u = (1/B) sum_b sum_h grad log pi(a_h|s_h) (A^R_h + lambda A^C_h).
   const auto states = batch.states.leftCols(cols);
-  auto log_probs_of = [&](const VectorXf& theta, std::vector<nn::MlpWorkspace<float>>& ws,
-                          std::vector<Eigen::MatrixXf>& lp, std::vector<double>& joint) {
+  // Members are independent (own workspace, log-probs, gradient block) and run
+  // on the pool; the joint log-probability is then summed over members in order.
+  auto log_probs_of = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, std::vector<double>& joint) {
+    pool_->parallel_for(n, [&](int j) {
+      policy_net_.forward(theta.data() + j * p, states, a.ws[j]);
+      nn::log_softmax<float>(policy_net_.output(a.ws[j]), lp[j]);
+    });
     std::fill(joint.begin(), joint.end(), 0.0);
-    for (int j = 0; j < n; ++j) {
-      policy_net_.forward(theta.data() + j * p, states, ws[j]);
-      nn::log_softmax<float>(policy_net_.output(ws[j]), lp[j]);
+    for (int j = 0; j < n; ++j)
       for (std::size_t k = 0; k < samples; ++k)
         joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
-    }
   };
-  auto accumulate_gradient = [&](const VectorXf& theta, std::vector<nn::MlpWorkspace<float>>& ws,
-                                 std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
-    grad.setZero();
-    for (int j = 0; j < n; ++j) {
+  auto accumulate_gradient = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
+    pool_->parallel_for(n, [&](int j) {
+      grad.segment(j * p, p).setZero();
       nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(),
-                                        a.logits_grad);
-      policy_net_.backward(theta.data() + j * p, states, a.logits_grad, ws[j], grad.data() + j * p);
-    }
+                                        a.logits_grad[j]);
+      policy_net_.backward(theta.data() + j * p, states, a.logits_grad[j], a.ws[j], grad.data() + j * p);
+    });
   };
-  log_probs_of(a.theta, a.ws_new, a.lp_new, a.logp_new);
+  log_probs_of(a.theta, a.lp_new, a.logp_new);
   for (std::size_t k = 0; k < samples; ++k)
     a.weight[k] = batch.alive[k]
                       ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj)
                       : 0.0f;
-  accumulate_gradient(a.theta, a.ws_new, a.lp_new, a.u);
+  accumulate_gradient(a.theta, a.lp_new, a.u);
   // v = Jhat^C - c (eq. lagrange_grad_lambda_est).
   discounted_returns(shape, gamma, a.chat, batch.alive, a.return_c);
   double mean_return_c = 0;
@@ -365,7 +405,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     // The same estimator at theta^(t-1), lambda^(t-1), on the NEW trajectories,
     // each weighted by omega(tau) = prod_h pi_{t-1}(a_h|s_h) / pi_t(a_h|s_h),
     // kept in log space and clipped there.
-    log_probs_of(a.theta_prev, a.ws_old, a.lp_old, a.logp_old);
+    log_probs_of(a.theta_prev, a.lp_old, a.logp_old);
     const double log_min = std::log(options_.omega_min), log_max = std::log(options_.omega_max);
     for (int b = 0; b < num_traj; ++b) {
       double log_w = 0;
@@ -385,7 +425,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
                                                         num_traj)
                                    : 0.0f;
     }
-    accumulate_gradient(a.theta_prev, a.ws_old, a.lp_old, a.ubar);
+    accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
     const float beta = static_cast<float>(options_.beta);
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
     a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
@@ -489,57 +529,48 @@ IterationStats Depaint::gather_stats() {
   s.env_steps = env_steps_;
 
   // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies.
-  // Buffers are kept between iterations: reallocating megabytes every
-  // iteration cost a fifth of its time in page faults (measured with perf).
   const std::size_t d = static_cast<std::size_t>(agents_.front()->theta.size());
-  logging_local_.resize(agents_.size() * d);
-  logging_all_.resize(static_cast<std::size_t>(num_agents_) * d);
-  std::vector<const double*> mine_ptrs;
-  for (std::size_t k = 0; k < agents_.size(); ++k) {
-    double* mine = logging_local_.data() + k * d;
-    for (std::size_t e = 0; e < d; ++e) mine[e] = agents_[k]->theta[static_cast<Index>(e)];
-    mine_ptrs.push_back(mine);
-  }
-  const std::vector<double>& thetas = logging_all_;
-  comm_.gather_for_logging(mine_ptrs, d, logging_all_.data());
-  double total = 0;
-  for (int i = 0; i < num_agents_; ++i)
-    for (int j = i + 1; j < num_agents_; ++j) {
-      double sq = 0;
-      const double* ti = thetas.data() + i * d;
-      const double* tj = thetas.data() + j * d;
-      for (std::size_t e = 0; e < d; ++e) sq += (ti[e] - tj[e]) * (ti[e] - tj[e]);
-      total += 2.0 * std::sqrt(sq);
+  const auto n = static_cast<std::size_t>(num_agents_);
+  if (agents_.size() == n) {
+    // Every copy is here (in-process): read the float copies directly, no gather.
+    std::vector<const float*> thetas(n);
+    for (std::size_t i = 0; i < n; ++i) thetas[i] = agents_[i]->theta.data();
+    s.consensus_error = consensus_error_of(std::span<const float* const>(thetas), d, *pool_);
+  } else {
+    // Buffers are kept between iterations: reallocating megabytes every
+    // iteration cost a fifth of its time in page faults (measured with perf).
+    logging_local_.resize(agents_.size() * d);
+    logging_all_.resize(n * d);
+    std::vector<const double*> mine_ptrs;
+    for (std::size_t k = 0; k < agents_.size(); ++k) {
+      double* mine = logging_local_.data() + k * d;
+      for (std::size_t e = 0; e < d; ++e) mine[e] = agents_[k]->theta[static_cast<Index>(e)];
+      mine_ptrs.push_back(mine);
     }
-  s.consensus_error = total / (static_cast<double>(num_agents_) * num_agents_);
+    comm_.gather_for_logging(mine_ptrs, d, logging_all_.data());
+    std::vector<const double*> thetas(n);
+    for (std::size_t i = 0; i < n; ++i) thetas[i] = logging_all_.data() + i * d;
+    s.consensus_error = consensus_error_of(std::span<const double* const>(thetas), d, *pool_);
+  }
   return s;
 }
 
 namespace {
-// Run body(k) for every local agent on `threads` threads (agent k on thread
-// k % threads, fixed), then rethrow the first error. Plain threads that are
-// joined, not an OpenMP team: OpenMP's spinning workers cost more than the work
-// on a busy 2-core machine (measured: 2 threads 3x slower than 1 under load).
+// Run body(k) for every local agent on the pool (any agent on any thread; an
+// agent's member loops inside body go to idle threads), then rethrow the first
+// error by agent index. Every agent runs even when another fails, as before.
+// Plain threads, not an OpenMP team: OpenMP's spinning workers cost more than the
+// work on a busy 2-core machine (measured: 2 threads 3x slower than 1 under load).
 template <typename Body>
-void for_each_agent(int count, int threads, Body body) {
+void for_each_agent(int count, WorkPool& pool, Body body) {
   std::vector<std::exception_ptr> errors(count);
-  auto run_share = [&](int worker) {
-    for (int k = worker; k < count; k += threads) {
-      try {
-        body(k);
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
+  pool.parallel_for(count, [&](int k) {
+    try {
+      body(k);
+    } catch (...) {
+      errors[k] = std::current_exception();
     }
-  };
-  if (threads <= 1) {
-    run_share(0);
-  } else {
-    std::vector<std::thread> workers;
-    for (int w = 1; w < threads; ++w) workers.emplace_back(run_share, w);
-    run_share(0);
-    for (auto& t : workers) t.join();
-  }
+  });
   for (auto& e : errors)
     if (e) std::rethrow_exception(e);
 }
@@ -550,7 +581,7 @@ IterationStats Depaint::initialise() {
   iteration_ = 0;
   // One batch at theta^0: uhat^0 = u^0, vhat^0 = v^0; x^0 = y^0 = 0 and uhat^(-1) = 0,
   // so round (a) sends exactly uhat^0 and gives x^1 = sum_j W_ij uhat_j^0.
-  for_each_agent(static_cast<int>(agents_.size()), threads_,
+  for_each_agent(static_cast<int>(agents_.size()), *pool_,
                  [&](int k) { sample_and_estimate(*agents_[k], false); });
   exchange_and_update(options_.eta1_init);
   return gather_stats();
@@ -560,7 +591,7 @@ IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
   const bool momentum = options_.beta < 1.0;
-  for_each_agent(static_cast<int>(agents_.size()), threads_,
+  for_each_agent(static_cast<int>(agents_.size()), *pool_,
                  [&](int k) { sample_and_estimate(*agents_[k], momentum); });
   exchange_and_update(options_.eta1);
   return gather_stats();

@@ -28,6 +28,8 @@
 
 namespace depaint::algo {
 
+class WorkPool;
+
 class Depaint final : public Learner {
  public:
   Depaint(const DepaintOptions& options, const env::TaskConfig& task_config,
@@ -87,7 +89,8 @@ class Depaint final : public Learner {
   int iteration_ = -1;
   long long env_steps_ = 0;
   int threads_ = 1;
-  std::vector<double> logging_local_, logging_all_;  // consensus-error gather, reused
+  std::unique_ptr<WorkPool> pool_;  // threads_ threads: agents, and each agent's team members
+  std::vector<double> logging_local_, logging_all_;  // consensus-error gather (MPI), reused
 };
 
 // Decentralized execution of a saved team: member j acts from block j of

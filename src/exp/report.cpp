@@ -107,6 +107,7 @@ struct Sweep {
   std::string name, title, dir;
   std::vector<std::string> axes;
   bool common_budget = false;
+  std::string scale_axis;  // empty: no figure against an axis
   std::vector<Row> rows;
 };
 
@@ -130,6 +131,7 @@ Sweep load_sweep_dir(const fs::path& dir, std::vector<std::string>& missing) {
     s.dir = dir.string();
     s.title = m.at("report").at("title").get<std::string>();
     s.common_budget = m.at("report").at("common_budget").get<bool>();
+    s.scale_axis = m.at("report").value("scale_axis", std::string());  // absent in older sweep.json
     for (const auto& a : m.at("axes")) s.axes.push_back(a.at("name").get<std::string>());
     const auto panels = m.at("report").at("panels").get<std::vector<std::string>>();
     const auto curves = m.at("report").at("curves").get<std::vector<std::string>>();
@@ -271,6 +273,137 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
   return png;
 }
 
+// The scale axis's view of a sweep: per curve (a combination of the other axes'
+// labels, in axis order) and per x (the scale axis label as a number), the
+// interval over seeds of each final number and of the wall time.
+struct ScaleMetric {
+  const char* key;
+  const char* title;
+  double RunNumbers::*field;
+};
+constexpr ScaleMetric kScaleMetrics[] = {
+    {"objective_return", "objective return", &RunNumbers::objective_return},
+    {"constraint_violation", "constraint violation", &RunNumbers::constraint_violation},
+    {"peak_violation_rate", "peak violation rate", &RunNumbers::peak_violation_rate},
+    {"wall_seconds", "wall seconds", &RunNumbers::wall_seconds},
+};
+struct ScalePoint {
+  double x;
+  Interval values[std::size(kScaleMetrics)];
+};
+struct ScaleCurve {
+  std::string label;
+  std::vector<ScalePoint> points;  // increasing x
+};
+
+std::vector<ScaleCurve> scale_curves(const Sweep& s) {
+  std::vector<ScaleCurve> curves;
+  for (const auto& r : s.rows) {
+    if (r.runs.empty()) continue;
+    std::vector<std::string> others;
+    double x = kNaN;
+    for (const auto& [axis, label] : r.coords)
+      if (axis == s.scale_axis)
+        x = std::strtod(label.c_str(), nullptr);
+      else
+        others.push_back(label);
+    const std::string label = others.empty() ? s.name : join(others, " ");
+    auto c = std::find_if(curves.begin(), curves.end(), [&](const ScaleCurve& k) { return k.label == label; });
+    if (c == curves.end()) c = curves.insert(curves.end(), ScaleCurve{label, {}});
+    ScalePoint p{x, {}};
+    for (std::size_t m = 0; m < std::size(kScaleMetrics); ++m) {
+      std::vector<double> v;
+      for (const auto& run : r.runs)
+        if (std::isfinite(run.numbers.*kScaleMetrics[m].field)) v.push_back(run.numbers.*kScaleMetrics[m].field);
+      p.values[m] = t_interval(v);
+    }
+    c->points.push_back(p);
+  }
+  for (auto& c : curves)
+    std::sort(c.points.begin(), c.points.end(), [](const ScalePoint& a, const ScalePoint& b) { return a.x < b.x; });
+  return curves;
+}
+
+// Markdown: one table per metric, a row per x, a column per curve.
+std::string scale_tables(const Sweep& s, const std::vector<ScaleCurve>& curves) {
+  std::vector<double> xs;
+  for (const auto& c : curves)
+    for (const auto& p : c.points)
+      if (std::find(xs.begin(), xs.end(), p.x) == xs.end()) xs.push_back(p.x);
+  std::sort(xs.begin(), xs.end());
+  std::string md = "### Against " + s.scale_axis + "\n\n";
+  for (std::size_t m = 0; m < std::size(kScaleMetrics); ++m) {
+    md += std::string("**") + kScaleMetrics[m].title + "** (mean ± 95% t half-width over seeds)\n\n| " +
+          s.scale_axis + " |";
+    for (const auto& c : curves) md += " " + c.label + " |";
+    md += "\n|";
+    for (std::size_t k = 0; k <= curves.size(); ++k) md += " --- |";
+    md += "\n";
+    for (double x : xs) {
+      md += "| " + io::format_double(x) + " |";
+      for (const auto& c : curves) {
+        auto p = std::find_if(c.points.begin(), c.points.end(), [&](const ScalePoint& q) { return q.x == x; });
+        md += " " + (p == c.points.end() ? std::string("n/a") : cell(p->values[m])) + " |";
+      }
+      md += "\n";
+    }
+    md += "\n";
+  }
+  return md;
+}
+
+// One PNG, a panel per metric against the scale axis (wall time on a log axis), error bars = 95% t-intervals.
+std::string draw_scaling(const Sweep& s, const std::vector<ScaleCurve>& curves, const fs::path& out_dir,
+                         const fs::path& scratch) {
+  if (curves.empty()) return "";
+  const std::string png = (out_dir / (s.name + "_scaling.png")).string();
+  const std::string tmp_png = png + ".tmp." + std::to_string(::getpid()) + ".png";
+  std::string data, gp;
+  gp += io::gnuplot_terminal(png, 1100, 840);
+  gp += "set output " + gp_quote(tmp_png) + "\n";
+  gp += "set datafile missing 'NaN'\nset grid\nset key top left font ',9'\n";
+  gp += "set xlabel " + gp_quote(s.scale_axis) + "\n";
+  gp += "set multiplot layout 2,2 title " + gp_quote(s.title + ": final numbers against " + s.scale_axis +
+                                                    " (mean, 95% t-interval over seeds)") + "\n";
+  int block = 0;
+  for (std::size_t m = 0; m < std::size(kScaleMetrics); ++m) {
+    const bool log_y = std::string(kScaleMetrics[m].key) == "wall_seconds";
+    gp += std::string(log_y ? "set logscale y\n" : "unset logscale y\n");
+    gp += "set title " + gp_quote(kScaleMetrics[m].title) + "\n";
+    std::string plot;
+    for (std::size_t c = 0; c < curves.size(); ++c) {
+      data += "# " + io::one_line(curves[c].label) + " / " + kScaleMetrics[m].key + "\n";
+      for (const auto& p : curves[c].points) {
+        const Interval& i = p.values[m];
+        const double h = std::isfinite(i.half_width) ? i.half_width : 0.0;
+        data += num(p.x) + " " + num(i.mean) + " " + num(h) + "\n";
+      }
+      data += "\n\n";
+      const std::string colour = gp_quote(kColours[c % std::size(kColours)]);
+      if (!plot.empty()) plot += ", ";
+      plot += "data index " + std::to_string(block++) + " using 1:2:3 with yerrorlines lw 2 pt 7 lc rgb " + colour +
+              " title " + gp_quote(curves[c].label);
+    }
+    gp += "plot " + plot + "\n";
+  }
+  gp += "unset multiplot\nset output\n";
+  const std::string data_path = (scratch / (s.name + "_scaling.dat")).string();
+  io::write_file_atomic(data_path, data);
+  gp = "data = " + gp_quote(data_path) + "\n" + gp;
+  const std::string script = (scratch / (s.name + "_scaling.gp")).string();
+  io::write_file_atomic(script, gp);
+  try {
+    run_gnuplot(script, (scratch / "gnuplot.stderr").string());
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp_png, ec);
+    throw;
+  }
+  if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
+    throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+  return png;
+}
+
 struct ScratchDir {
   fs::path path;
   ScratchDir() {
@@ -324,6 +457,7 @@ RunNumbers run_numbers(const Columns& c) {
   const auto& iters = column(c, "iteration", "metrics.csv");
   const auto& steps = column(c, "env_steps", "metrics.csv");
   r.env_steps = steps.back();
+  if (const auto w = c.find("wall_seconds"); w != c.end() && !w->second.empty()) r.wall_seconds = w->second.back();
   // Short runs (CI) would have start == final with 100-iteration windows; a tenth of the run keeps the rule meaningful.
   const std::size_t sw = std::clamp<std::size_t>(n / 10, 1, kFinalWindow);
   const double start = mean_of(obj, 0, sw), final = mean_of(obj, n - sw, n);
@@ -409,8 +543,9 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         extra_cols.push_back(m);
         md += std::string(" ") + m.title + " |";
       }
+    md += " wall seconds |";
     md += "\n|";
-    for (std::size_t k = 0; k < s.axes.size() + 8 + extra_cols.size(); ++k) md += " --- |";
+    for (std::size_t k = 0; k < s.axes.size() + 9 + extra_cols.size(); ++k) md += " --- |";
     md += "\n";
     nlohmann::json jrows = nlohmann::json::array();
     for (const auto& r : s.rows) {
@@ -431,7 +566,8 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
                          {"peak_violation_rate", x.peak_violation_rate},
                          {"iterations_to_90", jn(x.iterations_to_90)},
                          {"env_steps_to_90", jn(x.env_steps_to_90)},
-                         {"env_steps", x.env_steps}});
+                         {"env_steps", x.env_steps},
+                         {"wall_seconds", jn(x.wall_seconds)}});
         for (const auto& [column, value] : x.task_columns) jruns.back()[column] = value;
       }
       static const char* names[7] = {"objective_return", "utility_return", "constraint_violation",
@@ -461,12 +597,24 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         (md += ' ') += cell(i) + " |";  // n/a where no run of the row logs the column
         if (i.n > 0) jsum[m.column] = interval_json(i);
       }
+      {
+        std::vector<double> walls;
+        for (const auto& run : r.runs)
+          if (std::isfinite(run.numbers.wall_seconds)) walls.push_back(run.numbers.wall_seconds);
+        const Interval i = t_interval(walls);
+        md += " " + cell(i) + " |";
+        jsum["wall_seconds"] = interval_json(i);
+      }
       md += "\n";
       nlohmann::json coords = nlohmann::json::object();
       for (const auto& [axis, label] : r.coords) coords[axis] = label;
       jrows.push_back({{"label", r.label}, {"coords", coords}, {"planned", r.planned}, {"runs", jruns}, {"summary", jsum}});
     }
     md += "\n";
+    if (!s.scale_axis.empty()) {
+      md += scale_tables(s, scale_curves(s));
+      if (options.figures) md += "![" + s.name + " against " + s.scale_axis + "](" + s.name + "_scaling.png)\n\n";
+    }
     if (options.figures) {
       for (const auto& m : kFigureMetrics)
         md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
@@ -499,6 +647,11 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
     for (const auto& s : sweeps)
       for (const auto& m : all_metrics) {
         const std::string png = draw(s, m, out, options.smooth, scratch.path);
+        if (!png.empty()) result.figures.push_back(png);
+      }
+    for (const auto& s : sweeps)
+      if (!s.scale_axis.empty()) {
+        const std::string png = draw_scaling(s, scale_curves(s), out, scratch.path);
         if (!png.empty()) result.figures.push_back(png);
       }
   }

@@ -28,6 +28,7 @@ Interval t_interval(const std::vector<double>& values);
 struct RunNumbers {
   double objective_return = 0, utility_return = 0, constraint_violation = 0, peak_violation_rate = 0;
   double env_steps = 0;  // at the last row
+  double wall_seconds = std::numeric_limits<double>::quiet_NaN();  // at the last row (NaN if not logged)
   // First row whose smoothed objective reaches start + 0.9 * (final - start), start and final
   // the means of the first and last w = clamp(N/10, 1, 100) rows; NaN if never.
   double iterations_to_90 = std::numeric_limits<double>::quiet_NaN();

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -283,7 +284,7 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
   if (auto r = sweep->get("report")) {
     auto rt = r->as_table();
     if (!rt) throw ConfigError(where(source, *r) + "sweep.report: expected a table ([sweep.report])");
-    check_keys(*rt, {"title", "panels", "curves", "common_budget"}, source, "sweep.report.");
+    check_keys(*rt, {"title", "panels", "curves", "common_budget", "scale_axis"}, source, "sweep.report.");
     if (auto t = rt->get("title")) {
       if (!t->is_string()) throw ConfigError(where(source, *t) + "sweep.report.title: expected a string");
       rep.title = t->as_string()->get();
@@ -294,6 +295,22 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     if (auto cb = rt->get("common_budget")) {
       if (!cb->is_boolean()) throw ConfigError(where(source, *cb) + "sweep.report.common_budget: expected true or false");
       rep.common_budget = cb->as_boolean()->get();
+    }
+    if (auto sa = rt->get("scale_axis")) {
+      if (!sa->is_string()) throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: expected an axis name (a string)");
+      rep.scale_axis = sa->as_string()->get();
+      const Axis* axis = nullptr;
+      for (const auto& a : spec.axes)
+        if (a.name == rep.scale_axis) axis = &a;
+      if (!axis)
+        throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: \"" + rep.scale_axis + "\" is not an axis");
+      for (const auto& v : axis->values) {
+        char* end = nullptr;
+        const double x = std::strtod(v.label.c_str(), &end);
+        if (v.label.empty() || *end != '\0' || !std::isfinite(x))
+          throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: axis \"" + rep.scale_axis +
+                            "\" has the label \"" + v.label + "\", which is not a number (its labels are its x values)");
+      }
     }
   }
   if (!layout_given) {
@@ -509,7 +526,8 @@ std::string manifest_json(const SweepSpec& spec, const std::vector<PlannedRun>& 
   j["report"] = {{"title", spec.report.title},
                  {"panels", spec.report.panels},
                  {"curves", spec.report.curves},
-                 {"common_budget", spec.report.common_budget}};
+                 {"common_budget", spec.report.common_budget},
+                 {"scale_axis", spec.report.scale_axis}};
   j["points"] = nlohmann::json::array();
   for (const auto& p : expand(spec)) {
     nlohmann::json coords = nlohmann::json::object();

@@ -29,6 +29,10 @@ struct ReportLayout {
   std::string title;
   std::vector<std::string> panels, curves;
   bool common_budget = false;  // cut every panel's curves at the smallest final env_steps among them
+  // Optional: an axis whose labels are numbers (e.g. the team size). The report then
+  // also draws the final numbers and the wall time against it, a curve per
+  // combination of the other axes. Empty: no such figure.
+  std::string scale_axis;
 };
 
 struct SweepSpec {
