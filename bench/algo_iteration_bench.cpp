@@ -35,12 +35,14 @@ void BM_DepaintIteration(benchmark::State& state) {
 }  // namespace
 
 // args: agents, threads, momentum. UseRealTime: with 2 threads CPU time would overstate the cost.
+// The team sizes of configs/scale.toml; one iteration of 16 agents is about a quarter second.
+static void IterationArgs(benchmark::internal::Benchmark* b) {
+  for (int agents : {3, 5, 8, 12, 16})
+    for (int threads : {1, 2}) b->Args({agents, threads, 1});
+  b->Args({5, 1, 0});
+}
 BENCHMARK(BM_DepaintIteration)
     ->ArgNames({"agents", "threads", "momentum"})
-    ->Args({3, 1, 1})
-    ->Args({3, 2, 1})
-    ->Args({5, 1, 1})
-    ->Args({5, 2, 1})
-    ->Args({5, 1, 0})
+    ->Apply(IterationArgs)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

@@ -66,6 +66,42 @@ TEST(Depaint, SameSeedSameBitsWhateverTheThreadCount) {
   }
 }
 
+// Six agents: more agents than threads and fewer, members of one agent spread
+// over threads, and the consensus error's four-pair blocks with a remainder.
+TEST(Depaint, SixAgentsGiveTheSameBitsOnOneTwoAndThreeThreads) {
+  DepaintOptions o = small_options();
+  o.beta = 0.2;  // momentum: the members' passes at theta^(t-1) too
+  std::vector<TeamRun> runs;
+  for (int threads : {1, 2, 3}) {
+    o.threads = threads;
+    runs.push_back(start(o, 6));
+    for (int t = 0; t < 2; ++t) runs.back().stats.push_back(runs.back().learner->iterate());
+  }
+  for (std::size_t r = 1; r < runs.size(); ++r) {
+    for (int k = 0; k < 6; ++k) {
+      const auto t1 = runs[0].learner->theta(k), t2 = runs[r].learner->theta(k);
+      ASSERT_EQ(t1.size(), t2.size());
+      EXPECT_EQ(0, std::memcmp(t1.data(), t2.data(), t1.size() * sizeof(float))) << "run " << r << " agent " << k;
+    }
+    for (std::size_t t = 0; t < runs[0].stats.size(); ++t) {
+      EXPECT_EQ(runs[0].stats[t].objective_return, runs[r].stats[t].objective_return);
+      EXPECT_EQ(runs[0].stats[t].consensus_error, runs[r].stats[t].consensus_error);
+    }
+  }
+  // The consensus error is (1/n^2) sum_ij ||theta_i - theta_j||_2 of the copies, computed here directly.
+  double total = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j) {
+      const auto ti = runs[0].learner->theta(i), tj = runs[0].learner->theta(j);
+      double sq = 0;
+      for (std::size_t e = 0; e < ti.size(); ++e) sq += std::pow(double(ti[e]) - double(tj[e]), 2);
+      total += std::sqrt(sq);
+    }
+  const double expected = total / 36.0;
+  EXPECT_GT(expected, 0.0);
+  EXPECT_NEAR(runs[0].stats.back().consensus_error, expected, 1e-9 * expected);
+}
+
 TEST(Depaint, DifferentSeedsDiffer) {
   DepaintOptions a = small_options(), b = small_options();
   b.seed = 8;

@@ -255,3 +255,44 @@ TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
 }
 
 }  // namespace
+
+// scale_axis (configs/scale.toml): the final numbers and the wall time against a
+// numeric axis, a column per other-axis combination, recomputed here from the
+// per-run numbers of report.json; the table's wall-seconds column and its figure.
+TEST_F(CliSweepTest, ReportDrawsFinalNumbersAndWallTimeAgainstTheScaleAxis) {
+  const fs::path file = dir_ / "scale.toml";
+  std::ofstream(file) << "iterations = 6\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n[cmix]\nepisodes = 2\n"
+                         "[sweep]\nname = \"sc\"\nseeds = [0, 1]\nmatch_cmix_budget = true\n"
+                         "[[sweep.axis]]\nname = \"n\"\nkey = \"env.agents\"\nvalues = [2, 3]\n"
+                         "[[sweep.axis]]\nname = \"algorithm\"\nkey = \"algorithm\"\nvalues = [\"depaint\", \"cmix\"]\n"
+                         "[sweep.report]\npanels = [\"n\"]\ncurves = [\"algorithm\"]\nscale_axis = \"n\"\n";
+  const fs::path out = dir_ / "out";
+  Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("report " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const fs::path rep = out / "report";
+  EXPECT_GT(fs::file_size(rep / "sc_scaling.png"), 1000u);
+  const std::string md = depaint::io::read_file((rep / "report.md").string());
+  EXPECT_NE(md.find("| env steps | wall seconds |"), std::string::npos) << md;
+  const auto scale = md.find("### Against n");
+  ASSERT_NE(scale, std::string::npos) << md;
+  EXPECT_NE(md.find("| n | depaint | cmix |", scale), std::string::npos) << md;
+  EXPECT_NE(md.find("**wall seconds**", scale), std::string::npos) << md;
+  const auto js = nlohmann::json::parse(depaint::io::read_file((rep / "report.json").string()));
+  for (const auto& row : js["sweeps"][0]["rows"]) {
+    double sum = 0;
+    for (const auto& run : row["runs"]) {
+      EXPECT_GT(run["wall_seconds"].get<double>(), 0.0);
+      sum += run["wall_seconds"].get<double>();
+    }
+    EXPECT_NEAR(row["summary"]["wall_seconds"]["mean"].get<double>(), sum / 2, 1e-9 * sum);
+    // The n = <value> row of the objective table holds this point's cell.
+    char cell[64];
+    std::snprintf(cell, sizeof cell, "%.4g ± ", row["summary"]["objective_return"]["mean"].get<double>());
+    const std::string line_start = "| " + std::string(row["coords"]["n"]) + " |";
+    const auto at = md.find(line_start, scale);
+    ASSERT_NE(at, std::string::npos) << line_start << "\n" << md;
+    EXPECT_NE(md.substr(at, md.find('\n', at) - at).find(cell), std::string::npos) << cell << "\n" << md;
+  }
+}

@@ -231,6 +231,16 @@ TEST_F(SweepTest, BadFilesNameTheKey) {
   EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[sweep.report]\ncolor = 1\n" + axis).find("unknown key sweep.report.color"),
             std::string::npos);
   EXPECT_NE(error_of("[sweep\n").find("TOML syntax error"), std::string::npos);
+  // scale_axis: an axis, whose labels are numbers.
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\nscale_axis = \"n\"\n")
+                .find("sweep.report.scale_axis: \"n\" is not an axis"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\nscale_axis = \"t\"\n")
+                .find("label \"ring\", which is not a number"),
+            std::string::npos);
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\nscale_axis = 3\n")
+                .find("sweep.report.scale_axis: expected an axis name"),
+            std::string::npos);
 
   // Errors only visible once a point is resolved name the setting and the key.
   const auto spec = exp::parse_sweep(

@@ -56,8 +56,16 @@ void WorkPool::worker_main() {
 
 void WorkPool::parallel_for(int count, const std::function<void(int)>& body) {
   if (count <= 0) return;
-  if (workers_.empty() || count == 1) {
-    for (int k = 0; k < count; ++k) body(k);  // exceptions propagate from the first failing unit
+  if (workers_.empty() || count == 1) {  // inline, with the same error rule
+    std::exception_ptr first;
+    for (int k = 0; k < count; ++k) {
+      try {
+        body(k);
+      } catch (...) {
+        if (!first) first = std::current_exception();
+      }
+    }
+    if (first) std::rethrow_exception(first);
     return;
   }
   Loop loop{&body, count, 0, 0, std::vector<std::exception_ptr>(static_cast<std::size_t>(count))};
