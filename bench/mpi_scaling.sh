@@ -3,6 +3,7 @@
 # backend, ring topology, n = 2..8 agents, and the learning floats each agent
 # sent per iteration against the spec's count 2 * degree * (d + 1).
 # Usage: bench/mpi_scaling.sh [DEPAINT_BIN] [ITERATIONS]   (prints a Markdown table)
+# AGENTS="3 5 8 12 16" bench/mpi_scaling.sh ... picks the team sizes (default 2..8).
 set -euo pipefail
 BIN=${1:-build/depaint}
 ITERS=${2:-20}
@@ -17,7 +18,7 @@ per_iteration() {  # seconds per iteration from metrics.csv: (wall at the end - 
 }
 echo "| agents | ranks per core | in-process s/it (threads = $cores) | in-process s/it (threads = 1) | mpi s/it | floats/agent/it measured | spec 2*deg*(d+1) |"
 echo "| --- | --- | --- | --- | --- | --- | --- |"
-for n in 2 3 4 5 6 7 8; do
+for n in ${AGENTS:-2 3 4 5 6 7 8}; do
   "$BIN" train --quiet --no-plot "${SET[@]}" --set agents="$n" --out "$WORK/ip$n" > /dev/null
   "$BIN" train --quiet --no-plot "${SET[@]}" --set agents="$n" --set threads=1 --out "$WORK/ip1_$n" > /dev/null
   mpirun --oversubscribe -n "$n" "$BIN" train --quiet --no-plot --backend mpi "${SET[@]}" --set agents="$n" \
