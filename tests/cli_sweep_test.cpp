@@ -247,10 +247,12 @@ TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
     EXPECT_NEAR(row["summary"]["capture_rate"]["mean"].get<double>(), mean, 1e-12) << label;
     EXPECT_EQ(row["summary"]["capture_rate"]["n"].get<int>(), 2);
   }
-  // The coop-nav row ends in n/a (its runs have no capture_rate).
+  // The coop-nav row's captures cell (the last before wall seconds) is n/a (its runs have no capture_rate).
   const auto at = md.find("| cn | 2 |");
   ASSERT_NE(at, std::string::npos) << md;
-  const std::string line = md.substr(at, md.find('\n', at) - at);
+  std::string line = md.substr(at, md.find('\n', at) - at);
+  line = line.substr(0, line.size() - 2);              // drop the final " |"
+  line = line.substr(0, line.rfind(" |") + 2);         // drop the wall-seconds cell
   EXPECT_EQ(line.substr(line.size() - 6), " n/a |") << line;
 }
 
