@@ -24,7 +24,7 @@ add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp nn/mixer
 target_include_directories(depaint_nn PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_nn PUBLIC depaint_util Eigen3::Eigen)
 
-add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp)
+add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp comm/link_model.cpp)
 target_include_directories(depaint_comm PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 

@@ -80,6 +80,7 @@ struct Depaint::AgentScratch {
 
 struct Depaint::Agent : AgentState, AgentScratch {
   int id = 0;
+  bool skipping = false;  // a straggler this iteration (link model): computes nothing, keeps its state
   env::AgentConstraint constraint;  // private thresholds c_i, k_i
 };
 
@@ -442,6 +443,7 @@ void Depaint::exchange_and_update(double primal_lr) {
     if (!a->mixed.allFinite()) throw NonFiniteError(a->id, iteration_, "policy parameters theta");
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
+    if (a.skipping) continue;  // a straggler keeps theta, lambda, x, y and its momentum
     const double lambda_half = share_dual ? static_cast<double>(a.mixed[d])
                                           : a.lambda - options_.eta2 * clip(a.vhat, limit_y);  // private_dual
     // Projection onto Lambda (eq. lambda_update): [0, inf), or [0, lambda_max] when bounded.
@@ -560,8 +562,18 @@ IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
   const bool momentum = options_.beta < 1.0;
-  for_each_agent(static_cast<int>(agents_.size()), threads_,
-                 [&](int k) { sample_and_estimate(*agents_[k], momentum); });
+  for_each_agent(static_cast<int>(agents_.size()), threads_, [&](int k) {
+    Agent& a = *agents_[k];
+    // A straggler (link model, comm/link_model.hpp) skips the iteration: no new
+    // estimate (uhat = uhat^(t-1), so its tracking message is x itself) and no commit.
+    a.skipping = comm_.skips_iteration(a.id);
+    if (!a.skipping) {
+      sample_and_estimate(a, momentum);
+    } else {
+      a.uhat = a.uhat_prev;
+      a.vhat = a.vhat_prev;
+    }
+  });
   exchange_and_update(options_.eta1);
   return gather_stats();
 }

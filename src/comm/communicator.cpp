@@ -54,4 +54,28 @@ void weighted_sum(std::span<const double> weights, std::span<const float* const>
   }
 }
 
+void running_sum_mix(std::span<const SumTerm> terms, float* out, std::size_t len) {
+  constexpr std::size_t kChunk = 512;
+  double acc[kChunk];
+  for (std::size_t base = 0; base < len; base += kChunk) {
+    const std::size_t m = std::min(kChunk, len - base);
+    std::fill(acc, acc + m, 0.0);
+    for (const SumTerm& term : terms) {
+      const double w = term.weight;
+      if (term.own != nullptr) {
+        const float* x = term.own + base;
+        for (std::size_t t = 0; t < m; ++t) acc[t] = multiply_add(w, static_cast<double>(x[t]), acc[t]);
+      } else {
+        const double* sum = term.sum + base;
+        double* last = term.last + base;
+        for (std::size_t t = 0; t < m; ++t) {
+          acc[t] = multiply_add(w, sum[t] - last[t], acc[t]);
+          last[t] = sum[t];
+        }
+      }
+    }
+    for (std::size_t t = 0; t < m; ++t) out[base + t] = static_cast<float>(acc[t]);
+  }
+}
+
 }  // namespace depaint::comm

@@ -32,6 +32,22 @@ const char* round_name(Round round);
 void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors,
                   float* out, std::size_t len);
 
+// One term of a running-sum mix (the tracking round under the link model,
+// docs/mpi.md): the receiver's own message `own` (float), or what a neighbour's
+// running sum `sum` (double: the total of every message it has sent so far)
+// adds beyond `last`, the neighbour's running sum when its previous message
+// arrived here. Lost messages are thereby made up by the next one that arrives.
+struct SumTerm {
+  double weight = 0;
+  const float* own = nullptr;  // set for the receiver's own term
+  const double* sum = nullptr;  // else: the arriving running sum ...
+  double* last = nullptr;       // ... and the one last received (updated to `sum`)
+};
+// out[k] = float( sum_t weight_t * (own_t[k] or sum_t[k] - last_t[k]) ), in the
+// order given, in double, with the same multiply-add as weighted_sum; then
+// last_t = sum_t for every neighbour term.
+void running_sum_mix(std::span<const SumTerm> terms, float* out, std::size_t len);
+
 class Communicator {
  public:
   virtual ~Communicator() = default;
@@ -54,6 +70,12 @@ class Communicator {
 
   // Total floats this process has sent to other agents so far (payload only).
   virtual std::size_t floats_sent() const = 0;
+
+  // Whether agent `agent` (one of local_agents()) skips the iteration of the
+  // next mix: a straggler of the link model (comm/link_model.hpp). A skipping
+  // agent computes nothing and keeps its whole state; the backend then neither
+  // sends its messages nor delivers it any. Always false without a link model.
+  virtual bool skips_iteration(int /*agent*/) const { return false; }
 };
 
 }  // namespace depaint::comm

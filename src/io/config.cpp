@@ -127,6 +127,27 @@ std::vector<Spec> build_specs() {
       "communication backend (mpi: one agent per process under mpirun, docs/mpi.md)"));
   v.push_back(float_key("comm_timeout_seconds", above(0), [](RunConfig& c) { return &c.comm_timeout_seconds; },
                         "mpi: longest wait for a neighbour's message before the run aborts"));
+  {
+    const Range unit{0.0, 1.0, false, true};  // [0, 1)
+    v.push_back(float_key("link_drop_rate", unit, [](RunConfig& c) { return &c.link_drop_rate; },
+                          "unreliable links: each learning message is lost with this probability (docs/mpi.md)"));
+    v.push_back(int_key("link_delay", at_least(0), [](RunConfig& c) { return &c.link_delay; },
+                        "unreliable links: learning messages arrive this many iterations late"));
+    v.push_back(float_key("straggler_rate", unit, [](RunConfig& c) { return &c.straggler_rate; },
+                          "unreliable links: an agent skips an iteration with this probability"));
+    v.push_back(float_key("edge_down_rate", unit, [](RunConfig& c) { return &c.edge_down_rate; },
+                          "unreliable links: each edge is down for an iteration with this probability"));
+  }
+  v.push_back(string_key(
+      "lossy_tracking", {"running_sum", "naive"}, [](const RunConfig& c) { return c.lossy_tracking; },
+      [](RunConfig& c, const std::string& s) { c.lossy_tracking = s; },
+      "gradient tracking under lost or late messages: running_sum (keeps the invariant) | naive"));
+  v.push_back(string_key(
+      "mpi_mode", {"sync", "async"}, [](const RunConfig& c) { return c.mpi_mode; },
+      [](RunConfig& c, const std::string& s) { c.mpi_mode = s; },
+      "mpi: sync (every round waits for every neighbour; bit-reproducible) | async (latest values, docs/mpi.md)"));
+  v.push_back(int_key("async_max_staleness", at_least(0), [](RunConfig& c) { return &c.async_max_staleness; },
+                      "mpi_mode = async: a neighbour's value mixed is at most this many iterations old"));
   v.push_back(int_key("checkpoint_every", at_least(0), [](RunConfig& c) { return &c.checkpoint_every; },
                       "save every agent's full state every K iterations into OUT/checkpoints (0: off)"));
   // 2, not 1: a job stopped between two agents' saves leaves them one checkpoint apart,
@@ -670,6 +691,19 @@ void validate(const RunConfig& c) {
   if (c.depaint.omega_max < c.depaint.omega_min)
     throw ConfigError("depaint.omega_max = " + format_double(c.depaint.omega_max) +
                       " must be >= depaint.omega_min = " + format_double(c.depaint.omega_min));
+  // Unreliable links and asynchronous MPI.
+  const bool link_model = c.link_drop_rate > 0 || c.link_delay > 0 || c.straggler_rate > 0 || c.edge_down_rate > 0;
+  if (c.mpi_mode == "async" && c.backend != "mpi")
+    throw ConfigError("mpi_mode = \"async\" needs backend = \"mpi\" (the in-process backend is synchronous by "
+                      "construction; use link_drop_rate, link_delay, straggler_rate, edge_down_rate to model a network)");
+  if (c.mpi_mode != "async" && c.async_max_staleness != RunConfig{}.async_max_staleness)
+    throw ConfigError("async_max_staleness applies to mpi_mode = \"async\" only (mpi_mode is \"" + c.mpi_mode + "\")");
+  if (link_model && c.algorithm != "depaint")
+    throw ConfigError("link_drop_rate, link_delay, straggler_rate, edge_down_rate: the link model needs "
+                      "algorithm = \"depaint\" (" + c.algorithm + " is centralized)");
+  if (link_model && c.checkpoint_every > 0)
+    throw ConfigError("checkpoint_every: checkpoints are not supported with the link model (link_drop_rate, "
+                      "link_delay, straggler_rate, edge_down_rate): messages in flight and running sums are not saved");
   // The task's own checks ran in resolve_task.
 }
 

@@ -21,6 +21,14 @@ struct RunConfig {
   algo::CmixOptions cmix;              // algorithm = "cmix" (docs/cmix.md)
   int eval_episodes = 100;             // episodes of the final evaluation in train
   double comm_timeout_seconds = 60;    // mpi: wait for a neighbour at most this long
+  // Unreliable links (comm/link_model.hpp, docs/mpi.md); all 0: reliable links, today's numbers.
+  double link_drop_rate = 0;           // each message lost with this probability
+  int link_delay = 0;                  // messages arrive this many iterations late
+  double straggler_rate = 0;           // an agent skips an iteration with this probability
+  double edge_down_rate = 0;           // an edge is down for an iteration with this probability
+  std::string lossy_tracking = "running_sum";  // running_sum | naive: the tracking round under losses
+  std::string mpi_mode = "sync";       // sync | async (backend = "mpi" only)
+  int async_max_staleness = 10;        // async: mix a neighbour's value at most this many iterations old
   int checkpoint_every = 0;            // K: checkpoint every K iterations (0: off)
   int checkpoint_keep = 2;             // newest checkpoints kept per agent (0: all)
 };

@@ -11,6 +11,7 @@
 
 #include "algo/learner.hpp"
 #include "comm/communicator.hpp"
+#include "comm/link_model.hpp"
 #include "io/config.hpp"
 #include "run/trainer.hpp"
 
@@ -31,6 +32,18 @@ struct Process {
   // One line about this process's traffic at the end (MPI), or "".
   std::function<std::string(const algo::Learner&, int iterations_ran)> traffic_report;
 };
+
+// The link model of a run (all zero: inactive), the same for every backend.
+inline comm::LinkOptions link_options(const io::RunConfig& c) {
+  comm::LinkOptions link;
+  link.drop_rate = c.link_drop_rate;
+  link.delay = c.link_delay;
+  link.straggler_rate = c.straggler_rate;
+  link.edge_down_rate = c.edge_down_rate;
+  link.naive_tracking = c.lossy_tracking == "naive";
+  link.seed = c.depaint.seed;
+  return link;
+}
 
 // The loop itself, the same for every backend (run/trainer.cpp).
 TrainResult run_training(const io::RunConfig& config, const TrainOptions& options,

@@ -474,7 +474,7 @@ TrainResult train(const io::RunConfig& config, const TrainOptions& options, cons
       throw io::ConfigError(std::string("topology: ") + e.what());
     }
     process.comm = std::make_unique<comm::InProcessCommunicator>(topology.graph, topology.weights,
-                                                                 config.depaint.threads);
+                                                                 config.depaint.threads, link_options(config));
   }
   process.team_policy = [](const algo::Learner& learner) {
     std::vector<std::vector<float>> thetas;
