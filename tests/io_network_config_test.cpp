@@ -68,6 +68,8 @@ TEST(NetworkConfig, TheLinkModelRefusesCheckpointsAndCentralizedLearners) {
   EXPECT_NE(error_of({"link_drop_rate=0.1", "checkpoint_every=5"}).find("checkpoint_every"), std::string::npos);
   EXPECT_NE(error_of({"link_delay=1", "algorithm=cmix"}).find("link_"), std::string::npos);
   EXPECT_NE(error_of({"lossy_tracking=push"}).find("lossy_tracking"), std::string::npos);
+  EXPECT_NE(error_of({"straggler_rate=0.5", "straggler_count=4"}).find("straggler_count"), std::string::npos);
+  EXPECT_EQ(error_of({"straggler_rate=0.5", "straggler_count=3"}), "");
 }
 
 }  // namespace

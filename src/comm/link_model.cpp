@@ -18,6 +18,7 @@ double LinkModel::draw(std::uint64_t kind, int iteration, std::uint64_t a, std::
 }
 
 bool LinkModel::straggles(int iteration, int agent) const {
+  if (options_.straggler_count > 0 && agent >= options_.straggler_count) return false;
   return options_.straggler_rate > 0 && iteration >= 1 && iteration < options_.events_until &&
          draw(kStraggle, iteration, static_cast<std::uint64_t>(agent), 0) < options_.straggler_rate;
 }

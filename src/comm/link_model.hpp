@@ -11,7 +11,8 @@
 // - otherwise it is lost with probability drop_rate, independently per
 //   (iteration, round, direction);
 // - a straggler (probability straggler_rate per agent and iteration, from
-//   iteration 1 on: the initialisation never straggles) computes nothing, sends
+//   iteration 1 on, among agents 0..straggler_count-1, or every agent when
+//   straggler_count = 0; the initialisation never straggles) computes nothing, sends
 //   nothing and receives nothing at that iteration and keeps its state;
 // - a message that is not lost arrives `delay` iterations late: it is mixed by
 //   the receiver at iteration s + delay (not at all if the receiver straggles
@@ -29,6 +30,7 @@ struct LinkOptions {
   double drop_rate = 0;        // link_drop_rate, [0, 1)
   int delay = 0;               // link_delay, iterations, >= 0
   double straggler_rate = 0;   // straggler_rate, [0, 1)
+  int straggler_count = 0;     // straggler_count: only agents 0..count-1 straggle (0: every agent)
   double edge_down_rate = 0;   // edge_down_rate, [0, 1)
   // How the tracking round treats a missing message (lossy_tracking): false = the
   // running-sum rule that keeps the tracking invariant; true = the naive rule

@@ -135,6 +135,8 @@ std::vector<Spec> build_specs() {
                         "unreliable links: learning messages arrive this many iterations late"));
     v.push_back(float_key("straggler_rate", unit, [](RunConfig& c) { return &c.straggler_rate; },
                           "unreliable links: an agent skips an iteration with this probability"));
+    v.push_back(int_key("straggler_count", at_least(0), [](RunConfig& c) { return &c.straggler_count; },
+                        "unreliable links: only agents 0..K-1 straggle (0: every agent)"));
     v.push_back(float_key("edge_down_rate", unit, [](RunConfig& c) { return &c.edge_down_rate; },
                           "unreliable links: each edge is down for an iteration with this probability"));
   }
@@ -698,6 +700,10 @@ void validate(const RunConfig& c) {
                       "construction; use link_drop_rate, link_delay, straggler_rate, edge_down_rate to model a network)");
   if (c.mpi_mode != "async" && c.async_max_staleness != RunConfig{}.async_max_staleness)
     throw ConfigError("async_max_staleness applies to mpi_mode = \"async\" only (mpi_mode is \"" + c.mpi_mode + "\")");
+  if (c.straggler_count > 0 && c.algorithm == "depaint" &&
+      c.straggler_count > env::task_shape(c.task).num_agents)
+    throw ConfigError("straggler_count = " + std::to_string(c.straggler_count) + " exceeds the team's " +
+                      std::to_string(env::task_shape(c.task).num_agents) + " agents");
   if (link_model && c.algorithm != "depaint")
     throw ConfigError("link_drop_rate, link_delay, straggler_rate, edge_down_rate: the link model needs "
                       "algorithm = \"depaint\" (" + c.algorithm + " is centralized)");

@@ -25,6 +25,7 @@ struct RunConfig {
   double link_drop_rate = 0;           // each message lost with this probability
   int link_delay = 0;                  // messages arrive this many iterations late
   double straggler_rate = 0;           // an agent skips an iteration with this probability
+  int straggler_count = 0;             // only agents 0..count-1 straggle (0: every agent)
   double edge_down_rate = 0;           // an edge is down for an iteration with this probability
   std::string lossy_tracking = "running_sum";  // running_sum | naive: the tracking round under losses
   std::string mpi_mode = "sync";       // sync | async (backend = "mpi" only)

@@ -39,6 +39,7 @@ inline comm::LinkOptions link_options(const io::RunConfig& c) {
   link.drop_rate = c.link_drop_rate;
   link.delay = c.link_delay;
   link.straggler_rate = c.straggler_rate;
+  link.straggler_count = c.straggler_count;
   link.edge_down_rate = c.edge_down_rate;
   link.naive_tracking = c.lossy_tracking == "naive";
   link.seed = c.depaint.seed;
