@@ -1,6 +1,8 @@
 #include "comm/mpi.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <stdexcept>
 #include <thread>
 
@@ -25,7 +27,7 @@ int tag_of(int iteration, Round round) {
 
 MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights,
                                  MPI_Comm world, MpiOptions options)
-    : options_(std::move(options)) {
+    : options_(std::move(options)), link_(options_.link) {
   MPI_Comm_rank(world, &rank_);
   MPI_Comm_size(world, &size_);
   if (size_ != graph.num_nodes)
@@ -60,6 +62,7 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
 }
 
 MpiCommunicator::~MpiCommunicator() {
+  async_close();
   if (audit_ != nullptr) std::fclose(audit_);
   if (neighbours_ != MPI_COMM_NULL) MPI_Comm_free(&neighbours_);
   if (world_ != MPI_COMM_NULL) MPI_Comm_free(&world_);
@@ -117,6 +120,19 @@ void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::
   if (tracking != in_tracking_)
     throw std::logic_error(std::string("mpi mix: expected the ") + (in_tracking_ ? "tracking" : "parameters") +
                            " round, got " + round_name(round));
+  if (options_.async || link_.active()) {
+    prepare_link_buffers(len);
+    if (options_.async)
+      async_mix(round, msgs[0], outs[0], len);
+    else
+      lossy_sync_mix(round, msgs[0], outs[0], len);
+    in_tracking_ = !tracking;
+    if (!tracking) {
+      ++iteration_;
+      if (audit_ != nullptr) std::fflush(audit_);
+    }
+    return;
+  }
   const int count = as_int(len, "mix");
   const int tag = tag_of(iteration_, round);
   const std::size_t deg = nbrs_.size();
@@ -189,12 +205,321 @@ int MpiCommunicator::min_over_ranks(int value) {
 }
 
 bool MpiCommunicator::any_rank(bool stop) {
+  // Async: no per-iteration agreement (it would make every rank wait for the
+  // slowest); mpirun forwards a signal to every rank, and each stops on its own.
+  if (options_.async) return stop;
   int mine = stop ? 1 : 0, result = 0;
   std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
   MPI_Iallreduce(&mine, &result, 1, MPI_INT, MPI_MAX, world_, &request[0]);
   audit(-1, "stop_agreement", 1);
   wait_all(request, {-1}, "stop agreement");
   return result != 0;
+}
+
+// --- Link model (synchronous) and asynchronous mode. ---
+
+void MpiCommunicator::prepare_link_buffers(std::size_t len) {
+  if (link_len_ == len) return;
+  if (link_len_ != 0)
+    throw std::invalid_argument("mpi mix: message length changed from " + std::to_string(link_len_) + " to " +
+                                std::to_string(len));
+  link_len_ = len;
+  const int count = as_int(len + 1, "mix");
+  const std::size_t slots = static_cast<std::size_t>(link_.options().delay) + 1, deg = nbrs_.size();
+  sums_.assign(slots, std::vector<double>(len, 0.0));
+  inbox_sum_.assign(deg, std::vector<double>(len));
+  last_sum_.assign(deg, std::vector<double>(len, 0.0));
+  for (auto& box : inbox_) box.resize(len);
+  for (int r = 0; r < 2; ++r) {
+    if (!options_.async) {
+      own_[r].assign(slots, std::vector<float>(len));
+      sends_[r].assign(slots, std::vector<MPI_Request>(deg, MPI_REQUEST_NULL));
+      continue;
+    }
+    own_async_[r].assign(slots, std::vector<double>(len + 1));
+    recv_buf_[r].assign(deg, std::vector<double>(len + 1));
+    latest_[r].assign(deg, std::vector<double>(len + 1));
+    send_buf_[r].assign(deg, std::vector<double>(len + 1));
+    recv_req_[r].assign(deg, MPI_REQUEST_NULL);
+    send_req_[r].assign(deg, MPI_REQUEST_NULL);
+    latest_iter_[r].assign(deg, -1);
+    for (std::size_t k = 0; k < deg; ++k)
+      MPI_Irecv(recv_buf_[r][k].data(), count, MPI_DOUBLE, nbrs_[k], r, neighbours_, &recv_req_[r][k]);
+  }
+  if (options_.async) {
+    latest_f_.assign(deg, std::vector<float>(len));
+    gone_.assign(deg, 0);
+    running_sum_.assign(len, 0.0);
+  }
+}
+
+void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, std::size_t len) {
+  const int r = round == Round::kTracking ? 0 : 1;
+  const bool running = r == 0 && !link_.options().naive_tracking;
+  const int t = iteration_;
+  const std::size_t slots = sums_.size(), slot = static_cast<std::size_t>(t) % slots, deg = nbrs_.size();
+  const int count = as_int(len, "mix");
+  const std::vector<int> peers(nbrs_.begin(), nbrs_.end());
+  // The sends that last used this slot were taken in one iteration ago at the latest.
+  wait_all(sends_[r][slot], peers, std::string("sends of round ") + round_name(round));
+  const bool straggling = link_.straggles(t, rank_);
+  if (running) {  // the same arithmetic as the in-process backend's running sums
+    const std::vector<double>& before = sums_[(slot + slots - 1) % slots];
+    std::vector<double>& now = sums_[slot];
+    for (std::size_t k = 0; k < len; ++k) now[k] = t == 0 ? 0.0 : before[k];
+    if (!straggling)
+      for (std::size_t k = 0; k < len; ++k) now[k] += static_cast<double>(msg[k]);
+  } else {
+    std::copy(msg, msg + len, own_[r][slot].data());
+  }
+  std::vector<MPI_Request> recvs(deg, MPI_REQUEST_NULL);
+  std::vector<int> arrived(deg, -1);
+  for (std::size_t k = 0; k < deg; ++k) {
+    arrived[k] = link_.arriving(t, round, nbrs_[k], rank_);
+    if (arrived[k] < 0) continue;  // lost or too early: the sender knows and does not send it
+    const int tag = tag_of(arrived[k], round);
+    if (running)
+      MPI_Irecv(inbox_sum_[k].data(), count, MPI_DOUBLE, nbrs_[k], tag, neighbours_, &recvs[k]);
+    else
+      MPI_Irecv(inbox_[k].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &recvs[k]);
+  }
+  for (std::size_t k = 0; k < deg; ++k) {
+    if (link_.lost(t, round, rank_, nbrs_[k])) continue;  // injected at the sender
+    const int tag = tag_of(t, round);
+    if (running)
+      MPI_Isend(sums_[slot].data(), count, MPI_DOUBLE, nbrs_[k], tag, neighbours_, &sends_[r][slot][k]);
+    else
+      MPI_Isend(own_[r][slot].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &sends_[r][slot][k]);
+    audit(nbrs_[k], round_name(round), len);
+    floats_sent_ += len;
+  }
+  wait_all(recvs, peers, std::string("round ") + round_name(round));
+  if (straggling) {
+    std::copy(msg, msg + len, out);
+    return;
+  }
+  if (running) {
+    std::vector<SumTerm> terms;
+    std::size_t next = 0;
+    for (std::size_t s = 0; s < sources_.size(); ++s) {
+      const int j = sources_[s];
+      SumTerm term;
+      term.weight = weights_[s];
+      if (j == rank_) {
+        term.own = msg;
+      } else {
+        const std::size_t k = static_cast<std::size_t>(next++);
+        if (arrived[k] < 0) continue;
+        term.sum = inbox_sum_[k].data();
+        term.last = last_sum_[k].data();
+      }
+      terms.push_back(term);
+    }
+    running_sum_mix(terms, out, len);
+  } else {
+    std::vector<const float*> view;
+    std::size_t next = 0;
+    for (int j : sources_) {
+      if (j == rank_) {
+        view.push_back(msg);
+      } else {
+        const std::size_t k = next++;
+        view.push_back(arrived[k] < 0 ? msg : inbox_[k].data());
+      }
+    }
+    weighted_sum(weights_, view, out, len);
+  }
+}
+
+void MpiCommunicator::async_drain(int r) {
+  const int count = as_int(link_len_ + 1, "mix");
+  for (std::size_t k = 0; k < nbrs_.size(); ++k) {
+    for (;;) {
+      int flag = 0;
+      MPI_Test(&recv_req_[r][k], &flag, MPI_STATUS_IGNORE);
+      if (!flag) break;
+      const int it = static_cast<int>(recv_buf_[r][k][0]);
+      if (it > latest_iter_[r][k]) {  // MPI keeps one sender's messages in order; this is a guard
+        recv_buf_[r][k].swap(latest_[r][k]);
+        latest_iter_[r][k] = it;
+      }
+      MPI_Irecv(recv_buf_[r][k].data(), count, MPI_DOUBLE, nbrs_[k], r, neighbours_, &recv_req_[r][k]);
+    }
+  }
+}
+
+void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::size_t len) {
+  const int r = round == Round::kTracking ? 0 : 1;
+  const int t = iteration_, delay = link_.options().delay;
+  const std::size_t slots = sums_.size(), deg = nbrs_.size();
+  const bool straggling = link_.straggles(t, rank_);
+  async_drain(r);
+  // This iteration's message: the running sum (tracking) or the parameters, behind the iteration number.
+  std::vector<double>& mine = own_async_[r][static_cast<std::size_t>(t) % slots];
+  mine[0] = static_cast<double>(t);
+  if (r == 0) {
+    if (!straggling)
+      for (std::size_t k = 0; k < len; ++k) running_sum_[k] += static_cast<double>(msg[k]);
+    std::copy(running_sum_.begin(), running_sum_.end(), mine.begin() + 1);
+  } else {
+    for (std::size_t k = 0; k < len; ++k) mine[k + 1] = static_cast<double>(msg[k]);
+  }
+  // Send the message of iteration t - delay, unless lost (injected at the sender) or the link is still busy.
+  if (!straggling && t >= delay) {
+    const int sent = t - delay;
+    const std::vector<double>& payload = own_async_[r][static_cast<std::size_t>(sent) % slots];
+    for (std::size_t k = 0; k < deg; ++k) {
+      if (gone_[k] || link_.lost(sent, round, rank_, nbrs_[k])) continue;
+      int idle = 1;
+      if (send_req_[r][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[r][k], &idle, MPI_STATUS_IGNORE);
+      if (!idle) continue;  // the previous message is still on its way: this one is skipped
+      std::copy(payload.begin(), payload.end(), send_buf_[r][k].begin());
+      MPI_Isend(send_buf_[r][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], r, neighbours_,
+                &send_req_[r][k]);
+      audit(nbrs_[k], round_name(round), len);
+      floats_sent_ += len;
+    }
+  }
+  if (straggling) {
+    std::copy(msg, msg + len, out);
+    return;
+  }
+  // Bounded staleness: wait only for a neighbour whose newest value is too old; drop it after the timeout.
+  const int need = t - options_.max_staleness;
+  using clock = std::chrono::steady_clock;
+  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
+  auto pause = std::chrono::microseconds(20);
+  for (int polls = 0;; ++polls) {
+    bool fresh = true;
+    for (std::size_t k = 0; k < deg; ++k) fresh = fresh && (gone_[k] || latest_iter_[r][k] >= need);
+    if (fresh) break;
+    if (clock::now() > deadline) {
+      for (std::size_t k = 0; k < deg; ++k)
+        if (!gone_[k] && latest_iter_[r][k] < need) {
+          gone_[k] = 1;
+          std::fprintf(stderr,
+                       "warning: rank %d: no %s message newer than iteration %d from neighbour %d for %g s "
+                       "(iteration %d); it is dropped from the mix, its weight goes to rank %d\n",
+                       rank_, round_name(round), need, nbrs_[k], options_.timeout_seconds, t, rank_);
+          std::fflush(stderr);
+        }
+      break;
+    }
+    if (polls > 50) {
+      std::this_thread::sleep_for(pause);
+      pause = std::min(pause * 2, std::chrono::microseconds(1000));
+    }
+    async_drain(r);
+  }
+  if (r == 0) {
+    std::vector<SumTerm> terms;
+    std::size_t next = 0;
+    for (std::size_t s = 0; s < sources_.size(); ++s) {
+      SumTerm term;
+      term.weight = weights_[s];
+      if (sources_[s] == rank_) {
+        term.own = msg;
+      } else {
+        const std::size_t k = next++;
+        if (gone_[k] || latest_iter_[0][k] < 0) continue;  // nothing yet: its mass waits in its running sum
+        term.sum = latest_[0][k].data() + 1;
+        term.last = last_sum_[k].data();
+      }
+      terms.push_back(term);
+    }
+    running_sum_mix(terms, out, len);
+  } else {
+    std::vector<const float*> view;
+    std::size_t next = 0;
+    for (int j : sources_) {
+      if (j == rank_) {
+        view.push_back(msg);
+        continue;
+      }
+      const std::size_t k = next++;
+      if (gone_[k] || latest_iter_[1][k] < 0) {
+        view.push_back(msg);  // the missing weight goes to this rank
+        continue;
+      }
+      const double* v = latest_[1][k].data() + 1;
+      for (std::size_t e = 0; e < len; ++e) latest_f_[k][e] = static_cast<float>(v[e]);  // exact: floats were sent
+      view.push_back(latest_f_[k].data());
+    }
+    weighted_sum(weights_, view, out, len);
+  }
+}
+
+int MpiCommunicator::neighbours_dropped() const {
+  return static_cast<int>(std::count(gone_.begin(), gone_.end(), 1));
+}
+
+void MpiCommunicator::async_close() {
+  if (link_len_ == 0) return;
+  const std::vector<int> peers(nbrs_.begin(), nbrs_.end());
+  if (!options_.async) {
+    // Take in the late messages still on their way to this rank, then complete every send.
+    const int delay = link_.options().delay;
+    const int count = as_int(link_len_, "mix");
+    std::vector<double> sink_d(link_len_);
+    std::vector<float> sink_f(link_len_);
+    for (int sent = std::max(0, iteration_ - delay); sent < iteration_; ++sent)
+      for (Round round : {Round::kTracking, Round::kParameters}) {
+        const bool running = round == Round::kTracking && !link_.options().naive_tracking;
+        std::vector<MPI_Request> recvs(nbrs_.size(), MPI_REQUEST_NULL);
+        for (std::size_t k = 0; k < nbrs_.size(); ++k) {
+          if (link_.lost(sent, round, nbrs_[k], rank_)) continue;
+          if (running)
+            MPI_Irecv(sink_d.data(), count, MPI_DOUBLE, nbrs_[k], tag_of(sent, round), neighbours_, &recvs[k]);
+          else
+            MPI_Irecv(sink_f.data(), count, MPI_FLOAT, nbrs_[k], tag_of(sent, round), neighbours_, &recvs[k]);
+          wait_all(recvs, peers, "late messages at the end");
+        }
+      }
+    for (auto& per_round : sends_)
+      for (auto& slot : per_round) wait_all(slot, peers, "sends at the end");
+    return;
+  }
+  // Async: keep taking messages in until every rank's sends have completed
+  // (each rank joins a non-blocking barrier once its own have), then cancel the receives.
+  using clock = std::chrono::steady_clock;
+  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
+  MPI_Request barrier = MPI_REQUEST_NULL;
+  bool joined = false;
+  for (;;) {
+    async_drain(0);
+    async_drain(1);
+    bool sent = true;
+    for (auto& per_round : send_req_)
+      for (std::size_t k = 0; k < per_round.size(); ++k) {
+        int done = 1;
+        if (per_round[k] != MPI_REQUEST_NULL) MPI_Test(&per_round[k], &done, MPI_STATUS_IGNORE);
+        sent = sent && (done || gone_[k]);
+      }
+    if (sent && !joined) {
+      MPI_Ibarrier(world_, &barrier);
+      joined = true;
+    }
+    if (joined) {
+      int done = 0;
+      MPI_Test(&barrier, &done, MPI_STATUS_IGNORE);
+      if (done) break;
+    }
+    if (clock::now() > deadline) {
+      std::fprintf(stderr, "warning: rank %d: async messages still in flight after %g s at the end\n", rank_,
+                   options_.timeout_seconds);
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  for (auto& per_round : recv_req_)
+    for (auto& req : per_round)
+      if (req != MPI_REQUEST_NULL) {
+        MPI_Cancel(&req);
+        MPI_Wait(&req, MPI_STATUS_IGNORE);
+      }
+  for (auto& per_round : send_req_)
+    for (auto& req : per_round)
+      if (req != MPI_REQUEST_NULL) MPI_Request_free(&req);
 }
 
 }  // namespace depaint::comm

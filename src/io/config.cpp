@@ -704,6 +704,9 @@ void validate(const RunConfig& c) {
       c.straggler_count > env::task_shape(c.task).num_agents)
     throw ConfigError("straggler_count = " + std::to_string(c.straggler_count) + " exceeds the team's " +
                       std::to_string(env::task_shape(c.task).num_agents) + " agents");
+  if (c.mpi_mode == "async" && c.async_max_staleness < c.link_delay)
+    throw ConfigError("async_max_staleness = " + std::to_string(c.async_max_staleness) + " is below link_delay = " +
+                      std::to_string(c.link_delay) + ": every neighbour would be too stale to mix");
   if (link_model && c.algorithm != "depaint")
     throw ConfigError("link_drop_rate, link_delay, straggler_rate, edge_down_rate: the link model needs "
                       "algorithm = \"depaint\" (" + c.algorithm + " is centralized)");

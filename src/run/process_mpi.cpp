@@ -83,11 +83,18 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
     return fail_setup(std::string("topology: ") + e.what());
   }
 
+  if (config.mpi_mode == "async" && !options.private_metrics)
+    return fail_setup("mpi_mode = \"async\" needs --private-metrics: the per-iteration logging gather to rank 0 "
+                      "would make every rank wait for rank 0 (docs/mpi.md, \"Asynchronous mode\")");
+
   // From here on an error on one rank would leave its neighbours waiting: report it and abort the job.
   try {
     comm::MpiOptions mpi;
     mpi.timeout_seconds = config.comm_timeout_seconds;
     mpi.private_metrics = options.private_metrics;
+    mpi.link = link_options(config);
+    mpi.async = config.mpi_mode == "async";
+    mpi.max_staleness = config.async_max_staleness;
     if (!options.audit_dir.empty()) {
       std::filesystem::create_directories(options.audit_dir);
       mpi.audit_path = (std::filesystem::path(options.audit_dir) / ("rank" + std::to_string(rank) + ".txt")).string();
@@ -113,12 +120,19 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
       return thetas;
     };
     const int degree = topology.graph.degree(rank);
-    process.traffic_report = [&comm, rank, degree](const algo::Learner&, int ran) {
+    const bool async = mpi.async;
+    process.traffic_report = [&comm, rank, degree, async](const algo::Learner&, int ran) {
       char line[256];
       std::snprintf(line, sizeof line,
                     "# rank %d: sent %zu floats of learning messages to %d neighbours in %d iterations (%zu per iteration)\n",
                     rank, comm.floats_sent(), degree, ran, ran > 0 ? comm.floats_sent() / static_cast<std::size_t>(ran) : 0);
-      return std::string(line);
+      std::string text(line);
+      if (async) {
+        std::snprintf(line, sizeof line, "# rank %d: async, %d neighbours dropped after the timeout\n", rank,
+                      comm.neighbours_dropped());
+        text += line;
+      }
+      return text;
     };
     return run_training(config, options, on_iteration, process);
   } catch (const std::exception& e) {

@@ -32,6 +32,54 @@ same_policy_payload() {
 neighbours_ring() { local n=$1 i=$2; printf '%s\n' $(((i + n - 1) % n)) $(((i + 1) % n)) | sort -un; }
 
 case $CASE in
+  equal_lossy)
+    # The link model (lost, late messages, stragglers, edges down) on 3 ranks equals the in-process run.
+    n=$1
+    link=(--set agents="$n" --set iterations=12 --set link_drop_rate=0.3 --set link_delay=2 --set straggler_rate=0.1
+          --set edge_down_rate=0.1 --set seed=4)
+    train_ip "${link[@]}" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
+    train_mpi "$n" "${link[@]}" --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
+    same_metrics ip/metrics.csv mpi/metrics.csv
+    same_policy_payload ip/policy.bin mpi/policy.bin
+    echo "ok: $n ranks with lost and late messages equal the in-process run"
+    ;;
+
+  async)
+    # Asynchronous mode, 3 ranks, small budget: runs, and learns (each rank's own objective, last 50
+    # iterations against the first 50, must improve by more than 3; measured 4.2 to 6.2 at seed 3). Then again with injected loss, and with loss and delay.
+    n=3
+    run_async() {  # learn(1|0), out, extra args
+      local learn=$1 out=$2; shift 2
+      "${MPIRUN[@]}" -n $n "$BIN" train --quiet --no-plot --backend mpi --private-metrics --set iterations=800 \
+        --set threads=1 --set eval_episodes=20 --set mpi_mode=async --set seed=3 --out "$out" "$@" > "$out.log" 2>&1 \
+        || { cat "$out.log"; fail "async run $out"; }
+      [[ -f $out/policy.bin ]] || fail "no policy.bin in $out"
+      grep -q "async, 0 neighbours dropped" "$out.log" || { grep "# rank" "$out.log"; fail "a neighbour was dropped in $out"; }
+      [[ $learn == 1 ]] || return 0
+      /usr/bin/python3 - "$out" $n <<'PY' || fail "async run $out did not learn"
+import csv, sys
+out, n = sys.argv[1], int(sys.argv[2])
+gain = []
+for r in range(n):
+    rows = list(csv.DictReader(open(f"{out}/metrics.rank{r}.csv")))
+    obj = [float(x["objective_return"]) for x in rows]
+    gain.append(sum(obj[-50:]) / 50 - sum(obj[:50]) / 50)
+print("objective gain per rank (last 50 - first 50):", " ".join(f"{g:.2f}" for g in gain))
+sys.exit(0 if min(gain) > 3 else 1)
+PY
+    }
+    run_async 1 plain
+    run_async 1 lossy --set link_drop_rate=0.1
+    # Late messages slow learning down (measured gains 0.5 to 2.2 with link_delay = 2): here it must only complete.
+    run_async 0 late --set link_drop_rate=0.1 --set link_delay=2
+    # Bad input: async without --private-metrics is refused, naming the reason.
+    if "${MPIRUN[@]}" -n $n "$BIN" train --quiet --no-plot --backend mpi --set mpi_mode=async --out bad > bad.log 2>&1; then
+      fail "async without --private-metrics ran"
+    fi
+    grep -q "private-metrics" bad.log || { cat bad.log; fail "no message about --private-metrics"; }
+    echo "ok: async mode runs and learns on 3 ranks, with and without injected loss and delay"
+    ;;
+
   equal)
     n=$1
     train_ip --set agents="$n" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
