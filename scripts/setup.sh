@@ -8,6 +8,8 @@ PACKAGES=(build-essential cmake libeigen3-dev libcli11-dev libtomlplusplus-dev
           nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox
           openmpi-bin libopenmpi-dev openssh-client libcairo2-dev pkg-config
           zlib1g-dev libgif-dev libboost-math-dev
+          # the multi-host test over network namespaces (tests/net, docs/mpi.md): ip, tc; bc for its timing case
+          iproute2 bc
           # the Python package (docs/python.md), for Debian's /usr/bin/python3
           python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
           python3-pip python3-setuptools python3-wheel

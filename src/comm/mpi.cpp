@@ -46,6 +46,7 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   sources_ = nbrs_;
   sources_.insert(std::lower_bound(sources_.begin(), sources_.end(), rank_), rank_);
   for (int j : sources_) weights_.push_back(weights(rank_, j));
+  for (int j : nbrs_) column_weights_.push_back(weights(j, rank_));  // W_ji: j's weight on this rank
   inbox_.resize(nbrs_.size());
 
   MPI_Comm_dup(world, &world_);
@@ -54,6 +55,19 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   const int deg = static_cast<int>(nbrs_.size());
   MPI_Dist_graph_create_adjacent(world, deg, nbrs_.data(), MPI_UNWEIGHTED, deg, nbrs_.data(),
                                  MPI_UNWEIGHTED, MPI_INFO_NULL, 0, &neighbours_);
+  if (options_.async) {
+    // One small blocking exchange with every neighbour first, so the connections exist before the
+    // bulk traffic: over a slow shaped link a connection opened behind queued data can time out.
+    std::vector<int> hello_out(nbrs_.size(), rank_), hello_in(nbrs_.size(), -1);
+    std::vector<MPI_Request> requests(2 * nbrs_.size(), MPI_REQUEST_NULL);
+    std::vector<int> peer_of(2 * nbrs_.size(), -1);
+    for (std::size_t k = 0; k < nbrs_.size(); ++k) {
+      MPI_Irecv(&hello_in[k], 1, MPI_INT, nbrs_[k], 2, neighbours_, &requests[k]);
+      MPI_Isend(&hello_out[k], 1, MPI_INT, nbrs_[k], 2, neighbours_, &requests[nbrs_.size() + k]);
+      peer_of[k] = nbrs_[k];
+    }
+    wait_all(requests, peer_of, "async set-up exchange");
+  }
   if (!options_.audit_path.empty()) {
     audit_ = std::fopen(options_.audit_path.c_str(), "w");
     if (audit_ == nullptr) throw std::runtime_error("mpi: cannot write audit file " + options_.audit_path);
@@ -249,6 +263,9 @@ void MpiCommunicator::prepare_link_buffers(std::size_t len) {
   if (options_.async) {
     latest_f_.assign(deg, std::vector<float>(len));
     gone_.assign(deg, 0);
+    mixed_iter_.assign(deg, -1);
+    link_sum_.assign(deg, std::vector<double>(len, 0.0));
+    link_snap_.assign(deg, std::vector<std::vector<double>>(slots, std::vector<double>(len + 1, -1.0)));
     running_sum_.assign(len, 0.0);
   }
 }
@@ -354,18 +371,52 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
   const std::size_t slots = sums_.size(), deg = nbrs_.size();
   const bool straggling = link_.straggles(t, rank_);
   async_drain(r);
-  // This iteration's message: the running sum (tracking) or the parameters, behind the iteration number.
-  std::vector<double>& mine = own_async_[r][static_cast<std::size_t>(t) % slots];
-  mine[0] = static_cast<double>(t);
+  double keep = 0;  // tracking: the share of this rank's own message that stays here
   if (r == 0) {
-    if (!straggling)
-      for (std::size_t k = 0; k < len; ++k) running_sum_[k] += static_cast<double>(msg[k]);
-    std::copy(running_sum_.begin(), running_sum_.end(), mine.begin() + 1);
+    // Per-link running sums, weighted at the sender: S_k += W_kj z for each link k that is free
+    // now (its previous message has left); for a busy or dropped link the share W_kj z stays
+    // here instead of waiting in flight, so x keeps its size on a slow link. Messages lost or late
+    // on the way (link model) are made up by the next, which carries the whole S_k.
+    for (std::size_t s = 0; s < sources_.size(); ++s)
+      if (sources_[s] == rank_) keep = weights_[s];
+    for (std::size_t k = 0; k < deg; ++k) {
+      int idle = 1;
+      if (send_req_[0][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[0][k], &idle, MPI_STATUS_IGNORE);
+      std::vector<double>& snap = link_snap_[k][static_cast<std::size_t>(t) % slots];
+      snap[0] = -1;  // no message of iteration t on this link
+      if (straggling) continue;
+      if (!idle || gone_[k]) {
+        keep += column_weights_[k];
+        continue;
+      }
+      std::vector<double>& sum = link_sum_[k];
+      for (std::size_t e = 0; e < len; ++e) sum[e] += column_weights_[k] * static_cast<double>(msg[e]);
+      snap[0] = static_cast<double>(t);
+      std::copy(sum.begin(), sum.end(), snap.begin() + 1);
+    }
+    if (!straggling && t >= delay) {
+      const int sent = t - delay;
+      for (std::size_t k = 0; k < deg; ++k) {
+        const std::vector<double>& payload = link_snap_[k][static_cast<std::size_t>(sent) % slots];
+        if (gone_[k] || payload[0] != static_cast<double>(sent) || link_.lost(sent, round, rank_, nbrs_[k])) continue;
+        int idle = 1;
+        if (send_req_[0][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[0][k], &idle, MPI_STATUS_IGNORE);
+        if (!idle) continue;
+        std::copy(payload.begin(), payload.end(), send_buf_[0][k].begin());
+        MPI_Isend(send_buf_[0][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], 0, neighbours_,
+                  &send_req_[0][k]);
+        audit(nbrs_[k], round_name(round), len);
+        floats_sent_ += len;
+      }
+    }
   } else {
+    // This iteration's parameters message, behind its iteration number.
+    std::vector<double>& mine = own_async_[r][static_cast<std::size_t>(t) % slots];
+    mine[0] = static_cast<double>(t);
     for (std::size_t k = 0; k < len; ++k) mine[k + 1] = static_cast<double>(msg[k]);
   }
-  // Send the message of iteration t - delay, unless lost (injected at the sender) or the link is still busy.
-  if (!straggling && t >= delay) {
+  // Send the parameters of iteration t - delay, unless lost (injected at the sender) or the link is still busy.
+  if (r == 1 && !straggling && t >= delay) {
     const int sent = t - delay;
     const std::vector<double>& payload = own_async_[r][static_cast<std::size_t>(sent) % slots];
     for (std::size_t k = 0; k < deg; ++k) {
@@ -416,9 +467,10 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
     std::size_t next = 0;
     for (std::size_t s = 0; s < sources_.size(); ++s) {
       SumTerm term;
-      term.weight = weights_[s];
+      term.weight = 1.0;  // the senders weighted their running sums
       if (sources_[s] == rank_) {
         term.own = msg;
+        term.weight = keep;
       } else {
         const std::size_t k = next++;
         if (gone_[k] || latest_iter_[0][k] < 0) continue;  // nothing yet: its mass waits in its running sum
@@ -437,10 +489,13 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
         continue;
       }
       const std::size_t k = next++;
-      if (gone_[k] || latest_iter_[1][k] < 0) {
+      // A value is mixed once, in the first round after it arrives; until a newer one comes the
+      // weight goes to this rank (mixing the same old value again would pull theta back every round).
+      if (gone_[k] || latest_iter_[1][k] <= mixed_iter_[k]) {
         view.push_back(msg);  // the missing weight goes to this rank
         continue;
       }
+      mixed_iter_[k] = latest_iter_[1][k];
       const double* v = latest_[1][k].data() + 1;
       for (std::size_t e = 0; e < len; ++e) latest_f_[k][e] = static_cast<float>(v[e]);  // exact: floats were sent
       view.push_back(latest_f_[k].data());

@@ -20,10 +20,12 @@
 // mpi_mode = "async" (MpiOptions::async): no round waits for every neighbour.
 // Each round sends the newest value without blocking (skipped while the
 // previous send to that neighbour is still in progress) and mixes the newest
-// value received from each neighbour, waiting only when that value is older
+// value received from each neighbour (parameters: once, when new; otherwise
+// the weight goes to this rank), waiting only when that value is older
 // than `max_staleness` iterations; a neighbour silent for `timeout_seconds` is
 // then dropped from the mix for good (warning on stderr) instead of aborting.
-// Tracking always uses running sums here. Not bit-reproducible (docs/mpi.md).
+// Tracking always uses running sums here, one per link, weighted at the sender;
+// a busy link's share stays with the sender. Not bit-reproducible (docs/mpi.md).
 //
 // Logging and output are separate from learning and use their own communicator:
 // gather_for_logging gathers to rank 0 (a collective over all ranks, logging
@@ -130,6 +132,10 @@ class MpiCommunicator final : public Communicator {
   std::vector<MPI_Request> recv_req_[2], send_req_[2];  // [r][k]
   std::vector<int> latest_iter_[2];                // [r][k], -1: nothing yet
   std::vector<char> gone_;                         // [k] dropped after a timeout
+  std::vector<int> mixed_iter_;                    // [k] iteration of the parameters last mixed
+  std::vector<double> column_weights_;             // [k] W_(nbr k, this rank)
+  std::vector<std::vector<double>> link_sum_;      // [k] tracking mass sent towards neighbour k so far (weighted)
+  std::vector<std::vector<std::vector<double>>> link_snap_;  // [k][slot] [iteration or -1, link_sum_]
   std::vector<double> running_sum_;                // async: own running sum
 };
 

@@ -9,3 +9,11 @@ foreach(case IN ITEMS "equal 3" "equal 5" equal_pursuit audit fault mismatch res
   set_tests_properties(${name} PROPERTIES TIMEOUT 120 LABELS mpi
     ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_rmaps_base_oversubscribe=1")
 endforeach()
+
+# Several hosts in network namespaces, Open MPI over TCP between them (tests/net/netns_test.sh):
+# needs root and iproute2, else it skips (exit 77) saying why. RUN_SERIAL: it makes network devices.
+foreach(case IN ITEMS sync_equal async_shaped)
+  add_test(NAME netns_${case}
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/net/netns_test.sh $<TARGET_FILE:depaint> ${MPIEXEC_EXECUTABLE} ${case})
+  set_tests_properties(netns_${case} PROPERTIES TIMEOUT 300 LABELS "mpi;netns" SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+endforeach()

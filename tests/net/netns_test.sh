@@ -1,0 +1,120 @@
+#!/usr/bin/env bash
+# Several hosts on this machine (docs/mpi.md, "A multi-host test"): one network
+# namespace per rank, joined by veth links to a bridge, each link shaped with
+# tc tbf; Open MPI over TCP with a hostfile of the namespaces' addresses and a
+# launcher that enters the namespace (ip netns exec) instead of ssh.
+#   netns_test.sh DEPAINT MPIEXEC CASE      CASE: sync_equal | async_shaped | timing
+# Exit 77 (CTest: skipped) with a message when not root, iproute2 is missing or
+# namespaces cannot be made here.
+set -euo pipefail
+BIN=$1 MPIEXEC=$2 CASE=$3
+HERE=$(cd "$(dirname "$0")" && pwd)
+skip() { echo "SKIP: $*"; exit 77; }
+fail() { echo "FAIL: $*" >&2; exit 1; }
+[[ $(id -u) == 0 ]] || skip "needs root (network namespaces and tc)"
+command -v ip > /dev/null || skip "needs iproute2 (ip): apt-get install iproute2"
+command -v tc > /dev/null || skip "needs iproute2 (tc): apt-get install iproute2"
+N=3
+TAG=dp$$                       # unique per run: tests may run in parallel
+NET=10.$((77 + $$ % 100)).$(( ($$ / 100) % 250 ))
+BR=br$TAG
+WORK=$(mktemp -d "${TMPDIR:-/tmp}/depaint-netns-$CASE.XXXXXX")
+cleanup() {
+  for i in $(seq 0 $((N - 1))); do ip netns del "$TAG-h$i" 2> /dev/null || true; done
+  ip link del "$BR" 2> /dev/null || true
+  [[ -n ${KEEP_WORK:-} ]] || rm -rf "$WORK"
+}
+trap cleanup EXIT
+ip netns add "$TAG-probe" 2> /dev/null || skip "ip netns add does not work here"
+ip netns del "$TAG-probe"
+RATE=${RATE:-10mbit}
+
+# The hosts: namespace TAG-h<i> with address NET.(i+1) on eth0; the bridge (NET.254) joins them and mpirun.
+ip link add "$BR" type bridge
+ip addr add "$NET.254/24" dev "$BR"
+ip link set "$BR" up
+for i in $(seq 0 $((N - 1))); do
+  ns=$TAG-h$i
+  ip netns add "$ns"
+  ip link add "v$TAG$i" type veth peer name eth0 netns "$ns"
+  ip link set "v$TAG$i" master "$BR" up
+  ip -n "$ns" addr add "$NET.$((i + 1))/24" dev eth0
+  ip -n "$ns" link set eth0 up
+  ip -n "$ns" link set lo up
+  # Rate limit what each host sends (tbf: this kernel has no netem; loss and delay come from the link model).
+  ip netns exec "$ns" tc qdisc add dev eth0 root tbf rate "$RATE" burst 64kb latency 2s
+  echo "$NET.$((i + 1)) slots=1" >> "$WORK/hosts"
+done
+# The launcher Open MPI calls instead of ssh: `launcher [options] HOST COMMAND...`.
+cat > "$WORK/launcher" <<LAUNCH
+#!/usr/bin/env bash
+while [[ \$1 == -* ]]; do shift; done
+host=\$1; shift
+i=\$(( \${host##*.} - 1 ))
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+exec ip netns exec "$TAG-h\$i" /bin/sh -c "\$*"
+LAUNCH
+chmod +x "$WORK/launcher"
+cd "$WORK"
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+MPIRUN=("$MPIEXEC" --hostfile hosts -n $N --mca plm_rsh_agent "$WORK/launcher" --mca plm_rsh_no_tree_spawn 1
+        --mca btl tcp,self --mca btl_tcp_if_include "$NET.0/24" --mca oob_tcp_if_include "$NET.0/24")
+CONFIG=$HERE/../mpi/short.toml
+metrics_sans_wall() {
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_seconds") w = i }
+           { s = ""; for (i = 1; i <= NF; i++) if (i != w) s = s (s == "" ? "" : ",") $i; print s }' "$1"
+}
+same_run() {
+  cmp <(metrics_sans_wall "$1/metrics.csv") <(metrics_sans_wall "$2/metrics.csv") || fail "metrics differ: $1 $2"
+  cmp <(tail -n +3 "$1/policy.bin") <(tail -n +3 "$2/policy.bin") || fail "policy parameters differ: $1 $2"
+}
+# Each rank reports where it ran; a rank in a namespace sees only that namespace's address.
+case $CASE in
+  sync_equal)
+    for extra in "" "--set link_drop_rate=0.3 --set link_delay=1 --set straggler_rate=0.1"; do
+      # shellcheck disable=SC2086
+      "$BIN" train --config "$CONFIG" --quiet --no-plot --out ip $extra --force > ip.log 2>&1 || { cat ip.log; fail "in-process"; }
+      # shellcheck disable=SC2086
+      "${MPIRUN[@]}" "$BIN" train --config "$CONFIG" --quiet --no-plot --backend mpi --out hosts_run $extra --force \
+        > mpi.log 2>&1 || { cat mpi.log; fail "mpi across namespaces"; }
+      same_run ip hosts_run
+      echo "ok: sync over $N namespaces at $RATE equals in-process bit for bit (${extra:-reliable links})"
+    done
+    # The ranks really ran in the namespaces: one host address each.
+    "${MPIRUN[@]}" /bin/sh -c 'ip -4 -o addr show dev eth0 | awk "{print \$4}"' | sort > where.txt
+    [[ $(wc -l < where.txt) == "$N" && $(sort -u where.txt | wc -l) == "$N" ]] || { cat where.txt; fail "ranks not in $N namespaces"; }
+    echo "ok: the ranks ran at $(tr "\n" " " < where.txt)"
+    ;;
+  async_shaped)
+    # Async over rate-limited links with 10% loss and late messages (2 iterations) injected at the sender.
+    "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --private-metrics --set iterations=800 --set threads=1 \
+      --set eval_episodes=20 --set mpi_mode=async --set async_max_staleness=${STALENESS:-10} --set link_drop_rate=0.1 \
+      --set link_delay=2 --set seed=3 --out run > run.log 2>&1 || { cat run.log; fail "async run"; }
+    /usr/bin/python3 - run $N <<'PY' || fail "async over shaped links did not learn"
+import csv, sys
+out, n = sys.argv[1], int(sys.argv[2])
+gain = []
+for r in range(n):
+    obj = [float(x["objective_return"]) for x in csv.DictReader(open(f"{out}/metrics.rank{r}.csv"))]
+    gain.append(sum(obj[-50:]) / 50 - sum(obj[:50]) / 50)
+print("objective gain per rank (last 50 - first 50):", " ".join(f"{g:.2f}" for g in gain))
+sys.exit(0 if min(gain) > 1 else 1)
+PY
+    grep "# rank" run.log
+    echo "ok: async over $N namespaces at $RATE with loss and late messages completes and learns"
+    ;;
+  timing)
+    # Measurement, not a test: wall time of sync and async over the shaped links (docs/mpi.md).
+    IT=${IT:-30}
+    for mode in sync async; do
+      extra=(); [[ $mode == async ]] && extra=(--private-metrics --set mpi_mode=async --set async_max_staleness=50)
+      start=$(date +%s.%N)
+      "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --set iterations="$IT" --set threads=1 \
+        --set eval_episodes=10 --set link_delay="${DELAY:-0}" --set seed=1 --out "t_$mode" "${extra[@]}" > "t_$mode.log" 2>&1 \
+        || { cat "t_$mode.log"; fail "$mode"; }
+      end=$(date +%s.%N)
+      echo "timing: $mode $IT iterations at $RATE, link_delay ${DELAY:-0}: $(echo "$end - $start" | bc) s"
+    done
+    ;;
+  *) fail "unknown case $CASE" ;;
+esac
