@@ -265,7 +265,7 @@ void MpiCommunicator::prepare_link_buffers(std::size_t len) {
     gone_.assign(deg, 0);
     mixed_iter_.assign(deg, -1);
     link_sum_.assign(deg, std::vector<double>(len, 0.0));
-    link_snap_.assign(deg, std::vector<std::vector<double>>(slots, std::vector<double>(len + 1, -1.0)));
+    queued_release_.assign(deg, -1);
     running_sum_.assign(len, 0.0);
   }
 }
@@ -380,34 +380,31 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
     for (std::size_t s = 0; s < sources_.size(); ++s)
       if (sources_[s] == rank_) keep = weights_[s];
     for (std::size_t k = 0; k < deg; ++k) {
+      // A link is free when no message waits for its delay on it and the last one has left.
       int idle = 1;
       if (send_req_[0][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[0][k], &idle, MPI_STATUS_IGNORE);
-      std::vector<double>& snap = link_snap_[k][static_cast<std::size_t>(t) % slots];
-      snap[0] = -1;  // no message of iteration t on this link
+      const bool free = idle && queued_release_[k] < 0;
       if (straggling) continue;
-      if (!idle || gone_[k]) {
+      if (!free || gone_[k]) {
         keep += column_weights_[k];
         continue;
       }
       std::vector<double>& sum = link_sum_[k];
       for (std::size_t e = 0; e < len; ++e) sum[e] += column_weights_[k] * static_cast<double>(msg[e]);
+      std::vector<double>& snap = send_buf_[0][k];
       snap[0] = static_cast<double>(t);
       std::copy(sum.begin(), sum.end(), snap.begin() + 1);
+      queued_release_[k] = t + delay;  // sent `delay` iterations from now
     }
-    if (!straggling && t >= delay) {
-      const int sent = t - delay;
-      for (std::size_t k = 0; k < deg; ++k) {
-        const std::vector<double>& payload = link_snap_[k][static_cast<std::size_t>(sent) % slots];
-        if (gone_[k] || payload[0] != static_cast<double>(sent) || link_.lost(sent, round, rank_, nbrs_[k])) continue;
-        int idle = 1;
-        if (send_req_[0][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[0][k], &idle, MPI_STATUS_IGNORE);
-        if (!idle) continue;
-        std::copy(payload.begin(), payload.end(), send_buf_[0][k].begin());
-        MPI_Isend(send_buf_[0][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], 0, neighbours_,
-                  &send_req_[0][k]);
-        audit(nbrs_[k], round_name(round), len);
-        floats_sent_ += len;
-      }
+    for (std::size_t k = 0; k < deg; ++k) {
+      if (queued_release_[k] < 0 || queued_release_[k] > t || straggling) continue;
+      const int sent = static_cast<int>(send_buf_[0][k][0]);
+      queued_release_[k] = -1;
+      if (gone_[k] || link_.lost(sent, round, rank_, nbrs_[k])) continue;  // the next message makes it up
+      MPI_Isend(send_buf_[0][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], 0, neighbours_,
+                &send_req_[0][k]);
+      audit(nbrs_[k], round_name(round), len);
+      floats_sent_ += len;
     }
   } else {
     // This iteration's parameters message, behind its iteration number.

@@ -135,7 +135,7 @@ class MpiCommunicator final : public Communicator {
   std::vector<int> mixed_iter_;                    // [k] iteration of the parameters last mixed
   std::vector<double> column_weights_;             // [k] W_(nbr k, this rank)
   std::vector<std::vector<double>> link_sum_;      // [k] tracking mass sent towards neighbour k so far (weighted)
-  std::vector<std::vector<std::vector<double>>> link_snap_;  // [k][slot] [iteration or -1, link_sum_]
+  std::vector<int> queued_release_;                // [k] iteration the queued tracking message leaves (-1: none)
   std::vector<double> running_sum_;                // async: own running sum
 };
 

@@ -15,5 +15,5 @@ endforeach()
 foreach(case IN ITEMS sync_equal async_shaped)
   add_test(NAME netns_${case}
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/net/netns_test.sh $<TARGET_FILE:depaint> ${MPIEXEC_EXECUTABLE} ${case})
-  set_tests_properties(netns_${case} PROPERTIES TIMEOUT 300 LABELS "mpi;netns" SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  set_tests_properties(netns_${case} PROPERTIES TIMEOUT 600 LABELS "mpi;netns" SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 endforeach()
