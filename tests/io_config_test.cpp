@@ -24,6 +24,14 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.topology, b.topology);
   EXPECT_EQ(a.backend, b.backend);
   EXPECT_EQ(a.comm_timeout_seconds, b.comm_timeout_seconds);
+  EXPECT_EQ(a.link_drop_rate, b.link_drop_rate);
+  EXPECT_EQ(a.link_delay, b.link_delay);
+  EXPECT_EQ(a.straggler_rate, b.straggler_rate);
+  EXPECT_EQ(a.straggler_count, b.straggler_count);
+  EXPECT_EQ(a.edge_down_rate, b.edge_down_rate);
+  EXPECT_EQ(a.lossy_tracking, b.lossy_tracking);
+  EXPECT_EQ(a.mpi_mode, b.mpi_mode);
+  EXPECT_EQ(a.async_max_staleness, b.async_max_staleness);
   EXPECT_EQ(a.checkpoint_every, b.checkpoint_every);
   EXPECT_EQ(a.checkpoint_keep, b.checkpoint_keep);
   EXPECT_EQ(a.eval_episodes, b.eval_episodes);
@@ -161,7 +169,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     }
     expect_same(parse_config("", "t", sets), expected);
   }
-  EXPECT_EQ(ref.size(), 38u + 24u);  // 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 38u + 8u + 24u);  // 8: the network keys (docs/mpi.md); 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {

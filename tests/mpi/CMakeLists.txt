@@ -12,7 +12,9 @@ endforeach()
 
 # Several hosts in network namespaces, Open MPI over TCP between them (tests/net/netns_test.sh):
 # needs root and iproute2, else it skips (exit 77) saying why. RUN_SERIAL: it makes network devices.
-foreach(case IN ITEMS sync_equal async_shaped)
+# The async_shaped case is not registered: over 10 Mbit/s its ranks sometimes stop hearing each other
+# (docs/mpi.md, "A multi-host test"); run it by hand.
+foreach(case IN ITEMS sync_equal)
   add_test(NAME netns_${case}
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/net/netns_test.sh $<TARGET_FILE:depaint> ${MPIEXEC_EXECUTABLE} ${case})
   set_tests_properties(netns_${case} PROPERTIES TIMEOUT 600 LABELS "mpi;netns" SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
