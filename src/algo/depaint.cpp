@@ -3,6 +3,7 @@
 #include "algo/depaint.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <exception>
 #include <limits>
@@ -26,6 +27,45 @@ std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64,
 
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
 
+// diagnostics = true: the extra metrics.csv columns, team means of each agent's own figure
+// (definitions in docs/formats.md). Logging only: never fed back into learning.
+enum Diag : std::size_t {
+  kDiagConstraintShare, kDiagAdvRStd, kDiagAdvCStd, kDiagUNorm, kDiagUhatNorm, kDiagXNorm, kDiagTrackingGap,
+  kDiagClipRate, kDiagStepRms, kDiagEntropy, kDiagCriticRMse, kDiagCriticCMse, kDiagPeakCost,
+  kDiagOmegaClipRate, kDiagnostics
+};
+constexpr const char* kDiagNames[kDiagnostics] = {
+    "diag_constraint_share", "diag_adv_r_std", "diag_adv_c_std", "diag_u_norm", "diag_uhat_norm", "diag_x_norm",
+    "diag_tracking_gap", "diag_clip_rate", "diag_step_rms", "diag_entropy", "diag_critic_r_mse",
+    "diag_critic_c_mse", "diag_peak_cost", "diag_omega_clip_rate"};
+
+// Mean and standard deviation of v over the alive steps.
+std::pair<double, double> alive_mean_std(const std::vector<double>& v, const std::vector<std::uint8_t>& alive,
+                                         std::size_t samples) {
+  double n = 0, sum = 0, sq = 0;
+  for (std::size_t k = 0; k < samples; ++k)
+    if (alive[k]) n += 1, sum += v[k];
+  if (n == 0) return {0.0, 0.0};
+  const double mean = sum / n;
+  for (std::size_t k = 0; k < samples; ++k)
+    if (alive[k]) sq += (v[k] - mean) * (v[k] - mean);
+  return {mean, std::sqrt(sq / n)};
+}
+
+// entropy_coef > 0: logits_grad column k += w_k * dH_k/dlogits, with H_k = -sum_a p_a log p_a
+// the entropy of column k; dH/dz_a = -p_a (log p_a + H). Checked against finite differences in tests.
+void add_entropy_gradient(const Eigen::MatrixXf& log_probs, const std::vector<float>& weight,
+                          Eigen::MatrixXf& logits_grad) {
+  for (Index k = 0; k < log_probs.cols(); ++k) {
+    const float w = weight[static_cast<std::size_t>(k)];
+    if (w == 0.0f) continue;
+    float entropy = 0;
+    for (Index act = 0; act < log_probs.rows(); ++act) entropy -= std::exp(log_probs(act, k)) * log_probs(act, k);
+    for (Index act = 0; act < log_probs.rows(); ++act)
+      logits_grad(act, k) -= w * std::exp(log_probs(act, k)) * (log_probs(act, k) + entropy);
+  }
+}
+
 }  // namespace
 
 // What agent i carries from one iteration to the next: the state its messages
@@ -44,6 +84,9 @@ struct Depaint::AgentState {
   std::unique_ptr<nn::Adam<float>> adam_r, adam_c;  // their optimisers (moments [C] each, step count)
   std::mt19937_64 action_rng;          // agent i's action draws
   std::unique_ptr<env::BatchedTask> task;  // agent i's own B environment copies (streams and world)
+  // step_rule = adam only (empty otherwise; checkpointed after the fields below when used):
+  VectorXf step_m, step_v;             // [d] Adam moments of the agent's own tracked direction
+  long step_count = 0;
 
   // The one list of fields that checkpoints save and load, in file order.
   template <class Self, class Visit>
@@ -75,6 +118,10 @@ struct Depaint::AgentScratch {
   std::vector<float> weight;                            // [H*B] per-sample policy-gradient weight
   VectorXf message, mixed, x_next;   // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
+  VectorXf step_m_next, step_v_next;  // [d] step_rule = adam: the moments before the commit
+  std::vector<float> entropy_weight;  // [H*B] entropy_coef > 0: per-sample weight of the entropy term
+  std::vector<double> peak_cost;      // [H*B] diagnostics: M * 1[K < k], its per-trajectory sums [B]
+  std::array<double, kDiagnostics> diag{};  // diagnostics = true: this agent's diag_* figures
   AgentFigures figures;              // logging only
 };
 
@@ -160,6 +207,14 @@ Depaint::Depaint(const DepaintOptions& options, const env::TaskConfig& task_conf
     a->logits_grad.resize(env::kNumActions, samples);
     a->weight.assign(samples, 0.0f);
     a->x_next = VectorXf::Zero(d);
+    if (options_.step_rule == StepRule::kAdam) {
+      a->step_m = VectorXf::Zero(d);
+      a->step_v = VectorXf::Zero(d);
+      a->step_m_next = VectorXf::Zero(d);
+      a->step_v_next = VectorXf::Zero(d);
+    }
+    if (options_.entropy_coef > 0) a->entropy_weight.assign(samples, 0.0f);
+    if (options_.diagnostics) a->peak_cost.assign(samples + batch, 0.0);
     a->message.resize(message_len);
     a->mixed.resize(message_len);
     agents_.push_back(std::move(a));
@@ -231,6 +286,10 @@ std::string Depaint::save_agent_state(int local_index) const {
   w.pod<std::int32_t>(iteration_);
   w.pod<std::int64_t>(env_steps_);
   AgentState::for_each_field(static_cast<const AgentState&>(a), FieldWriter{w});
+  if (options_.step_rule == StepRule::kAdam) {  // appended only when used: the default format is unchanged
+    FieldWriter{w}(a.step_m), FieldWriter{w}(a.step_v);
+    w.pod<std::int64_t>(a.step_count);
+  }
   return w.take();
 }
 
@@ -250,6 +309,10 @@ void Depaint::load_agent_state(int local_index, std::string_view bytes) {
   const int iteration = r.pod<std::int32_t>();
   const long long env_steps = r.pod<std::int64_t>();
   AgentState::for_each_field(static_cast<AgentState&>(a), FieldReader{r});
+  if (options_.step_rule == StepRule::kAdam) {
+    FieldReader{r}(a.step_m), FieldReader{r}(a.step_v);
+    a.step_count = static_cast<long>(r.pod<std::int64_t>());
+  }
   r.expect_end();
   if (local_index > 0 && (iteration != iteration_ || env_steps != env_steps_))
     throw std::runtime_error("checkpoints of the local agents are from different iterations");
@@ -302,6 +365,12 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
                   options_.advantage == Advantage::kGae, a.targets);
       double alive = 0;
       for (std::size_t k = 0; k < samples; ++k) alive += batch.alive[k];
+      if (options_.diagnostics && epoch == 0) {  // the critic's error before this iteration's fit
+        double sq = 0;
+        for (std::size_t k = 0; k < samples; ++k)
+          if (batch.alive[k]) sq += (a.values[k] - a.targets[k]) * (a.values[k] - a.targets[k]);
+        a.diag[&params == &a.critic_r ? kDiagCriticRMse : kDiagCriticCMse] = alive > 0 ? sq / alive : 0.0;
+      }
       a.critic_out_grad.setZero();
       for (std::size_t k = 0; k < samples; ++k)
         if (batch.alive[k])
@@ -319,6 +388,17 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   };
   fit_and_evaluate(a.critic_r, *a.adam_r, a.reward, a.adv_r);
   fit_and_evaluate(a.critic_c, *a.adam_c, a.chat, a.adv_c);
+  if (options_.diagnostics || options_.normalize_advantages) {
+    const auto [mean_r, std_r] = alive_mean_std(a.adv_r, batch.alive, samples);
+    const auto [mean_c, std_c] = alive_mean_std(a.adv_c, batch.alive, samples);
+    a.diag[kDiagAdvRStd] = std_r;
+    a.diag[kDiagAdvCStd] = std_c;
+    if (options_.normalize_advantages)  // each estimator's own scale; the multiplier still weighs them
+      for (std::size_t k = 0; k < samples; ++k) {
+        a.adv_r[k] = (a.adv_r[k] - mean_r) / (std_r + 1e-8);
+        a.adv_c[k] = (a.adv_c[k] - mean_c) / (std_c + 1e-8);
+      }
+  }
 
   // 3. Gradient estimates at theta^t (eq. obj_grad_est, util_grad_est,
   //    lagrange_grad_theta_est): u = (1/B) sum_b sum_h grad log pi(a_h|s_h) (A^R_h + lambda A^C_h).
@@ -339,6 +419,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     for (int j = 0; j < n; ++j) {
       nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(),
                                         a.logits_grad);
+      if (options_.entropy_coef > 0) add_entropy_gradient(lp[j], a.entropy_weight, a.logits_grad);
       policy_net_.backward(theta.data() + j * p, states, a.logits_grad, ws[j], grad.data() + j * p);
     }
   };
@@ -347,7 +428,35 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     a.weight[k] = batch.alive[k]
                       ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj)
                       : 0.0f;
+  if (options_.entropy_coef > 0)
+    for (std::size_t k = 0; k < samples; ++k)
+      a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(options_.entropy_coef / num_traj) : 0.0f;
   accumulate_gradient(a.theta, a.ws_new, a.lp_new, a.u);
+  if (options_.diagnostics) {
+    double share_c = 0, total = 0, entropy = 0, alive = 0;
+    for (std::size_t k = 0; k < samples; ++k) {
+      if (!batch.alive[k]) continue;
+      share_c += std::abs(a.lambda * a.adv_c[k]);
+      total += std::abs(a.adv_r[k]) + std::abs(a.lambda * a.adv_c[k]);
+      alive += 1;
+      for (int j = 0; j < n; ++j)
+        for (Index act = 0; act < a.lp_new[j].rows(); ++act) {
+          const double lp = a.lp_new[j](act, static_cast<Index>(k));
+          entropy -= std::exp(lp) * lp;
+        }
+    }
+    a.diag[kDiagConstraintShare] = total > 0 ? share_c / total : 0.0;
+    a.diag[kDiagEntropy] = alive > 0 ? entropy / (alive * n) : 0.0;
+    a.diag[kDiagUNorm] = a.u.norm();
+    // peak_cost[k] = C - Chat = M * 1[K < k] (0 for agents without average constraint: C = 0 there)
+    for (std::size_t k = 0; k < samples; ++k)
+      a.peak_cost[k] = (a.constraint.has_average ? batch.utility[k * n + a.id] : 0.0) - a.chat[k];
+    std::span<double> sums(a.peak_cost.data() + samples, static_cast<std::size_t>(num_traj));
+    discounted_returns(shape, gamma, a.peak_cost, batch.alive, sums);
+    double mean_cost = 0;
+    for (double c : sums) mean_cost += c;
+    a.diag[kDiagPeakCost] = mean_cost / num_traj;
+  }
   // v = Jhat^C - c (eq. lagrange_grad_lambda_est).
   discounted_returns(shape, gamma, a.chat, batch.alive, a.return_c);
   double mean_return_c = 0;
@@ -367,6 +476,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     // kept in log space and clipped there.
     log_probs_of(a.theta_prev, a.ws_old, a.lp_old, a.logp_old);
     const double log_min = std::log(options_.omega_min), log_max = std::log(options_.omega_max);
+    int clipped = 0;
     for (int b = 0; b < num_traj; ++b) {
       double log_w = 0;
       for (int h = 0; h < horizon; ++h) {
@@ -374,7 +484,9 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         if (batch.alive[k]) log_w += a.logp_old[k] - a.logp_new[k];
       }
       a.log_omega[b] = std::clamp(log_w, log_min, log_max);
+      if (options_.diagnostics) clipped += (log_w < log_min || log_w > log_max) ? 1 : 0;
     }
+    if (options_.diagnostics) a.diag[kDiagOmegaClipRate] = static_cast<double>(clipped) / num_traj;
     double vbar_sum = 0;
     for (int b = 0; b < num_traj; ++b) vbar_sum += std::exp(a.log_omega[b]) * a.return_c[b];
     a.vbar = vbar_sum / num_traj - threshold;
@@ -384,12 +496,15 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
                                                         (a.adv_r[k] + a.lambda_prev * a.adv_c[k]) /
                                                         num_traj)
                                    : 0.0f;
+      if (options_.entropy_coef > 0)
+        a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * options_.entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.ws_old, a.lp_old, a.ubar);
     const float beta = static_cast<float>(options_.beta);
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
     a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
   }
+  if (options_.diagnostics) a.diag[kDiagUhatNorm] = a.uhat.norm();
   if (!all_finite(a.u)) throw NonFiniteError(a.id, iteration_, "policy gradient u");
   if (!all_finite(a.uhat)) throw NonFiniteError(a.id, iteration_, "momentum estimate uhat");
   if (!std::isfinite(a.vhat)) throw NonFiniteError(a.id, iteration_, "dual gradient vhat");
@@ -427,7 +542,15 @@ void Depaint::exchange_and_update(double primal_lr) {
   const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
-    if (limit_x > 0)
+    if (options_.diagnostics) {
+      a.diag[kDiagXNorm] = a.x_next.norm();
+      a.diag[kDiagTrackingGap] = (a.x_next - a.uhat).norm();
+      a.diag[kDiagClipRate] =
+          limit_x > 0 ? static_cast<double>((a.x_next.array().abs() > static_cast<float>(limit_x)).count()) / d : 0.0;
+    }
+    if (options_.step_rule == StepRule::kAdam)
+      a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
+    else if (limit_x > 0)
       a.message.head(d) =
           a.theta + static_cast<float>(primal_lr) *
                         a.x_next.cwiseMax(static_cast<float>(-limit_x)).cwiseMin(static_cast<float>(limit_x));
@@ -436,6 +559,9 @@ void Depaint::exchange_and_update(double primal_lr) {
     if (share_dual) a.message[d] = static_cast<float>(a.lambda - options_.eta2 * clip(a.y_next, limit_y));
   }
   comm_.mix(comm::Round::kParameters, sends, receives, len);
+  if (options_.diagnostics)
+    for (auto& a : agents_)
+      a->diag[kDiagStepRms] = (a->mixed.head(d) - a->theta).norm() / std::sqrt(static_cast<double>(d));
 
   // Check every agent before committing any, so a failure leaves all of them at theta^t.
   for (auto& a : agents_)
@@ -455,7 +581,29 @@ void Depaint::exchange_and_update(double primal_lr) {
     a.vhat_prev = a.vhat;
     a.x.swap(a.x_next);
     a.y = a.y_next;
+    if (options_.step_rule == StepRule::kAdam) {
+      a.step_m.swap(a.step_m_next);
+      a.step_v.swap(a.step_v_next);
+      ++a.step_count;
+    }
   }
+}
+
+// step_rule = adam: Adam's moments of the agent's own (clipped) tracked direction g = clip(x^(t+1)),
+// m = b1 m + (1 - b1) g, v = b2 v + (1 - b2) g^2 (kept as m_next, v_next until the commit), and the
+// bias-corrected step m^ / (sqrt(v^) + eps) that theta ascends along with the primal rate.
+VectorXf Depaint::adam_direction(Agent& a, double limit_x) const {
+  const float b1 = static_cast<float>(options_.adam_beta1), b2 = static_cast<float>(options_.adam_beta2);
+  const auto g = limit_x > 0 ? VectorXf(a.x_next.cwiseMax(static_cast<float>(-limit_x))
+                                            .cwiseMin(static_cast<float>(limit_x)))
+                             : a.x_next;
+  a.step_m_next = b1 * a.step_m + (1.0f - b1) * g;
+  a.step_v_next = b2 * a.step_v + (1.0f - b2) * g.cwiseProduct(g);
+  const double t = static_cast<double>(a.step_count + 1);
+  const float c1 = static_cast<float>(1.0 - std::pow(options_.adam_beta1, t));
+  const float c2 = static_cast<float>(1.0 - std::pow(options_.adam_beta2, t));
+  const float eps = static_cast<float>(options_.adam_eps);
+  return ((a.step_m_next / c1).array() / ((a.step_v_next / c2).array().sqrt() + eps)).matrix();
 }
 
 IterationStats Depaint::gather_stats() {
@@ -485,6 +633,17 @@ IterationStats Depaint::gather_stats() {
   s.iteration = iteration_;
   assign_team_figures(figures, s);
   s.lambda_mean = figures.lambda_mean;
+  if (options_.diagnostics) {  // a second gather, only then: the default run's messages are unchanged
+    std::vector<const double*> diag_ptrs;
+    for (auto& a : agents_) diag_ptrs.push_back(a->diag.data());
+    std::vector<double> diag_all(static_cast<std::size_t>(num_agents_) * kDiagnostics);
+    comm_.gather_for_logging(diag_ptrs, kDiagnostics, diag_all.data());
+    for (std::size_t f = 0; f < kDiagnostics; ++f) {
+      double sum = 0;
+      for (int i = 0; i < num_agents_; ++i) sum += diag_all[static_cast<std::size_t>(i) * kDiagnostics + f];
+      s.per_type.emplace_back(kDiagNames[f], sum / num_agents_);
+    }
+  }
   env_steps_ += static_cast<long long>(figures.alive_steps);
   s.env_steps = env_steps_;
 

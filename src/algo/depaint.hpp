@@ -74,6 +74,7 @@ class Depaint final : public Learner {
   struct Agent;
   void sample_and_estimate(Agent& agent, bool with_previous);
   void exchange_and_update(double primal_lr);
+  Eigen::VectorXf adam_direction(Agent& agent, double limit_x) const;
   IterationStats gather_stats();
 
   DepaintOptions options_;

@@ -8,6 +8,8 @@
 namespace depaint::algo {
 
 enum class Advantage { kReinforce, kGae };
+// How theta moves along the (clipped) tracked direction x^(t+1) in round (b).
+enum class StepRule { kSgd, kAdam };
 
 struct DepaintOptions {
   int iterations = 2000;     // T (the loop t = 1..T after the initialisation)
@@ -30,6 +32,14 @@ struct DepaintOptions {
   bool private_dual = false;   // lambda_i updated locally from vhat_i, never exchanged
   double lambda_init = 0.0;
   double lambda_max = 0.0;     // projection set Lambda = [0, lambda_max]; 0 = [0, inf)
+  // Options beyond the paper (issue 13, docs/algorithm.md "Beyond the paper"). Each
+  // default leaves the paper's DePAint bit-identical; each acts only on the agent's
+  // own quantities, so nothing new is exchanged.
+  StepRule step_rule = StepRule::kSgd;  // kAdam: per-agent Adam moments of the tracked direction
+  double adam_beta1 = 0.9, adam_beta2 = 0.999, adam_eps = 1e-8;
+  bool normalize_advantages = false;  // A^R and A^C each to mean 0, std 1 over the batch's alive steps
+  double entropy_coef = 0.0;          // + coef * grad of the policies' mean entropy in u (and ubar)
+  bool diagnostics = false;           // extra diag_* columns in metrics.csv (docs/formats.md)
   std::uint64_t seed = 0;
   int threads = 0;             // worker threads over agents; 0 = all cores
 };

@@ -22,6 +22,9 @@ int run_train(const TrainArgs& args);
 
 struct EvalArgs {
   std::string policy_path;
+  std::string controller;              // instead of a policy: "random" or a task's controller
+  std::string config_path;             // --controller: the task (empty: defaults)
+  std::vector<std::string> overrides;  // --controller: key=value
   int episodes = 100;
   std::uint64_t seed = 12345;
   bool json = false;

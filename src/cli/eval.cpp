@@ -11,7 +11,46 @@
 
 namespace depaint::cli {
 
+namespace {
+
+void print_line(const std::string& name, double value, double error) {
+  std::cout << name << std::string(name.size() < 22 ? 22 - name.size() : 1, ' ') << value << " \u00b1 " << error
+            << "\n";
+}
+
+void print_figures(const algo::EvaluationResult& r) {
+  const auto& se = r.standard_error;
+  print_line("objective_return", r.objective_return, se.objective_return);
+  print_line("utility_return", r.utility_return, se.utility_return);
+  print_line("constraint_violation", r.constraint_violation, se.constraint_violation);
+  print_line("peak_violation_rate", r.peak_violation_rate, se.peak_violation_rate);
+  for (std::size_t k = 0; k < r.per_type.size(); ++k)
+    print_line(r.per_type[k].first, r.per_type[k].second, k < se.per_type.size() ? se.per_type[k].second : 0.0);
+}
+
+// --controller: a reference team on the task of --config/--set (no policy file).
+int run_controller_eval(const EvalArgs& args) {
+  const io::RunConfig config = io::load_config(args.config_path, args.overrides);
+  const auto r = run::evaluate_controller(config, args.controller, args.episodes, args.seed);
+  if (args.json) {
+    nlohmann::json j = {{"controller", args.controller}, {"task", config.task.name}, {"seed", args.seed}};
+    j.update(run::evaluation_json(r));
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::cout << "controller            " << args.controller << "\n"
+            << "task                  " << config.task.name << "\n"
+            << "episodes              " << r.episodes << " (seed " << args.seed
+            << "; each figure \u00b1 its standard error)\n";
+  print_figures(r);
+  return 0;
+}
+
+}  // namespace
+
 int run_eval(const EvalArgs& args) {
+  if (!args.controller.empty()) return run_controller_eval(args);
+  if (args.policy_path.empty()) throw io::ConfigError("eval: give --policy FILE or --controller NAME");
   const run::SavedTeam saved = run::load_saved_team(args.policy_path);
   const io::PolicyFile& policy = saved.policy;
   const io::RunConfig& config = saved.config;
@@ -23,20 +62,10 @@ int run_eval(const EvalArgs& args) {
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  const auto& se = r.standard_error;
-  auto line = [](const std::string& name, double value, double error) {
-    std::cout << name << std::string(name.size() < 22 ? 22 - name.size() : 1, ' ') << value << " \u00b1 " << error
-              << "\n";
-  };
   std::cout << "policy                " << args.policy_path << "\n"
             << "task                  " << config.task.name << ", " << count_of(policy.num_agents, "agent") << "\n"
             << "episodes              " << r.episodes << " (seed " << args.seed << "; each figure \u00b1 its standard error)\n";
-  line("objective_return", r.objective_return, se.objective_return);
-  line("utility_return", r.utility_return, se.utility_return);
-  line("constraint_violation", r.constraint_violation, se.constraint_violation);
-  line("peak_violation_rate", r.peak_violation_rate, se.peak_violation_rate);
-  for (std::size_t k = 0; k < r.per_type.size(); ++k)
-    line(r.per_type[k].first, r.per_type[k].second, k < se.per_type.size() ? se.per_type[k].second : 0.0);
+  print_figures(r);
   return 0;
 }
 

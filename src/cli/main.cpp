@@ -60,7 +60,17 @@ int run_command(int argc, char** argv) {
 
   cli::EvalArgs eval;
   auto* eval_cmd = app.add_subcommand("eval", "evaluate a saved policy");
-  eval_cmd->add_option("--policy", eval.policy_path, "policy.bin from a training run")->required();
+  auto* eval_policy = eval_cmd->add_option("--policy", eval.policy_path, "policy.bin from a training run");
+  auto* eval_controller = eval_cmd->add_option(
+      "--controller", eval.controller,
+      "instead of --policy: a reference team, random or the task's controller (cooperative_navigation: landmark; "
+      "predator_prey: greedy_pursuit)");
+  eval_policy->excludes(eval_controller);
+  eval_cmd->add_option("--config", eval.config_path, "--controller: TOML config naming the task")
+      ->check(CLI::ExistingFile)
+      ->needs(eval_controller);
+  eval_cmd->add_option("--set", eval.overrides, "--controller: override a config key (KEY=VALUE), repeatable")
+      ->needs(eval_controller);
   eval_cmd->add_option("--episodes", eval.episodes, "episodes")->capture_default_str()->check(CLI::PositiveNumber);
   eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes")->capture_default_str();
   eval_cmd->add_flag("--json", eval.json, "print JSON");

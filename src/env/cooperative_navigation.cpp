@@ -10,6 +10,38 @@
 
 namespace depaint::env {
 
+namespace {
+
+// The "landmark" controller. Agent i reads its position (rows 4i, 4i+1) and its
+// landmark's offset (rows 4i+2, 4i+3) and nothing else: no velocities, no memory.
+// Within kWallMargin of a wall it pushes inwards; inside kDeadZone of its landmark
+// on both axes it lets the damping stop it; otherwise it pushes along the larger offset.
+class LandmarkController final : public Controller {
+ public:
+  static constexpr double kDeadZone = 0.05, kWallMargin = 0.3;  // margin measured: 0.1 / 0.2 / 0.3 / 0.4 gave violation 4.9 / 2.0 / 0.54 / 0.48
+  LandmarkController(int agents, double box) : n_(agents), box_(box) {}
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
+    for (Eigen::Index b = 0; b < states.cols(); ++b)
+      for (int i = 0; i < n_; ++i) {
+        const double px = states(4 * i, b), py = states(4 * i + 1, b);
+        const double dx = states(4 * i + 2, b), dy = states(4 * i + 3, b);
+        int a = push_towards(dx, dy, kDeadZone);
+        const double wall = box_ - kWallMargin;
+        if (px > wall) a = 0;
+        else if (px < -wall) a = 1;
+        else if (py > wall) a = 2;
+        else if (py < -wall) a = 3;
+        actions[static_cast<std::size_t>(b) * n_ + i] = a;
+      }
+  }
+
+ private:
+  int n_;
+  double box_;
+};
+
+}  // namespace
+
 TaskSpec cooperative_navigation_spec() {
   TaskSpec spec;
   spec.name = "cooperative_navigation";
@@ -22,6 +54,13 @@ TaskSpec cooperative_navigation_spec() {
   spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
     return std::unique_ptr<BatchedTask>(std::make_unique<CooperativeNavigation>(c, num_envs, seed, stream));
   };
+  spec.controllers.push_back(
+      {"landmark",
+       "positions only (what the policy sees): push towards the own landmark along the larger offset, "
+       "stop inside the goal, push inwards near the walls",
+       [](const TaskOptions& o) -> std::unique_ptr<Controller> {
+         return std::make_unique<LandmarkController>(o.integer("agents"), o.number("box"));
+       }});
   return spec;
 }
 

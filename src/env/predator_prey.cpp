@@ -38,6 +38,52 @@ TaskShape shape_of(const TaskOptions& o) {
   return s;
 }
 
+// The "greedy_pursuit" controller (the greedy chase docs/predator_prey.md measured):
+// every predator pushes along the larger component of its offset to the nearest
+// prey (first one on a tie); a learning prey (scripted_prey = false) pushes away
+// from its nearest predator, inwards within 0.1 of a wall. Reads positions only
+// (rows 4e, 4e+1 of entity e: predators first, then prey).
+class GreedyPursuit final : public Controller {
+ public:
+  GreedyPursuit(int predators, int prey, bool prey_learn, double box)
+      : p_(predators), q_(prey), prey_learn_(prey_learn), box_(box) {}
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& s, std::span<int> actions) override {
+    const int learners = prey_learn_ ? p_ + q_ : p_;
+    auto nearest = [&](Eigen::Index b, int from, int first, int count) {
+      int best = first;
+      double best_d2 = std::numeric_limits<double>::infinity();
+      for (int e = first; e < first + count; ++e) {
+        const double dx = s(4 * e, b) - s(4 * from, b), dy = s(4 * e + 1, b) - s(4 * from + 1, b);
+        if (dx * dx + dy * dy < best_d2) best_d2 = dx * dx + dy * dy, best = e;
+      }
+      return best;
+    };
+    for (Eigen::Index b = 0; b < s.cols(); ++b) {
+      int* row = actions.data() + static_cast<std::size_t>(b) * learners;
+      for (int a = 0; a < p_; ++a) {
+        const int t = nearest(b, a, p_, q_);
+        row[a] = push_towards(s(4 * t, b) - s(4 * a, b), s(4 * t + 1, b) - s(4 * a + 1, b), 0.0);
+      }
+      if (!prey_learn_) continue;
+      for (int k = p_; k < p_ + q_; ++k) {
+        const int t = nearest(b, k, 0, p_);
+        const double px = s(4 * k, b), py = s(4 * k + 1, b), wall = box_ - 0.1;
+        int act = push_towards(px - s(4 * t, b), py - s(4 * t + 1, b), 0.0);
+        if (px > wall) act = 0;
+        else if (px < -wall) act = 1;
+        else if (py > wall) act = 2;
+        else if (py < -wall) act = 3;
+        row[k] = act;
+      }
+    }
+  }
+
+ private:
+  int p_, q_;
+  bool prey_learn_;
+  double box_;
+};
+
 }  // namespace
 
 TaskSpec predator_prey_spec() {
@@ -64,6 +110,14 @@ TaskSpec predator_prey_spec() {
   spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
     return std::unique_ptr<BatchedTask>(std::make_unique<PredatorPrey>(c, num_envs, seed, stream));
   };
+  spec.controllers.push_back(
+      {"greedy_pursuit",
+       "positions only: predators push towards the nearest prey along the larger offset; learning prey push away "
+       "from the nearest predator, inwards near the walls",
+       [](const TaskOptions& o) -> std::unique_ptr<Controller> {
+         return std::make_unique<GreedyPursuit>(o.integer("predators"), o.integer("prey"),
+                                                !o.boolean("scripted_prey"), o.number("box"));
+       }});
   return spec;
 }
 

@@ -2,6 +2,8 @@
 // StepOutput's sizing (shared by every task).
 #include "env/registry.hpp"
 
+#include <cmath>
+
 #include <algorithm>
 #include <charconv>
 #include <deque>
@@ -91,6 +93,18 @@ const TaskOption* TaskSpec::option(const std::string& key) const {
   for (const auto& o : options)
     if (o.key == key) return &o;
   return nullptr;
+}
+
+const ControllerSpec* TaskSpec::controller(const std::string& name) const {
+  for (const auto& c : controllers)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+int push_towards(double dx, double dy, double dead_zone) {
+  if (std::abs(dx) <= dead_zone && std::abs(dy) <= dead_zone) return 4;
+  if (std::abs(dx) >= std::abs(dy)) return dx < 0 ? 0 : 1;
+  return dy < 0 ? 2 : 3;
 }
 
 TaskOptions TaskSpec::complete(const TaskOptions& given) const {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "env/controller.hpp"
 #include "env/task.hpp"
 
 namespace depaint::env {
@@ -46,6 +47,9 @@ struct TaskSpec {
                                              std::uint64_t stream)>
       make;
 
+  // Scripted teams for this task (env/controller.hpp), by name; may be empty.
+  std::vector<ControllerSpec> controllers;
+  const ControllerSpec* controller(const std::string& name) const;  // nullptr when the task has none of that name
   const TaskOption* option(const std::string& key) const;  // nullptr when the task has no such key
   // `given` plus the default of every key it lacks; a key the task does not have,
   // or a value of the wrong type, is a std::invalid_argument naming the key.

@@ -198,6 +198,26 @@ std::vector<Spec> build_specs() {
                         "initial Lagrange multiplier"));
   v.push_back(float_key("depaint.lambda_max", at_least(0), [](RunConfig& c) { return &c.depaint.lambda_max; },
                         "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"));
+  // Beyond the paper (issue 13, docs/algorithm.md): every default is the paper's DePAint.
+  v.push_back(string_key(
+      "depaint.step_rule", {"sgd", "adam"},
+      [](const RunConfig& c) { return std::string(c.depaint.step_rule == algo::StepRule::kAdam ? "adam" : "sgd"); },
+      [](RunConfig& c, const std::string& s) {
+        c.depaint.step_rule = s == "adam" ? algo::StepRule::kAdam : algo::StepRule::kSgd;
+      },
+      "primal step along the clipped tracked direction: sgd (the paper's) | adam (each agent's own moments)"));
+  v.push_back(float_key("depaint.adam_beta1", env::OptionRange{0.0, 1.0, false, true},
+                        [](RunConfig& c) { return &c.depaint.adam_beta1; }, "step_rule = adam: first-moment decay"));
+  v.push_back(float_key("depaint.adam_beta2", env::OptionRange{0.0, 1.0, false, true},
+                        [](RunConfig& c) { return &c.depaint.adam_beta2; }, "step_rule = adam: second-moment decay"));
+  v.push_back(float_key("depaint.adam_eps", above(0), [](RunConfig& c) { return &c.depaint.adam_eps; },
+                        "step_rule = adam: added to the root of the second moment"));
+  v.push_back(bool_key("depaint.normalize_advantages", [](RunConfig& c) { return &c.depaint.normalize_advantages; },
+                       "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"));
+  v.push_back(float_key("depaint.entropy_coef", at_least(0), [](RunConfig& c) { return &c.depaint.entropy_coef; },
+                        "weight of the policies' entropy gradient added to the primal estimate (0: none)"));
+  v.push_back(bool_key("depaint.diagnostics", [](RunConfig& c) { return &c.depaint.diagnostics; },
+                       "append the diag_* columns to metrics.csv (docs/formats.md)"));
   // [cmix] (docs/cmix.md); leaf names differ from [depaint]'s so every alias stays unique.
   v.push_back(int_key("cmix.episodes", at_least(1), [](RunConfig& c) { return &c.cmix.episodes; },
                       "CMIX: parallel episodes per iteration (DePAint's B)"));

@@ -9,6 +9,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <csignal>
@@ -16,6 +17,7 @@
 #include <filesystem>
 #include <limits>
 
+#include "algo/controllers.hpp"
 #include "algo/learner.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
@@ -210,6 +212,18 @@ constexpr double kFlushSeconds = 1.0;
 algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                                 int episodes, std::uint64_t seed) {
   return algo::learner_kind(config.algorithm).evaluate(settings_of(config), thetas, episodes, seed);
+}
+
+algo::EvaluationResult evaluate_controller(const io::RunConfig& config, const std::string& name, int episodes,
+                                           std::uint64_t seed) {
+  const auto names = algo::controller_names(config.task);
+  if (std::find(names.begin(), names.end(), name) == names.end()) {
+    std::string known;
+    for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+    throw io::ConfigError("--controller " + name + ": " + config.task.name + " has " + known);
+  }
+  return algo::evaluate_controller(config.task, name, config.depaint.horizon, config.depaint.peak_penalty,
+                                   config.depaint.gamma, episodes, seed);
 }
 
 void check_team_fits(const io::PolicyFile& policy, const io::RunConfig& config, const std::string& path) {

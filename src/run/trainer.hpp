@@ -77,6 +77,11 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
 // (config.algorithm): member j acts from agent j's own copy.
 algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
                                 int episodes, std::uint64_t seed);
+// A reference team (algo::controller_names: "random" or one of the task's
+// scripted controllers) on the config's task, scored as `evaluate` scores a saved
+// team: the same episodes for the same seed. Unknown names: io::ConfigError.
+algo::EvaluationResult evaluate_controller(const io::RunConfig& config, const std::string& name, int episodes,
+                                           std::uint64_t seed);
 // An evaluation as summary.json's "evaluation" (and `depaint eval --json`) hold it:
 // every figure, and "standard_error" with each figure's standard error.
 nlohmann::json evaluation_json(const algo::EvaluationResult& result);

@@ -1,0 +1,38 @@
+// Scripted teams (reference points for the learners, issue 13): a controller
+// sees exactly what the learners' policies see, the global state the task
+// observes (column b of a state_dim x B matrix), and chooses every learner's
+// action in every copy. Memoryless: the same state gives the same actions.
+// Tasks register their controllers in their TaskSpec (env/registry.hpp);
+// `depaint eval --controller NAME` and `depaint report` run them.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+
+#include <Eigen/Core>
+
+namespace depaint::env {
+
+class TaskOptions;
+
+class Controller {
+ public:
+  virtual ~Controller() = default;
+  // states: state_dim x B; actions: B x n row-major (n learners), entries in [0, kNumActions).
+  virtual void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) = 0;
+};
+
+struct ControllerSpec {
+  std::string name;     // --controller NAME
+  std::string meaning;  // one line for --help and docs
+  // Built from the task's complete, valid options.
+  std::function<std::unique_ptr<Controller>(const TaskOptions&)> make;
+};
+
+// The discrete action (0:-x 1:+x 2:-y 3:+y 4:none) that pushes along the larger
+// component of (dx, dy); `none` when both are within `dead_zone`.
+int push_towards(double dx, double dy, double dead_zone);
+
+}  // namespace depaint::env
