@@ -129,6 +129,38 @@ TEST(WeightedLogProbGrad, MatchesFiniteDifferences) {
   }
 }
 
+TEST(WeightedEntropyGrad, AddsTheFiniteDifferenceGradientOfTheWeightedEntropy) {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> nd(0.0, 2.0);
+  const int A = 5, N = 7;
+  M<double> z(A, N);
+  for (Eigen::Index i = 0; i < z.size(); ++i) z.data()[i] = nd(rng);
+  std::vector<double> w(N);
+  for (int n = 0; n < N; ++n) w[n] = n == 3 ? 0.0 : nd(rng);  // a zero weight is skipped
+  auto loss = [&](const M<double>& logits) {
+    M<double> lp(A, N);
+    log_softmax<double>(logits, lp);
+    double L = 0;
+    for (int n = 0; n < N; ++n)
+      for (int a = 0; a < A; ++a) L -= w[n] * std::exp(lp(a, n)) * lp(a, n);
+    return L;
+  };
+  M<double> lp(A, N);
+  log_softmax<double>(z, lp);
+  M<double> g = M<double>::Constant(A, N, 0.25);  // it adds to what is there
+  depaint::nn::add_weighted_entropy_grad<double>(lp, w.data(), g);
+  const double eps = 1e-6;
+  for (Eigen::Index i = 0; i < z.size(); ++i) {
+    M<double> zp = z, zm = z;
+    zp.data()[i] += eps;
+    zm.data()[i] -= eps;
+    const double fd = (loss(zp) - loss(zm)) / (2 * eps);
+    const double got = g.data()[i] - 0.25;
+    EXPECT_LT(std::abs(fd - got) / std::max({std::abs(fd), std::abs(got), 1e-2}), 1e-6) << i;
+  }
+  for (int a = 0; a < A; ++a) EXPECT_EQ(g(a, 3), 0.25);
+}
+
 TEST(WeightedLogProbGrad, RejectsOutOfRangeAction) {
   M<float> lp = M<float>::Constant(3, 2, std::log(1.0f / 3.0f));
   M<float> g(3, 2);

@@ -52,20 +52,6 @@ std::pair<double, double> alive_mean_std(const std::vector<double>& v, const std
   return {mean, std::sqrt(sq / n)};
 }
 
-// entropy_coef > 0: logits_grad column k += w_k * dH_k/dlogits, with H_k = -sum_a p_a log p_a
-// the entropy of column k; dH/dz_a = -p_a (log p_a + H). Checked against finite differences in tests.
-void add_entropy_gradient(const Eigen::MatrixXf& log_probs, const std::vector<float>& weight,
-                          Eigen::MatrixXf& logits_grad) {
-  for (Index k = 0; k < log_probs.cols(); ++k) {
-    const float w = weight[static_cast<std::size_t>(k)];
-    if (w == 0.0f) continue;
-    float entropy = 0;
-    for (Index act = 0; act < log_probs.rows(); ++act) entropy -= std::exp(log_probs(act, k)) * log_probs(act, k);
-    for (Index act = 0; act < log_probs.rows(); ++act)
-      logits_grad(act, k) -= w * std::exp(log_probs(act, k)) * (log_probs(act, k) + entropy);
-  }
-}
-
 }  // namespace
 
 // What agent i carries from one iteration to the next: the state its messages
@@ -419,7 +405,8 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     for (int j = 0; j < n; ++j) {
       nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(),
                                         a.logits_grad);
-      if (options_.entropy_coef > 0) add_entropy_gradient(lp[j], a.entropy_weight, a.logits_grad);
+      if (options_.entropy_coef > 0)  // + coef * grad of the mean entropy (nn/categorical.hpp)
+        nn::add_weighted_entropy_grad<float>(lp[j], a.entropy_weight.data(), a.logits_grad);
       policy_net_.backward(theta.data() + j * p, states, a.logits_grad, ws[j], grad.data() + j * p);
     }
   };

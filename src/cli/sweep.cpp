@@ -85,6 +85,8 @@ int run_report(const SweepArgs& args) {
   options.out_dir = args.report_out;
   options.smooth = args.smooth;
   options.figures = !args.no_figures;
+  options.controllers = !args.no_controllers;
+  options.controller_episodes = args.controller_episodes;
   const auto result = exp::write_report(args.report_dir, options);
   std::cout << result.markdown_path << "\n" << result.json_path << "\n";
   for (const auto& f : result.figures) std::cout << f << "\n";
@@ -112,6 +114,12 @@ void add_sweep_commands(CLI::App& app, SweepArgs& args) {
   args.report_cmd->add_option("--smooth", args.smooth, "moving-average window of the curves (default: iterations/100)")
       ->check(CLI::PositiveNumber);
   args.report_cmd->add_flag("--no-figures", args.no_figures, "tables only (no gnuplot)");
+  args.report_cmd->add_flag("--no-controllers", args.no_controllers,
+                            "leave out the reference teams (random and the task's controllers)");
+  args.report_cmd->add_option("--controller-episodes", args.controller_episodes,
+                              "episodes of each reference team's evaluation")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
 }
 
 bool sweep_command_selected(const SweepArgs& args) {

@@ -22,6 +22,8 @@ struct SweepArgs {
   std::string report_dir, report_out;
   int smooth = 0;
   bool no_figures = false;
+  bool no_controllers = false;
+  int controller_episodes = 1000;
   CLI::App* sweep_cmd = nullptr;
   CLI::App* report_cmd = nullptr;
 };

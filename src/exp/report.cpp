@@ -17,6 +17,7 @@
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/gnuplot.hpp"
+#include "algo/controllers.hpp"
 #include "io/metrics.hpp"
 
 namespace depaint::exp {
@@ -97,6 +98,11 @@ struct LoadedRun {
   Columns columns;
   RunNumbers numbers;
 };
+
+// The reference table of one task: the final evaluations (summary.json) of each
+// grid point's runs on that task, and the reference teams on the same task.
+void reference_section(const std::vector<std::pair<std::string, std::vector<std::string>>>& points,
+                       const ReportOptions& options, std::string& md, nlohmann::json& js);
 struct Row {  // one grid point
   std::string label, panel, curve;
   std::vector<std::pair<std::string, std::string>> coords;
@@ -284,6 +290,93 @@ struct ScratchDir {
     fs::remove_all(path, ec);
   }
 };
+
+void reference_section(const std::vector<std::pair<std::string, std::vector<std::string>>>& points,
+                       const ReportOptions& options, std::string& md, nlohmann::json& js) {
+  // Group the grid points by the task their runs trained on (with the horizon,
+  // peak penalty and discount the evaluation scores with).
+  struct Group {
+    io::RunConfig config;
+    std::string description;
+    std::vector<std::pair<std::string, std::vector<algo::EvaluationResult>>> points;
+  };
+  std::vector<Group> groups;
+  for (const auto& [label, dirs] : points) {
+    for (const auto& dir : dirs) {
+      const io::RunConfig c = io::load_config((fs::path(dir) / "config.toml").string(), {});
+      auto same = [&](const Group& g) {
+        return g.config.task == c.task && g.config.depaint.horizon == c.depaint.horizon &&
+               g.config.depaint.peak_penalty == c.depaint.peak_penalty && g.config.depaint.gamma == c.depaint.gamma;
+      };
+      auto g = std::find_if(groups.begin(), groups.end(), same);
+      if (g == groups.end()) {
+        std::string d = c.task.name;
+        for (const auto& [key, value] : c.task.options.values()) d += " " + key + "=" + env::option_text(value);
+        groups.push_back({c, d, {}});
+        g = groups.end() - 1;
+      }
+      const auto summary = nlohmann::json::parse(io::read_file((fs::path(dir) / "summary.json").string()));
+      const auto& e = summary.at("evaluation");
+      algo::EvaluationResult r;
+      r.episodes = e.at("episodes").get<int>();
+      r.objective_return = e.at("objective_return").get<double>();
+      r.utility_return = e.at("utility_return").get<double>();
+      r.constraint_violation = e.at("constraint_violation").get<double>();
+      r.peak_violation_rate = e.at("peak_violation_rate").get<double>();
+      if (g->points.empty() || g->points.back().first != label) g->points.emplace_back(label, std::vector<algo::EvaluationResult>{});
+      g->points.back().second.push_back(r);
+    }
+  }
+  if (groups.empty()) return;
+  md += "Final evaluations beside reference teams: each learner row is the mean ± 95% t-interval over seeds of "
+        "the runs' final evaluation (`summary.json`); `random` (uniform actions) and the task's scripted "
+        "controllers (docs/results.md) are evaluated here on " + std::to_string(options.controller_episodes) +
+        " episodes (seed " + std::to_string(options.controller_seed) + "; ± one standard error).\n\n";
+  for (const auto& g : groups) {
+    md += "| " + g.description + " | objective return | utility return | constraint violation | peak violation rate |\n";
+    md += "| --- | --- | --- | --- | --- |\n";
+    nlohmann::json jg = {{"task", g.description}, {"teams", nlohmann::json::array()}};
+    for (const auto& name : algo::controller_names(g.config.task)) {
+      const auto r = algo::evaluate_controller(g.config.task, name, g.config.depaint.horizon,
+                                               g.config.depaint.peak_penalty, g.config.depaint.gamma,
+                                               options.controller_episodes, options.controller_seed);
+      char buf[256];
+      std::snprintf(buf, sizeof buf, "| %s (controller) | %.4g ± %.2g | %.4g ± %.2g | %.4g ± %.2g | %.4g ± %.2g |\n",
+                    name.c_str(), r.objective_return, r.standard_error.objective_return, r.utility_return,
+                    r.standard_error.utility_return, r.constraint_violation, r.standard_error.constraint_violation,
+                    r.peak_violation_rate, r.standard_error.peak_violation_rate);
+      md += buf;
+      const auto& se = r.standard_error;
+      jg["teams"].push_back({{"controller", name},
+                             {"episodes", r.episodes},
+                             {"objective_return", {{"mean", r.objective_return}, {"standard_error", se.objective_return}}},
+                             {"utility_return", {{"mean", r.utility_return}, {"standard_error", se.utility_return}}},
+                             {"constraint_violation",
+                              {{"mean", r.constraint_violation}, {"standard_error", se.constraint_violation}}},
+                             {"peak_violation_rate",
+                              {{"mean", r.peak_violation_rate}, {"standard_error", se.peak_violation_rate}}}});
+    }
+    for (const auto& [label, evals] : g.points) {
+      std::vector<double> v[4];
+      for (const auto& e : evals) {
+        v[0].push_back(e.objective_return), v[1].push_back(e.utility_return);
+        v[2].push_back(e.constraint_violation), v[3].push_back(e.peak_violation_rate);
+      }
+      md += "| " + label + " (" + std::to_string(evals.size()) + " seeds) |";
+      nlohmann::json je = {{"point", label}};
+      static const char* names[4] = {"objective_return", "utility_return", "constraint_violation", "peak_violation_rate"};
+      for (int k = 0; k < 4; ++k) {
+        const Interval i = t_interval(v[k]);
+        md += " " + cell(i) + " |";
+        je[names[k]] = interval_json(i);
+      }
+      md += "\n";
+      jg["teams"].push_back(je);
+    }
+    md += "\n";
+    js.push_back(jg);
+  }
+}
 
 }  // namespace
 
@@ -479,7 +572,18 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         if (any) md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
       }
     }
+    nlohmann::json jref = nlohmann::json::array();
+    if (options.controllers) {
+      std::vector<std::pair<std::string, std::vector<std::string>>> points;
+      for (const auto& r : s.rows) {
+        std::vector<std::string> dirs;
+        for (const auto& run : r.runs) dirs.push_back(run.dir);
+        points.emplace_back(r.label, dirs);
+      }
+      reference_section(points, options, md, jref);
+    }
     js["sweeps"].push_back({{"name", s.name}, {"title", s.title}, {"dir", s.dir}, {"rows", jrows}});
+    if (options.controllers) js["sweeps"].back()["references"] = jref;
   }
   if (!result.missing.empty()) {
     md += "## Missing runs\n\nPlanned but without `summary.json` (not finished, failed, or not run yet):\n\n";

@@ -41,6 +41,12 @@ struct ReportOptions {
   std::string out_dir;   // default (empty): DIR/report
   int smooth = 0;        // moving-average window of the figures' curves; 0: iterations / 100
   bool figures = true;   // false: tables only (no gnuplot)
+  // Reference teams (issue 13): per sweep and task, "random" and the task's scripted
+  // controllers evaluated on `controller_episodes` episodes (seed `controller_seed`,
+  // depaint eval's default), beside the runs' own final evaluations (summary.json).
+  bool controllers = true;
+  int controller_episodes = 1000;
+  unsigned long long controller_seed = 12345;
 };
 
 struct ReportResult {

@@ -43,6 +43,26 @@ void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& lo
   }
 }
 
+template <typename T>
+void add_weighted_entropy_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs, const T* weight,
+                               Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad) {
+  if (logits_grad.rows() != log_probs.rows() || logits_grad.cols() != log_probs.cols())
+    throw std::invalid_argument("add_weighted_entropy_grad: logits_grad must have the shape of log_probs");
+  for (Eigen::Index n = 0; n < log_probs.cols(); ++n) {
+    const T w = weight[n];
+    if (w == T(0)) continue;
+    T entropy = 0;
+    for (Eigen::Index a = 0; a < log_probs.rows(); ++a) entropy -= std::exp(log_probs(a, n)) * log_probs(a, n);
+    for (Eigen::Index a = 0; a < log_probs.rows(); ++a)
+      logits_grad(a, n) -= w * std::exp(log_probs(a, n)) * (log_probs(a, n) + entropy);
+  }
+}
+
+template void add_weighted_entropy_grad<float>(const Eigen::Ref<const Eigen::Matrix<float, -1, -1>>&, const float*,
+                                               Eigen::Ref<Eigen::Matrix<float, -1, -1>>);
+template void add_weighted_entropy_grad<double>(const Eigen::Ref<const Eigen::Matrix<double, -1, -1>>&, const double*,
+                                                Eigen::Ref<Eigen::Matrix<double, -1, -1>>);
+
 template void log_softmax<float>(const Eigen::Ref<const Eigen::Matrix<float, -1, -1>>&,
                                  Eigen::Ref<Eigen::Matrix<float, -1, -1>>);
 template void log_softmax<double>(const Eigen::Ref<const Eigen::Matrix<double, -1, -1>>&,

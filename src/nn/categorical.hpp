@@ -18,4 +18,11 @@ void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& lo
                             const int* actions, int action_stride, const T* weight,
                             Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad);
 
+// For L = sum_n weight[n] * H_n, H_n = -sum_a p_a log p_a the entropy of column n, ADD
+// dL/dlogits to logits_grad: column n += weight[n] * (-p_n * (log p_n + H_n)). Columns with
+// weight 0 are skipped.
+template <typename T>
+void add_weighted_entropy_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs, const T* weight,
+                               Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad);
+
 }  // namespace depaint::nn
