@@ -161,7 +161,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     }
     expect_same(parse_config("", "t", sets), expected);
   }
-  EXPECT_EQ(ref.size(), 38u + 24u);  // 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 38u + 7u + 24u);  // 7: issue 13's [depaint] options; 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {

@@ -1,0 +1,125 @@
+// Issue 13 end to end: the options beyond the paper change nothing at their
+// defaults, the diagnostics only add columns, an Adam run resumes bit for bit,
+// `eval --controller` works and refuses bad input, and the shipped best config
+// beats the paper's settings at a small budget by a stated margin.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "io/metrics.hpp"
+#include "support/test_support.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using depaint::testing::run_command;
+
+std::string train(const fs::path& out, const std::string& extra) {
+  const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --force --out " + out.string() +
+                                              " --set threads=1 --set eval_episodes=10 " + extra);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return r.output;
+}
+
+TEST(CliLearn, DiagnosticsOnlyAppendColumns) {
+  depaint::testing::TempDir dir("learn-diag");
+  const fs::path a = fs::path(dir.path()) / "a", b = fs::path(dir.path()) / "b";
+  train(a, "--set iterations=15 --set seed=4");
+  train(b, "--set iterations=15 --set seed=4 --set diagnostics=true");
+  const auto ma = depaint::io::read_metrics_csv((a / "metrics.csv").string());
+  const auto mb = depaint::io::read_metrics_csv((b / "metrics.csv").string());
+  for (const auto& [name, values] : ma)
+    if (name != "wall_seconds") EXPECT_EQ(values, mb.at(name)) << name;
+  for (const char* name : {"diag_constraint_share", "diag_clip_rate", "diag_entropy", "diag_critic_c_mse",
+                           "diag_peak_cost", "diag_step_rms", "diag_tracking_gap"}) {
+    ASSERT_TRUE(mb.count(name)) << name;
+    EXPECT_EQ(mb.at(name).size(), 16u);
+  }
+  EXPECT_EQ(mb.size(), ma.size() + 14);
+  // A near-uniform start: the entropy is close to ln 5; shares and rates are fractions.
+  EXPECT_NEAR(mb.at("diag_entropy")[0], 1.609, 0.02);
+  for (double v : mb.at("diag_constraint_share")) EXPECT_TRUE(v >= 0 && v <= 1);
+  for (double v : mb.at("diag_clip_rate")) EXPECT_TRUE(v >= 0 && v <= 1);
+}
+
+TEST(CliLearn, AdamEntropyAndNormalisationResumeBitForBit) {
+  depaint::testing::TempDir dir("learn-resume");
+  const fs::path straight = fs::path(dir.path()) / "straight", split = fs::path(dir.path()) / "split";
+  const std::string opts = " --set seed=2 --set step_rule=adam --set eta1=0.001 --set entropy_coef=0.02"
+                           " --set normalize_advantages=true --set lambda_max=2 --set checkpoint_every=5";
+  train(straight, "--set iterations=12" + opts);
+  train(split, "--set iterations=5" + opts);
+  const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --resume " + split.string() +
+                                              " --set iterations=12");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  auto ms = depaint::io::read_metrics_csv((straight / "metrics.csv").string());
+  auto mr = depaint::io::read_metrics_csv((split / "metrics.csv").string());
+  ms.erase("wall_seconds"), mr.erase("wall_seconds");
+  EXPECT_EQ(ms, mr);
+  // The options do move the numbers (so the comparison above is not of two paper runs).
+  const fs::path paper = fs::path(dir.path()) / "paper";
+  train(paper, "--set iterations=12 --set seed=2");
+  auto mp = depaint::io::read_metrics_csv((paper / "metrics.csv").string());
+  EXPECT_NE(mp.at("objective_return").back(), ms.at("objective_return").back());
+}
+
+TEST(CliLearn, BadValuesOfTheNewKeysAreClearErrors) {
+  depaint::testing::TempDir dir("learn-bad");
+  for (const std::string& bad : {std::string("step_rule=newton"), std::string("adam_beta1=1"),
+                                 std::string("adam_eps=0"), std::string("entropy_coef=-1")}) {
+    const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + dir.path() + "/x --set " + bad);
+    EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.output;
+    const std::string key = bad.substr(0, bad.find('='));
+    EXPECT_NE(r.output.find(key), std::string::npos) << r.output;
+  }
+}
+
+TEST(CliLearn, EvalController) {
+  auto r = run_command(DEPAINT_BIN, "eval --controller landmark --episodes 200 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["controller"], "landmark");
+  EXPECT_GT(j["objective_return"].get<double>(), -40.0);
+  r = run_command(DEPAINT_BIN, "eval --controller greedy_pursuit --set env.name=predator_prey --episodes 20");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller nope");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("random, landmark"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
+double evaluation_objective(const fs::path& run) {
+  const auto j = nlohmann::json::parse(depaint::testing::slurp(run / "summary.json"));
+  return j["evaluation"]["objective_return"].get<double>();
+}
+
+// The shipped best settings against the paper's at the same small budget: 300
+// iterations, 3 agents, ring, seed 1, 300 evaluation episodes (about 15 s for both).
+// Measured (evaluation objective, violation): seed 1 best -41.1, 1.80 vs paper -57.4, 12.6;
+// seed 2 best -42.8, 2.28 vs paper -57.8, 14.7. Asserted: 10 points of objective and
+// half the violation (smallest measured: 15.0 points, a seventh).
+TEST(CliLearn, BestConfigBeatsThePapersSettingsAtASmallBudget) {
+  depaint::testing::TempDir dir("learn-best");
+  const fs::path best = fs::path(dir.path()) / "best", paper = fs::path(dir.path()) / "paper";
+  const std::string budget = " --set iterations=300 --set seed=1 --set eval_episodes=300 --set threads=1";
+  const std::string config = std::string(DEPAINT_SOURCE_DIR) + "/configs/cooperative_navigation_best.toml";
+  auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --config " + config + " --out " + best.string() + budget);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + paper.string() + budget);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const double b = evaluation_objective(best), p = evaluation_objective(paper);
+  EXPECT_GT(b, p + 10.0) << "best " << b << ", paper's settings " << p;
+  auto violation = [](const fs::path& run) {
+    return nlohmann::json::parse(depaint::testing::slurp(run / "summary.json"))["evaluation"]["constraint_violation"]
+        .get<double>();
+  };
+  EXPECT_LT(violation(best), 0.5 * violation(paper));
+}
+
+}  // namespace
