@@ -174,6 +174,27 @@ Sweep load_sweep_dir(const fs::path& dir, std::vector<std::string>& missing) {
 }
 
 // One PNG: a panel per distinct row.panel, a curve (mean, 95% t-band over seeds) per row.curve.
+// Writes NAME.dat and NAME.gp under `scratch` and runs gnuplot, which draws
+// into tmp_png; renamed to png once it is complete (removed on failure).
+void draw_figure(const fs::path& scratch, const std::string& name, const std::string& data, std::string gp,
+                 const std::string& tmp_png, const std::string& png) {
+  const std::string data_path = (scratch / (name + ".dat")).string();
+  io::write_file_atomic(data_path, data);
+  // gnuplot names its data file once; `data` is a variable so the plot commands stay short.
+  gp = "data = " + gp_quote(data_path) + "\n" + gp;
+  const std::string script = (scratch / (name + ".gp")).string();
+  io::write_file_atomic(script, gp);
+  try {
+    run_gnuplot(script, (scratch / "gnuplot.stderr").string());
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp_png, ec);
+    throw;
+  }
+  if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
+    throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+}
+
 std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, int smooth_arg,
                  const fs::path& scratch) {
   auto has = [&](const Row& r) {
@@ -261,21 +282,7 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
     gp += "plot " + plot + "\n";
   }
   gp += "unset multiplot\nset output\n";
-  const std::string data_path = (scratch / (s.name + "_" + metric.column + ".dat")).string();
-  io::write_file_atomic(data_path, data);
-  // gnuplot names its data file once; `data` is a variable so the plot commands stay short.
-  gp = "data = " + gp_quote(data_path) + "\n" + gp;
-  const std::string script = (scratch / (s.name + "_" + metric.column + ".gp")).string();
-  io::write_file_atomic(script, gp);
-  try {
-    run_gnuplot(script, (scratch / "gnuplot.stderr").string());
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp_png, ec);
-    throw;
-  }
-  if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
-    throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+  draw_figure(scratch, s.name + "_" + metric.column, data, gp, tmp_png, png);
   return png;
 }
 
@@ -393,20 +400,7 @@ std::string draw_scaling(const Sweep& s, const std::vector<ScaleCurve>& curves, 
     gp += "plot " + plot + "\n";
   }
   gp += "unset multiplot\nset output\n";
-  const std::string data_path = (scratch / (s.name + "_scaling.dat")).string();
-  io::write_file_atomic(data_path, data);
-  gp = "data = " + gp_quote(data_path) + "\n" + gp;
-  const std::string script = (scratch / (s.name + "_scaling.gp")).string();
-  io::write_file_atomic(script, gp);
-  try {
-    run_gnuplot(script, (scratch / "gnuplot.stderr").string());
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp_png, ec);
-    throw;
-  }
-  if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
-    throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+  draw_figure(scratch, s.name + "_scaling", data, gp, tmp_png, png);
   return png;
 }
 
