@@ -8,7 +8,8 @@ namespace depaint::comm {
 
 namespace {
 // One purpose word per kind of event, so the draws of different kinds are unrelated.
-constexpr std::uint64_t kStraggle = 0x57a6, kEdgeDown = 0xed9e, kDropTracking = 0xd70a, kDropParameters = 0xd70b;
+constexpr std::uint64_t kStraggle = 0x57a6, kEdgeDown = 0xed9e, kDropTracking = 0xd70a, kDropParameters = 0xd70b,
+                        kDropAsyncTracking = 0xa70a, kDropAsyncParameters = 0xa70b;
 }  // namespace
 
 double LinkModel::draw(std::uint64_t kind, int iteration, std::uint64_t a, std::uint64_t b) const {
@@ -41,6 +42,12 @@ int LinkModel::arriving(int now, Round round, int from, int to) const {
   const int sent = now - options_.delay;
   if (sent < 0 || lost(sent, round, from, to)) return -1;
   return sent;
+}
+
+bool LinkModel::dropped_attempt(int attempt, Round round, int from, int to) const {
+  return options_.drop_rate > 0 &&
+         draw(round == Round::kTracking ? kDropAsyncTracking : kDropAsyncParameters, attempt,
+              static_cast<std::uint64_t>(from), static_cast<std::uint64_t>(to)) < options_.drop_rate;
 }
 
 }  // namespace depaint::comm

@@ -62,6 +62,10 @@ class LinkModel {
   // iteration of the message that arrives (now - delay), or -1 when nothing
   // arrives (too early, lost, or the receiver straggles now).
   int arriving(int now, Round round, int from, int to) const;
+  // Async MPI (no common iteration clock): the `attempt`-th message of `round` that
+  // `from` tries to send `to` (counted per link) is dropped, with probability
+  // drop_rate; a drawn loss is made up by the next attempt.
+  bool dropped_attempt(int attempt, Round round, int from, int to) const;
 
  private:
   double draw(std::uint64_t kind, int iteration, std::uint64_t a, std::uint64_t b) const;

@@ -48,6 +48,16 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   for (int j : sources_) weights_.push_back(weights(rank_, j));
   for (int j : nbrs_) column_weights_.push_back(weights(j, rank_));  // W_ji: j's weight on this rank
   inbox_.resize(nbrs_.size());
+  const std::size_t degree = nbrs_.size();
+  requests_.assign(2 * degree, MPI_REQUEST_NULL);
+  peer_of_.assign(2 * degree, -1);
+  for (std::size_t k = 0; k < degree; ++k) peer_of_[k] = nbrs_[k];
+  peers_ = nbrs_;
+  recvs_.assign(degree, MPI_REQUEST_NULL);
+  arrived_.assign(degree, -1);
+  terms_.reserve(sources_.size());
+  view_.reserve(sources_.size());
+  wait_done_.resize(2 * degree + 1);
 
   MPI_Comm_dup(world, &world_);
   // The graph communicator is what the library knows of who talks to whom; no
@@ -76,7 +86,10 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
 }
 
 MpiCommunicator::~MpiCommunicator() {
-  async_close();
+  if (options_.async)
+    async_close();
+  else
+    sync_close();
   if (audit_ != nullptr) std::fclose(audit_);
   if (neighbours_ != MPI_COMM_NULL) MPI_Comm_free(&neighbours_);
   if (world_ != MPI_COMM_NULL) MPI_Comm_free(&world_);
@@ -87,14 +100,15 @@ void MpiCommunicator::audit(int dest, const char* kind, std::size_t len) {
 }
 
 void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of,
-                               const std::string& what) {
+                               const char* what, const char* what2) {
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
-  std::vector<int> done(requests.size());
+  if (wait_done_.size() < requests.size()) wait_done_.resize(requests.size());  // only the first call of a size
+  int* done = wait_done_.data();
   auto pause = std::chrono::microseconds(20);
   for (int polls = 0;; ++polls) {
     int count = 0;
-    MPI_Testsome(static_cast<int>(requests.size()), requests.data(), &count, done.data(), MPI_STATUSES_IGNORE);
+    MPI_Testsome(static_cast<int>(requests.size()), requests.data(), &count, done, MPI_STATUSES_IGNORE);
     if (count == MPI_UNDEFINED) return;  // every request has completed
     if (clock::now() > deadline) {
       // Completed requests are MPI_REQUEST_NULL now; the first one left names the peer.
@@ -105,11 +119,11 @@ void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::ve
           break;
         }
       if (peer >= 0)
-        std::fprintf(stderr, "error: rank %d: no message from neighbour %d for %g s (%s, iteration %d)\n", rank_,
-                     peer, options_.timeout_seconds, what.c_str(), iteration_);
+        std::fprintf(stderr, "error: rank %d: no message from neighbour %d for %g s (%s%s, iteration %d)\n", rank_,
+                     peer, options_.timeout_seconds, what, what2, iteration_);
       else
-        std::fprintf(stderr, "error: rank %d: %s did not complete within %g s (iteration %d)\n", rank_,
-                     what.c_str(), options_.timeout_seconds, iteration_);
+        std::fprintf(stderr, "error: rank %d: %s%s did not complete within %g s (iteration %d)\n", rank_, what,
+                     what2, options_.timeout_seconds, iteration_);
       std::fflush(stderr);
       if (audit_ != nullptr) std::fflush(audit_);
       MPI_Abort(world_, 1);
@@ -135,11 +149,13 @@ void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::
     throw std::logic_error(std::string("mpi mix: expected the ") + (in_tracking_ ? "tracking" : "parameters") +
                            " round, got " + round_name(round));
   if (options_.async || link_.active()) {
-    prepare_link_buffers(len);
-    if (options_.async)
+    if (options_.async) {
+      prepare_async(len);
       async_mix(round, msgs[0], outs[0], len);
-    else
+    } else {
+      prepare_link_buffers(len);
       lossy_sync_mix(round, msgs[0], outs[0], len);
+    }
     in_tracking_ = !tracking;
     if (!tracking) {
       ++iteration_;
@@ -150,26 +166,23 @@ void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::
   const int count = as_int(len, "mix");
   const int tag = tag_of(iteration_, round);
   const std::size_t deg = nbrs_.size();
-  std::vector<MPI_Request> requests(2 * deg, MPI_REQUEST_NULL);
-  std::vector<int> peer_of(2 * deg, -1);
   for (std::size_t k = 0; k < deg; ++k) {
-    inbox_[k].resize(len);
-    MPI_Irecv(inbox_[k].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests[k]);
-    peer_of[k] = nbrs_[k];
+    inbox_[k].resize(len);  // allocates at the first round only
+    MPI_Irecv(inbox_[k].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests_[k]);
   }
+  hold_for_delay();
   for (std::size_t k = 0; k < deg; ++k) {
     // The same vector goes to every neighbour, and nowhere else.
-    MPI_Isend(msgs[0], count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests[deg + k]);
+    MPI_Isend(msgs[0], count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &requests_[deg + k]);
     audit(nbrs_[k], round_name(round), len);
   }
-  wait_all(requests, peer_of, std::string("round ") + round_name(round));
+  wait_all(requests_, peer_of_, "round ", round_name(round));
   floats_sent_ += len * deg;
 
-  std::vector<const float*> view;
-  view.reserve(sources_.size());
+  view_.clear();
   std::size_t next = 0;
-  for (int j : sources_) view.push_back(j == rank_ ? msgs[0] : inbox_[next++].data());
-  weighted_sum(weights_, view, outs[0], len);
+  for (int j : sources_) view_.push_back(j == rank_ ? msgs[0] : inbox_[next++].data());
+  weighted_sum(weights_, view_, outs[0], len);
 
   in_tracking_ = !tracking;
   if (!tracking) {
@@ -201,6 +214,10 @@ void MpiCommunicator::gather_for_logging(std::span<const double* const> local, s
 }
 
 void MpiCommunicator::gather_to_root(const float* mine, std::size_t len, float* all) {
+  if (options_.async) {
+    async_gather_to_root(mine, len, all);
+    return;
+  }
   const int count = as_int(len, "gather");
   std::vector<MPI_Request> request(1, MPI_REQUEST_NULL);
   MPI_Igather(mine, count, MPI_FLOAT, rank_ == 0 ? all : nullptr, count, MPI_FLOAT, 0, world_, &request[0]);
@@ -238,41 +255,24 @@ bool MpiCommunicator::any_rank(bool stop) {
 
 // --- Link model (synchronous) and asynchronous mode. ---
 
+void MpiCommunicator::hold_for_delay() const {
+  if (options_.delay_seconds > 0) std::this_thread::sleep_for(std::chrono::duration<double>(options_.delay_seconds));
+}
+
 void MpiCommunicator::prepare_link_buffers(std::size_t len) {
   if (link_len_ == len) return;
   if (link_len_ != 0)
     throw std::invalid_argument("mpi mix: message length changed from " + std::to_string(link_len_) + " to " +
                                 std::to_string(len));
   link_len_ = len;
-  const int count = as_int(len + 1, "mix");
   const std::size_t slots = static_cast<std::size_t>(link_.options().delay) + 1, deg = nbrs_.size();
   sums_.assign(slots, std::vector<double>(len, 0.0));
   inbox_sum_.assign(deg, std::vector<double>(len));
   last_sum_.assign(deg, std::vector<double>(len, 0.0));
   for (auto& box : inbox_) box.resize(len);
   for (int r = 0; r < 2; ++r) {
-    if (!options_.async) {
-      own_[r].assign(slots, std::vector<float>(len));
-      sends_[r].assign(slots, std::vector<MPI_Request>(deg, MPI_REQUEST_NULL));
-      continue;
-    }
-    own_async_[r].assign(slots, std::vector<double>(len + 1));
-    recv_buf_[r].assign(deg, std::vector<double>(len + 1));
-    latest_[r].assign(deg, std::vector<double>(len + 1));
-    send_buf_[r].assign(deg, std::vector<double>(len + 1));
-    recv_req_[r].assign(deg, MPI_REQUEST_NULL);
-    send_req_[r].assign(deg, MPI_REQUEST_NULL);
-    latest_iter_[r].assign(deg, -1);
-    for (std::size_t k = 0; k < deg; ++k)
-      MPI_Irecv(recv_buf_[r][k].data(), count, MPI_DOUBLE, nbrs_[k], r, neighbours_, &recv_req_[r][k]);
-  }
-  if (options_.async) {
-    latest_f_.assign(deg, std::vector<float>(len));
-    gone_.assign(deg, 0);
-    mixed_iter_.assign(deg, -1);
-    link_sum_.assign(deg, std::vector<double>(len, 0.0));
-    queued_release_.assign(deg, -1);
-    running_sum_.assign(len, 0.0);
+    own_[r].assign(slots, std::vector<float>(len));
+    sends_[r].assign(slots, std::vector<MPI_Request>(deg, MPI_REQUEST_NULL));
   }
 }
 
@@ -282,9 +282,8 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
   const int t = iteration_;
   const std::size_t slots = sums_.size(), slot = static_cast<std::size_t>(t) % slots, deg = nbrs_.size();
   const int count = as_int(len, "mix");
-  const std::vector<int> peers(nbrs_.begin(), nbrs_.end());
   // The sends that last used this slot were taken in one iteration ago at the latest.
-  wait_all(sends_[r][slot], peers, std::string("sends of round ") + round_name(round));
+  wait_all(sends_[r][slot], peers_, "sends of round ", round_name(round));
   const bool straggling = link_.straggles(t, rank_);
   if (running) {  // the same arithmetic as the in-process backend's running sums
     const std::vector<double>& before = sums_[(slot + slots - 1) % slots];
@@ -295,9 +294,10 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
   } else {
     std::copy(msg, msg + len, own_[r][slot].data());
   }
-  std::vector<MPI_Request> recvs(deg, MPI_REQUEST_NULL);
-  std::vector<int> arrived(deg, -1);
+  std::vector<MPI_Request>& recvs = recvs_;
+  std::vector<int>& arrived = arrived_;
   for (std::size_t k = 0; k < deg; ++k) {
+    recvs[k] = MPI_REQUEST_NULL;
     arrived[k] = link_.arriving(t, round, nbrs_[k], rank_);
     if (arrived[k] < 0) continue;  // lost or too early: the sender knows and does not send it
     const int tag = tag_of(arrived[k], round);
@@ -306,6 +306,7 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
     else
       MPI_Irecv(inbox_[k].data(), count, MPI_FLOAT, nbrs_[k], tag, neighbours_, &recvs[k]);
   }
+  hold_for_delay();
   for (std::size_t k = 0; k < deg; ++k) {
     if (link_.lost(t, round, rank_, nbrs_[k])) continue;  // injected at the sender
     const int tag = tag_of(t, round);
@@ -316,13 +317,14 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
     audit(nbrs_[k], round_name(round), len);
     floats_sent_ += len;
   }
-  wait_all(recvs, peers, std::string("round ") + round_name(round));
+  wait_all(recvs, peers_, "round ", round_name(round));
   if (straggling) {
     std::copy(msg, msg + len, out);
     return;
   }
   if (running) {
-    std::vector<SumTerm> terms;
+    std::vector<SumTerm>& terms = terms_;
+    terms.clear();
     std::size_t next = 0;
     for (std::size_t s = 0; s < sources_.size(); ++s) {
       const int j = sources_[s];
@@ -340,7 +342,8 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
     }
     running_sum_mix(terms, out, len);
   } else {
-    std::vector<const float*> view;
+    std::vector<const float*>& view = view_;
+    view.clear();
     std::size_t next = 0;
     for (int j : sources_) {
       if (j == rank_) {
@@ -354,167 +357,10 @@ void MpiCommunicator::lossy_sync_mix(Round round, const float* msg, float* out, 
   }
 }
 
-void MpiCommunicator::async_drain(int r) {
-  const int count = as_int(link_len_ + 1, "mix");
-  for (std::size_t k = 0; k < nbrs_.size(); ++k) {
-    for (;;) {
-      int flag = 0;
-      MPI_Test(&recv_req_[r][k], &flag, MPI_STATUS_IGNORE);
-      if (!flag) break;
-      const int it = static_cast<int>(recv_buf_[r][k][0]);
-      if (it > latest_iter_[r][k]) {  // MPI keeps one sender's messages in order; this is a guard
-        recv_buf_[r][k].swap(latest_[r][k]);
-        latest_iter_[r][k] = it;
-      }
-      MPI_Irecv(recv_buf_[r][k].data(), count, MPI_DOUBLE, nbrs_[k], r, neighbours_, &recv_req_[r][k]);
-    }
-  }
-}
-
-void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::size_t len) {
-  const int r = round == Round::kTracking ? 0 : 1;
-  const int t = iteration_, delay = link_.options().delay;
-  const std::size_t slots = sums_.size(), deg = nbrs_.size();
-  const bool straggling = link_.straggles(t, rank_);
-  async_drain(r);
-  double keep = 0;  // tracking: the share of this rank's own message that stays here
-  if (r == 0) {
-    // Per-link running sums, weighted at the sender: S_k += W_kj z for each link k that is free
-    // now (its previous message has left); for a busy or dropped link the share W_kj z stays
-    // here instead of waiting in flight, so x keeps its size on a slow link. Messages lost or late
-    // on the way (link model) are made up by the next, which carries the whole S_k.
-    for (std::size_t s = 0; s < sources_.size(); ++s)
-      if (sources_[s] == rank_) keep = weights_[s];
-    for (std::size_t k = 0; k < deg; ++k) {
-      // A link is free when no message waits for its delay on it and the last one has left.
-      int idle = 1;
-      if (send_req_[0][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[0][k], &idle, MPI_STATUS_IGNORE);
-      const bool free = idle && queued_release_[k] < 0;
-      if (straggling) continue;
-      if (!free || gone_[k]) {
-        keep += column_weights_[k];
-        continue;
-      }
-      std::vector<double>& sum = link_sum_[k];
-      for (std::size_t e = 0; e < len; ++e) sum[e] += column_weights_[k] * static_cast<double>(msg[e]);
-      std::vector<double>& snap = send_buf_[0][k];
-      snap[0] = static_cast<double>(t);
-      std::copy(sum.begin(), sum.end(), snap.begin() + 1);
-      queued_release_[k] = t + delay;  // sent `delay` iterations from now
-    }
-    for (std::size_t k = 0; k < deg; ++k) {
-      if (queued_release_[k] < 0 || queued_release_[k] > t || straggling) continue;
-      const int sent = static_cast<int>(send_buf_[0][k][0]);
-      queued_release_[k] = -1;
-      if (gone_[k] || link_.lost(sent, round, rank_, nbrs_[k])) continue;  // the next message makes it up
-      MPI_Isend(send_buf_[0][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], 0, neighbours_,
-                &send_req_[0][k]);
-      audit(nbrs_[k], round_name(round), len);
-      floats_sent_ += len;
-    }
-  } else {
-    // This iteration's parameters message, behind its iteration number.
-    std::vector<double>& mine = own_async_[r][static_cast<std::size_t>(t) % slots];
-    mine[0] = static_cast<double>(t);
-    for (std::size_t k = 0; k < len; ++k) mine[k + 1] = static_cast<double>(msg[k]);
-  }
-  // Send the parameters of iteration t - delay, unless lost (injected at the sender) or the link is still busy.
-  if (r == 1 && !straggling && t >= delay) {
-    const int sent = t - delay;
-    const std::vector<double>& payload = own_async_[r][static_cast<std::size_t>(sent) % slots];
-    for (std::size_t k = 0; k < deg; ++k) {
-      if (gone_[k] || link_.lost(sent, round, rank_, nbrs_[k])) continue;
-      int idle = 1;
-      if (send_req_[r][k] != MPI_REQUEST_NULL) MPI_Test(&send_req_[r][k], &idle, MPI_STATUS_IGNORE);
-      if (!idle) continue;  // the previous message is still on its way: this one is skipped
-      std::copy(payload.begin(), payload.end(), send_buf_[r][k].begin());
-      MPI_Isend(send_buf_[r][k].data(), as_int(len + 1, "mix"), MPI_DOUBLE, nbrs_[k], r, neighbours_,
-                &send_req_[r][k]);
-      audit(nbrs_[k], round_name(round), len);
-      floats_sent_ += len;
-    }
-  }
-  if (straggling) {
-    std::copy(msg, msg + len, out);
-    return;
-  }
-  // Bounded staleness: wait only for a neighbour whose newest value is too old; drop it after the timeout.
-  const int need = t - options_.max_staleness;
-  using clock = std::chrono::steady_clock;
-  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
-  auto pause = std::chrono::microseconds(20);
-  for (int polls = 0;; ++polls) {
-    bool fresh = true;
-    for (std::size_t k = 0; k < deg; ++k) fresh = fresh && (gone_[k] || latest_iter_[r][k] >= need);
-    if (fresh) break;
-    if (clock::now() > deadline) {
-      for (std::size_t k = 0; k < deg; ++k)
-        if (!gone_[k] && latest_iter_[r][k] < need) {
-          gone_[k] = 1;
-          std::fprintf(stderr,
-                       "warning: rank %d: no %s message newer than iteration %d from neighbour %d for %g s "
-                       "(iteration %d); it is dropped from the mix, its weight goes to rank %d\n",
-                       rank_, round_name(round), need, nbrs_[k], options_.timeout_seconds, t, rank_);
-          std::fflush(stderr);
-        }
-      break;
-    }
-    if (polls > 50) {
-      std::this_thread::sleep_for(pause);
-      pause = std::min(pause * 2, std::chrono::microseconds(1000));
-    }
-    async_drain(r);
-  }
-  if (r == 0) {
-    std::vector<SumTerm> terms;
-    std::size_t next = 0;
-    for (std::size_t s = 0; s < sources_.size(); ++s) {
-      SumTerm term;
-      term.weight = 1.0;  // the senders weighted their running sums
-      if (sources_[s] == rank_) {
-        term.own = msg;
-        term.weight = keep;
-      } else {
-        const std::size_t k = next++;
-        if (gone_[k] || latest_iter_[0][k] < 0) continue;  // nothing yet: its mass waits in its running sum
-        term.sum = latest_[0][k].data() + 1;
-        term.last = last_sum_[k].data();
-      }
-      terms.push_back(term);
-    }
-    running_sum_mix(terms, out, len);
-  } else {
-    std::vector<const float*> view;
-    std::size_t next = 0;
-    for (int j : sources_) {
-      if (j == rank_) {
-        view.push_back(msg);
-        continue;
-      }
-      const std::size_t k = next++;
-      // A value is mixed once, in the first round after it arrives; until a newer one comes the
-      // weight goes to this rank (mixing the same old value again would pull theta back every round).
-      if (gone_[k] || latest_iter_[1][k] <= mixed_iter_[k]) {
-        view.push_back(msg);  // the missing weight goes to this rank
-        continue;
-      }
-      mixed_iter_[k] = latest_iter_[1][k];
-      const double* v = latest_[1][k].data() + 1;
-      for (std::size_t e = 0; e < len; ++e) latest_f_[k][e] = static_cast<float>(v[e]);  // exact: floats were sent
-      view.push_back(latest_f_[k].data());
-    }
-    weighted_sum(weights_, view, out, len);
-  }
-}
-
-int MpiCommunicator::neighbours_dropped() const {
-  return static_cast<int>(std::count(gone_.begin(), gone_.end(), 1));
-}
-
-void MpiCommunicator::async_close() {
+void MpiCommunicator::sync_close() {
   if (link_len_ == 0) return;
-  const std::vector<int> peers(nbrs_.begin(), nbrs_.end());
-  if (!options_.async) {
+  const std::vector<int>& peers = peers_;
+  {
     // Take in the late messages still on their way to this rank, then complete every send.
     const int delay = link_.options().delay;
     const int count = as_int(link_len_, "mix");
@@ -535,49 +381,7 @@ void MpiCommunicator::async_close() {
       }
     for (auto& per_round : sends_)
       for (auto& slot : per_round) wait_all(slot, peers, "sends at the end");
-    return;
   }
-  // Async: keep taking messages in until every rank's sends have completed
-  // (each rank joins a non-blocking barrier once its own have), then cancel the receives.
-  using clock = std::chrono::steady_clock;
-  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
-  MPI_Request barrier = MPI_REQUEST_NULL;
-  bool joined = false;
-  for (;;) {
-    async_drain(0);
-    async_drain(1);
-    bool sent = true;
-    for (auto& per_round : send_req_)
-      for (std::size_t k = 0; k < per_round.size(); ++k) {
-        int done = 1;
-        if (per_round[k] != MPI_REQUEST_NULL) MPI_Test(&per_round[k], &done, MPI_STATUS_IGNORE);
-        sent = sent && (done || gone_[k]);
-      }
-    if (sent && !joined) {
-      MPI_Ibarrier(world_, &barrier);
-      joined = true;
-    }
-    if (joined) {
-      int done = 0;
-      MPI_Test(&barrier, &done, MPI_STATUS_IGNORE);
-      if (done) break;
-    }
-    if (clock::now() > deadline) {
-      std::fprintf(stderr, "warning: rank %d: async messages still in flight after %g s at the end\n", rank_,
-                   options_.timeout_seconds);
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::microseconds(200));
-  }
-  for (auto& per_round : recv_req_)
-    for (auto& req : per_round)
-      if (req != MPI_REQUEST_NULL) {
-        MPI_Cancel(&req);
-        MPI_Wait(&req, MPI_STATUS_IGNORE);
-      }
-  for (auto& per_round : send_req_)
-    for (auto& req : per_round)
-      if (req != MPI_REQUEST_NULL) MPI_Request_free(&req);
 }
 
 }  // namespace depaint::comm

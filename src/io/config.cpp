@@ -133,6 +133,8 @@ std::vector<Spec> build_specs() {
                           "unreliable links: each learning message is lost with this probability (docs/mpi.md)"));
     v.push_back(int_key("link_delay", at_least(0), [](RunConfig& c) { return &c.link_delay; },
                         "unreliable links: learning messages arrive this many iterations late"));
+    v.push_back(float_key("link_delay_seconds", at_least(0), [](RunConfig& c) { return &c.link_delay_seconds; },
+                          "mpi: each learning message is held this many seconds at the sender (wall clock)"));
     v.push_back(float_key("straggler_rate", unit, [](RunConfig& c) { return &c.straggler_rate; },
                           "unreliable links: an agent skips an iteration with this probability"));
     v.push_back(int_key("straggler_count", at_least(0), [](RunConfig& c) { return &c.straggler_count; },
@@ -724,9 +726,15 @@ void validate(const RunConfig& c) {
       c.straggler_count > env::task_shape(c.task).num_agents)
     throw ConfigError("straggler_count = " + std::to_string(c.straggler_count) + " exceeds the team's " +
                       std::to_string(env::task_shape(c.task).num_agents) + " agents");
-  if (c.mpi_mode == "async" && c.async_max_staleness < c.link_delay)
-    throw ConfigError("async_max_staleness = " + std::to_string(c.async_max_staleness) + " is below link_delay = " +
-                      std::to_string(c.link_delay) + ": every neighbour would be too stale to mix");
+  if (c.mpi_mode == "async" && c.link_delay > 0)
+    throw ConfigError("link_delay = " + std::to_string(c.link_delay) + " counts iterations of a clock the ranks share, "
+                      "which mpi_mode = \"async\" does not have; use link_delay_seconds (docs/mpi.md)");
+  if (c.link_delay_seconds > 0 && c.backend != "mpi")
+    throw ConfigError("link_delay_seconds needs backend = \"mpi\" (it holds messages for wall-clock time; the "
+                      "in-process backend counts delays in iterations: link_delay)");
+  if (c.link_delay_seconds >= c.comm_timeout_seconds)
+    throw ConfigError("link_delay_seconds = " + format_double(c.link_delay_seconds) +
+                      " must be below comm_timeout_seconds = " + format_double(c.comm_timeout_seconds));
   if (link_model && c.algorithm != "depaint")
     throw ConfigError("link_drop_rate, link_delay, straggler_rate, edge_down_rate: the link model needs "
                       "algorithm = \"depaint\" (" + c.algorithm + " is centralized)");

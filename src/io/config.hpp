@@ -24,6 +24,7 @@ struct RunConfig {
   // Unreliable links (comm/link_model.hpp, docs/mpi.md); all 0: reliable links, today's numbers.
   double link_drop_rate = 0;           // each message lost with this probability
   int link_delay = 0;                  // messages arrive this many iterations late
+  double link_delay_seconds = 0;       // mpi: hold each message this long at the sender (wall clock)
   double straggler_rate = 0;           // an agent skips an iteration with this probability
   int straggler_count = 0;             // only agents 0..count-1 straggle (0: every agent)
   double edge_down_rate = 0;           // an edge is down for an iteration with this probability

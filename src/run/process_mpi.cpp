@@ -95,6 +95,7 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
     mpi.link = link_options(config);
     mpi.async = config.mpi_mode == "async";
     mpi.max_staleness = config.async_max_staleness;
+    mpi.delay_seconds = config.link_delay_seconds;
     if (!options.audit_dir.empty()) {
       std::filesystem::create_directories(options.audit_dir);
       mpi.audit_path = (std::filesystem::path(options.audit_dir) / ("rank" + std::to_string(rank) + ".txt")).string();
@@ -128,8 +129,9 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
                     rank, comm.floats_sent(), degree, ran, ran > 0 ? comm.floats_sent() / static_cast<std::size_t>(ran) : 0);
       std::string text(line);
       if (async) {
-        std::snprintf(line, sizeof line, "# rank %d: async, %d neighbours dropped after the timeout\n", rank,
-                      comm.neighbours_dropped());
+        std::snprintf(line, sizeof line,
+                      "# rank %d: async, %d neighbours dropped after the timeout; %d of %d sent their final message\n",
+                      rank, comm.neighbours_dropped(), comm.neighbours_finished(), degree);
         text += line;
       }
       return text;

@@ -55,23 +55,22 @@ case $CASE in
         || { cat "$out.log"; fail "async run $out"; }
       [[ -f $out/policy.bin ]] || fail "no policy.bin in $out"
       grep -q "async, 0 neighbours dropped" "$out.log" || { grep "# rank" "$out.log"; fail "a neighbour was dropped in $out"; }
-      [[ $learn == 1 ]] || return 0
-      /usr/bin/python3 - "$out" $n <<'PY' || fail "async run $out did not learn"
+      /usr/bin/python3 - "$out" $n "$learn" <<'PY' || fail "async run $out did not learn"
 import csv, sys
-out, n = sys.argv[1], int(sys.argv[2])
+out, n, learn = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
 gain = []
 for r in range(n):
     rows = list(csv.DictReader(open(f"{out}/metrics.rank{r}.csv")))
     obj = [float(x["objective_return"]) for x in rows]
     gain.append(sum(obj[-50:]) / 50 - sum(obj[:50]) / 50)
-print("objective gain per rank (last 50 - first 50):", " ".join(f"{g:.2f}" for g in gain))
-sys.exit(0 if min(gain) > 3 else 1)
+print(out, "objective gain per rank (last 50 - first 50):", " ".join(f"{g:.2f}" for g in gain))
+sys.exit(0 if not learn or min(gain) > 3 else 1)
 PY
     }
     run_async 1 plain
     run_async 1 lossy --set link_drop_rate=0.1
-    # Late messages slow learning down (measured gains 0.5 to 2.2 with link_delay = 2): here it must only complete.
-    run_async 0 late --set link_drop_rate=0.1 --set link_delay=2
+    # Late messages (100 ms at the sender): must complete; the gain is printed.
+    run_async 0 late --set link_drop_rate=0.1 --set link_delay_seconds=0.1
     # Bad input: async without --private-metrics is refused, naming the reason.
     if "${MPIRUN[@]}" -n $n "$BIN" train --quiet --no-plot --backend mpi --set mpi_mode=async --out bad > bad.log 2>&1; then
       fail "async without --private-metrics ran"

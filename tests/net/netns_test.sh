@@ -90,10 +90,14 @@ case $CASE in
     # the sender: must complete; each rank's objective gain (last 50 iterations - first 50) is printed.
     async_run() {  # out, learn(1|0), extra args
       local out=$1 learn=$2; shift 2
-      "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --private-metrics --set iterations=800 --set threads=1 \
+      local start end
+      start=$(date +%s.%N)
+      "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --private-metrics --set iterations="${IT:-800}" --set threads=1 \
         --set eval_episodes=20 --set mpi_mode=async --set async_max_staleness="${STALENESS:-50}" --set link_drop_rate=0.1 \
-        --set seed=3 --out "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "async run $out"; }
-      grep "# rank" "$out.log"
+        --set seed="${SEED:-3}" --out "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "async run $out"; }
+      end=$(date +%s.%N)
+      grep "# rank\|warning" "$out.log" || true
+      echo "$out: $(echo "$end - $start" | bc) s"
       /usr/bin/python3 - "$out" $N "$learn" <<'PY' || fail "async over shaped links did not learn ($out)"
 import csv, sys
 out, n, learn = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
@@ -106,7 +110,7 @@ sys.exit(0 if not learn or min(gain) > 1 else 1)
 PY
     }
     # Learning is not asserted: over 10 Mbit/s it was not reliable in 800 iterations (docs/mpi.md, measured gains).
-    async_run late 0 --set link_delay=2
+    async_run late 0 --set link_delay_seconds="${DELAY_S:-0.1}"
     echo "ok: async over $N namespaces at $RATE with 10% loss and late messages completes"
     ;;
   timing)
