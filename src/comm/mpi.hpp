@@ -125,7 +125,7 @@ class MpiCommunicator final : public Communicator {
   void prepare_async(std::size_t len);
   void async_mix(Round round, const float* msg, float* out, std::size_t len);
   void async_drain();                     // take in every message that has arrived, re-post the receives
-  void async_offer(const float* z);        // tracking: give this iteration's kept shares to links now free
+  void async_offer();                      // tracking: give this iteration's kept shares to links now free
   void async_send_ready();                 // send what is due on every free link (both rounds)
   bool async_idle(int r, std::size_t k);   // no message of round r in flight to neighbour k
   bool async_silent(std::size_t k) const { return gone_[k] || final_[0][k] || final_[1][k]; }
@@ -161,7 +161,7 @@ class MpiCommunicator final : public Communicator {
   std::vector<std::vector<double>> inbox_sum_;     // per neighbour: arriving running sum
   std::vector<std::vector<double>> last_sum_;      // per neighbour: running sum last taken in
 
-  // Async ([r][k]: round, neighbour). Messages: len + 2 floats, [iteration, flags, payload].
+  // Async ([r][k]: round, neighbour). Messages: len + 3 floats, [iteration, flags, weight, payload].
   std::vector<std::vector<float>> send_buf_[2], recv_buf_[2];
   std::vector<MPI_Request> send_req_[2], recv_req_[2];
   std::vector<char> queued_[2];          // a message waits in send_buf_ for its release time
@@ -176,11 +176,16 @@ class MpiCommunicator final : public Communicator {
   std::vector<char> has_pending_;        // [k]
   std::vector<int> pending_iter_;        // [k] iteration whose share pending_ holds
   std::vector<int> drop_iter_;           // [k] iteration of the last tracking send the link model dropped
+  std::vector<int> drop_param_iter_;     // [k] iteration of the last parameters message it dropped
   std::vector<char> share_kept_;         // [k] this iteration's share for k stayed here (link busy)
   std::vector<std::vector<double>> arrived_mass_;  // [k] tracking mass arrived, not yet mixed
-  std::vector<std::vector<float>> latest_params_;  // [k] newest parameters message received (len + 2)
+  std::vector<double> pending_w_, arrived_w_;      // [k] the same for the push-sum weight
+  double weight_ = 1.0;                  // this rank's push-sum weight w (x = m / w)
+  std::vector<float> last_x_;            // x the learner was given last
+  std::vector<double> mass_;             // this iteration's m = z + (w - 1) x
+  std::vector<std::vector<float>> latest_params_;  // [k] newest parameters message received (len + 3)
   std::vector<int> mixed_iter_;          // [k] iteration of the parameters last mixed
-  std::vector<float> own_params_;        // this rank's newest parameters message (len + 2)
+  std::vector<float> own_params_;        // this rank's newest parameters message (len + 3)
   double keep_ = 0;                      // tracking: weight of this rank's own message this iteration
   const float* own_msg_ = nullptr;       // tracking: this iteration's own message (during the round)
   bool finished_ = false;               // finish_async has run

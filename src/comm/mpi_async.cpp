@@ -17,10 +17,13 @@ namespace depaint::comm {
 
 namespace {
 
+// Every async message: [iteration, flags, push-sum weight (tracking; 0 for parameters), payload].
+constexpr std::size_t kHead = 3;
+
 int count_of(std::size_t len) {
-  if (len + 2 > static_cast<std::size_t>(INT32_MAX))
+  if (len + kHead > static_cast<std::size_t>(INT32_MAX))
     throw std::invalid_argument("mpi async: message of " + std::to_string(len) + " values exceeds MPI's int count");
-  return static_cast<int>(len + 2);
+  return static_cast<int>(len + kHead);
 }
 
 constexpr int kPolicyTag = 5;  // the final policy on world_ (async: point to point)
@@ -37,8 +40,8 @@ void MpiCommunicator::prepare_async(std::size_t len) {
   const std::size_t deg = nbrs_.size();
   const int count = count_of(len);
   for (int r = 0; r < 2; ++r) {
-    send_buf_[r].assign(deg, std::vector<float>(len + 2, 0.0f));
-    recv_buf_[r].assign(deg, std::vector<float>(len + 2, 0.0f));
+    send_buf_[r].assign(deg, std::vector<float>(len + kHead, 0.0f));
+    recv_buf_[r].assign(deg, std::vector<float>(len + kHead, 0.0f));
     send_req_[r].assign(deg, MPI_REQUEST_NULL);
     recv_req_[r].assign(deg, MPI_REQUEST_NULL);
     queued_[r].assign(deg, 0);
@@ -55,11 +58,17 @@ void MpiCommunicator::prepare_async(std::size_t len) {
   has_pending_.assign(deg, 0);
   pending_iter_.assign(deg, -1);
   drop_iter_.assign(deg, -1);
+  drop_param_iter_.assign(deg, -1);
   share_kept_.assign(deg, 0);
   arrived_mass_.assign(deg, std::vector<double>(len, 0.0));
-  latest_params_.assign(deg, std::vector<float>(len + 2, 0.0f));
+  latest_params_.assign(deg, std::vector<float>(len + kHead, 0.0f));
   mixed_iter_.assign(deg, -1);
-  own_params_.assign(len + 2, 0.0f);
+  pending_w_.assign(deg, 0.0);
+  arrived_w_.assign(deg, 0.0);
+  weight_ = 1.0;
+  last_x_.assign(len, 0.0f);
+  mass_.assign(len, 0.0);
+  own_params_.assign(len + kHead, 0.0f);
   own_params_[0] = -1.0f;  // no parameters message yet
 }
 
@@ -85,7 +94,8 @@ void MpiCommunicator::async_drain() {
         if (!finished_) {  // after this rank's own end nothing is mixed any more
           if (r == 0) {
             double* mass = arrived_mass_[k].data();
-            for (std::size_t e = 0; e < len; ++e) mass[e] += static_cast<double>(m[e + 2]);
+            for (std::size_t e = 0; e < len; ++e) mass[e] += static_cast<double>(m[e + kHead]);
+            arrived_w_[k] += static_cast<double>(m[2]);
           } else if (it > latest_iter_[1][k]) {  // MPI keeps one sender's messages in order; a guard
             recv_buf_[1][k].swap(latest_params_[k]);
           }
@@ -99,8 +109,8 @@ void MpiCommunicator::async_drain() {
       }
 }
 
-void MpiCommunicator::async_offer(const float* z) {
-  // This iteration's share W_kj z for each link that is free and has nothing pending leaves the
+void MpiCommunicator::async_offer() {
+  // This iteration's share W_kj (m, w) for each link that is free and has nothing pending leaves the
   // weight this rank keeps for itself and becomes mass owed to k (sent after link_delay_seconds).
   const auto now = Clock::now();
   const std::size_t len = link_len_;
@@ -108,7 +118,9 @@ void MpiCommunicator::async_offer(const float* z) {
     if (!share_kept_[k] || has_pending_[k] || async_silent(k) || !async_idle(0, k)) continue;
     const double w = column_weights_[k];
     double* p = pending_[k].data();
-    for (std::size_t e = 0; e < len; ++e) p[e] += w * static_cast<double>(z[e]);
+    const double* m = mass_.data();
+    for (std::size_t e = 0; e < len; ++e) p[e] += w * m[e];
+    pending_w_[k] += w * weight_;
     keep_ -= w;
     share_kept_[k] = 0;
     has_pending_[k] = 1;
@@ -138,9 +150,11 @@ void MpiCommunicator::async_send_ready() {
         double* p = pending_[k].data();
         m[0] = static_cast<float>(pending_iter_[k]);
         m[1] = 0.0f;
+        m[2] = static_cast<float>(pending_w_[k]);
+        pending_w_[k] -= static_cast<double>(m[2]);
         for (std::size_t e = 0; e < len; ++e) {
           const float f = static_cast<float>(p[e]);
-          m[e + 2] = f;
+          m[e + kHead] = f;
           p[e] -= static_cast<double>(f);  // the rounding residual stays pending: no mass is lost
         }
         MPI_Isend(m, count, MPI_FLOAT, nbrs_[k], 0, neighbours_, &send_req_[0][k]);
@@ -151,8 +165,10 @@ void MpiCommunicator::async_send_ready() {
         queued_[0][k] = 0;
       }
     }
-    // Parameters: the newest message, held link_delay_seconds; a lost one is superseded by the next.
-    if (!queued_[1][k] && own_iter > sent_iter_[1][k] && async_idle(1, k)) {
+    // Parameters: the newest message, held link_delay_seconds; a lost one is superseded by the next,
+    // or, while this rank waits (no next one comes), tried again.
+    if (!queued_[1][k] && own_iter > sent_iter_[1][k] && (own_iter > drop_param_iter_[k] || waiting_) &&
+        async_idle(1, k)) {
       std::copy(own_params_.begin(), own_params_.end(), send_buf_[1][k].begin());
       queued_[1][k] = 1;
       release_at_[1][k] = now + delay;
@@ -160,8 +176,11 @@ void MpiCommunicator::async_send_ready() {
     if (queued_[1][k] && now >= release_at_[1][k] && async_idle(1, k)) {
       queued_[1][k] = 0;
       const int it = static_cast<int>(send_buf_[1][k][0]);
+      if (link_.dropped_attempt(attempts_[1][k]++, Round::kParameters, rank_, nbrs_[k])) {
+        drop_param_iter_[k] = it;
+        continue;
+      }
       sent_iter_[1][k] = it;
-      if (link_.dropped_attempt(attempts_[1][k]++, Round::kParameters, rank_, nbrs_[k])) continue;
       MPI_Isend(send_buf_[1][k].data(), count, MPI_FLOAT, nbrs_[k], 1, neighbours_, &send_req_[1][k]);
       audit(nbrs_[k], round_name(Round::kParameters), len);
       floats_sent_ += len;
@@ -176,9 +195,14 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
   async_drain();
   if (link_.straggles(t, rank_)) {  // computes nothing, sends nothing, takes nothing in
     std::copy(msg, msg + len, out);
+    if (r == 0) std::copy(out, out + len, last_x_.begin());  // x is kept, w too
     return;
   }
   if (r == 0) {
+    // Push-sum: this rank holds mass m = w x (x: what the learner was given last) and weight w;
+    // the learner's message is z = x + (uhat - uhat_prev), so m = z + (w - 1) x.
+    for (std::size_t e = 0; e < len; ++e)
+      mass_[e] = static_cast<double>(msg[e]) + (weight_ - 1.0) * static_cast<double>(last_x_[e]);
     keep_ = 0;
     for (std::size_t s = 0; s < sources_.size(); ++s)
       if (sources_[s] == rank_) keep_ = weights_[s];
@@ -186,11 +210,11 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
       keep_ += column_weights_[k];  // until a free link takes it (async_offer)
       share_kept_[k] = async_silent(k) ? 0 : 1;
     }
-    async_offer(msg);
+    async_offer();
   } else {
     own_params_[0] = static_cast<float>(t);
     own_params_[1] = 0.0f;
-    std::copy(msg, msg + len, own_params_.begin() + 2);
+    std::copy(msg, msg + len, own_params_.begin() + kHead);
   }
   async_send_ready();
 
@@ -223,21 +247,29 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
       pause = std::min(pause * 2, std::chrono::microseconds(1000));
     }
     async_drain();
-    if (r == 0) async_offer(msg);
+    if (r == 0) async_offer();
     async_send_ready();
   }
   waiting_ = false;
 
   if (r == 0) {
-    // x = keep z + every mass that has arrived since the last mix (a dropped neighbour's too).
+    // m = keep m + every mass that has arrived since the last mix (a dropped neighbour's too), the
+    // same for the weight; the learner gets x = m / w.
+    double w = keep_ * weight_;
+    for (std::size_t k = 0; k < deg; ++k) {
+      w += arrived_w_[k];
+      arrived_w_[k] = 0.0;
+    }
     for (std::size_t e = 0; e < len; ++e) {
-      double a = keep_ * static_cast<double>(msg[e]);
+      double a = keep_ * mass_[e];
       for (std::size_t k = 0; k < deg; ++k) {
         a += arrived_mass_[k][e];
         arrived_mass_[k][e] = 0.0;
       }
-      out[e] = static_cast<float>(a);
+      out[e] = static_cast<float>(a / w);
     }
+    weight_ = w;
+    std::copy(out, out + len, last_x_.begin());
   } else {
     view_.clear();
     std::size_t next = 0;
@@ -254,7 +286,7 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
         continue;
       }
       mixed_iter_[k] = latest_iter_[1][k];
-      view_.push_back(latest_params_[k].data() + 2);
+      view_.push_back(latest_params_[k].data() + kHead);
     }
     weighted_sum(weights_, view_, out, len);
   }
@@ -296,12 +328,15 @@ void MpiCommunicator::finish_async() {
           m[0] = static_cast<float>(iteration_ - 1);
           double* p = pending_[k].data();
           for (std::size_t e = 0; e < len; ++e) {
-            m[e + 2] = has_pending_[k] ? static_cast<float>(p[e]) : 0.0f;
+            m[e + kHead] = has_pending_[k] ? static_cast<float>(p[e]) : 0.0f;
             p[e] = 0.0;
           }
+          m[2] = has_pending_[k] ? static_cast<float>(pending_w_[k]) : 0.0f;
+          pending_w_[k] = 0.0;
           has_pending_[k] = 0;
         } else {
           std::copy(own_params_.begin(), own_params_.end(), send_buf_[1][k].begin());
+          m[2] = 0.0f;
         }
         m[1] = kFinal;
         MPI_Isend(m, count, MPI_FLOAT, nbrs_[k], r, neighbours_, &send_req_[r][k]);

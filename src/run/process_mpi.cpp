@@ -8,9 +8,11 @@
 // every agent's theta, so it is gathered to rank 0 once at the end: output, not
 // learning. Stopping (a signal) is agreed on by all ranks after each
 // iteration, one integer each, so every rank stops after the same iteration.
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <thread>
 
 #include "run/process.hpp"
 
@@ -69,6 +71,8 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
   // of them alike: rank 0 says why, the others exit with it silently.
   auto fail_setup = [&](const std::string& message) -> TrainResult {
     if (root) throw io::ConfigError(message);
+    // mpirun ends the job when the first rank exits non-zero: give rank 0 time to say why.
+    std::this_thread::sleep_for(std::chrono::seconds(2));
     throw ReportedError(message);
   };
   const int n = env::task_shape(config.task).num_agents;

@@ -54,7 +54,7 @@ case $CASE in
         --set threads=1 --set eval_episodes=20 --set mpi_mode=async --set seed=3 --out "$out" "$@" > "$out.log" 2>&1 \
         || { cat "$out.log"; fail "async run $out"; }
       [[ -f $out/policy.bin ]] || fail "no policy.bin in $out"
-      grep -q "async, 0 neighbours dropped" "$out.log" || { grep "# rank" "$out.log"; fail "a neighbour was dropped in $out"; }
+      grep -q "async, 0 neighbours dropped" "$out.log" || { grep "# rank\|warning" "$out.log"; fail "a neighbour was dropped in $out"; }
       /usr/bin/python3 - "$out" $n "$learn" <<'PY' || fail "async run $out did not learn"
 import csv, sys
 out, n, learn = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
