@@ -26,6 +26,7 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.comm_timeout_seconds, b.comm_timeout_seconds);
   EXPECT_EQ(a.link_drop_rate, b.link_drop_rate);
   EXPECT_EQ(a.link_delay, b.link_delay);
+  EXPECT_EQ(a.link_delay_seconds, b.link_delay_seconds);
   EXPECT_EQ(a.straggler_rate, b.straggler_rate);
   EXPECT_EQ(a.straggler_count, b.straggler_count);
   EXPECT_EQ(a.edge_down_rate, b.edge_down_rate);
@@ -169,7 +170,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     }
     expect_same(parse_config("", "t", sets), expected);
   }
-  EXPECT_EQ(ref.size(), 38u + 8u + 7u + 24u);  // 8: the network keys (docs/mpi.md); 7: issue 13's [depaint] options; 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 38u + 9u + 7u + 24u);  // 9: the network keys (docs/mpi.md); 7: issue 13's [depaint] options; 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {

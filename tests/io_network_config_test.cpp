@@ -57,6 +57,16 @@ TEST(NetworkConfig, NegativeDelayAndStalenessAreErrors) {
             std::string::npos);
 }
 
+TEST(NetworkConfig, WallClockDelayIsForMpiAndTheOnlyDelayOfAsync) {
+  EXPECT_NE(error_of({"backend=mpi", "link_delay_seconds=-0.1"}).find("link_delay_seconds"), std::string::npos);
+  EXPECT_NE(error_of({"link_delay_seconds=0.1"}).find("link_delay_seconds"), std::string::npos);  // in-process
+  EXPECT_NE(error_of({"backend=mpi", "link_delay_seconds=60"}).find("link_delay_seconds"), std::string::npos);
+  EXPECT_NE(error_of({"backend=mpi", "mpi_mode=async", "link_delay=2"}).find("link_delay"), std::string::npos);
+  EXPECT_EQ(error_of({"backend=mpi", "link_delay_seconds=0.1"}), "");
+  EXPECT_EQ(error_of({"backend=mpi", "mpi_mode=async", "link_delay_seconds=0.1"}), "");
+  EXPECT_EQ(error_of({"backend=mpi", "link_delay=2", "link_delay_seconds=0.1"}), "");
+}
+
 TEST(NetworkConfig, AsynchronousOptionsNeedTheMpiBackend) {
   EXPECT_NE(error_of({"mpi_mode=async"}).find("mpi_mode"), std::string::npos);
   EXPECT_NE(error_of({"async_max_staleness=3"}).find("async_max_staleness"), std::string::npos);

@@ -66,6 +66,10 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   MPI_Dist_graph_create_adjacent(world, deg, nbrs_.data(), MPI_UNWEIGHTED, deg, nbrs_.data(),
                                  MPI_UNWEIGHTED, MPI_INFO_NULL, 0, &neighbours_);
   if (options_.async) {
+    // A neighbour that dies must not abort this rank from inside MPI: errors come back as codes
+    // (ignored: a dead neighbour shows as silence, and is dropped after the timeout).
+    MPI_Comm_set_errhandler(neighbours_, MPI_ERRORS_RETURN);
+    MPI_Comm_set_errhandler(world_, MPI_ERRORS_RETURN);
     // One small blocking exchange with every neighbour first, so the connections exist before the
     // bulk traffic: over a slow shaped link a connection opened behind queued data can time out.
     std::vector<int> hello_out(nbrs_.size(), rank_), hello_in(nbrs_.size(), -1);
@@ -91,6 +95,7 @@ MpiCommunicator::~MpiCommunicator() {
   else
     sync_close();
   if (audit_ != nullptr) std::fclose(audit_);
+  if (lost_a_rank()) return;  // freeing communicators with requests towards a lost rank could hang
   if (neighbours_ != MPI_COMM_NULL) MPI_Comm_free(&neighbours_);
   if (world_ != MPI_COMM_NULL) MPI_Comm_free(&world_);
 }

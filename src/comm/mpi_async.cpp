@@ -28,6 +28,7 @@ int count_of(std::size_t len) {
 
 constexpr int kPolicyTag = 5;  // the final policy on world_ (async: point to point)
 constexpr float kFinal = 1.0f;  // flags word: the sender has finished
+bool g_lost_a_rank = false;
 
 }  // namespace
 
@@ -231,6 +232,7 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
       for (std::size_t k = 0; k < deg; ++k)
         if (!async_silent(k) && latest_iter_[r][k] < need) {
           gone_[k] = 1;
+          g_lost_a_rank = true;
           std::fprintf(stderr,
                        "warning: rank %d: no %s message newer than iteration %d from neighbour %d for %g s "
                        "(iteration %d; newest from it: tracking %d, parameters %d; sent to it: tracking %d, "
@@ -347,6 +349,7 @@ void MpiCommunicator::finish_async() {
     if (Clock::now() > deadline) {
       std::fprintf(stderr, "warning: rank %d: the final messages to its neighbours did not leave within %g s\n",
                    rank_, options_.timeout_seconds);
+      g_lost_a_rank = true;
       std::fflush(stderr);
       break;
     }
@@ -386,6 +389,7 @@ void MpiCommunicator::async_gather_to_root(const float* mine, std::size_t len, f
       }
       for (int j = 1; j < size_; ++j) {
         if (requests[j] == MPI_REQUEST_NULL) continue;
+        g_lost_a_rank = true;
         std::fprintf(stderr,
                      "warning: rank 0: no final policy from rank %d within %g s; policy.bin holds rank 0's copy "
                      "in its place\n",
@@ -401,6 +405,8 @@ void MpiCommunicator::async_gather_to_root(const float* mine, std::size_t len, f
   }
   if (audit_ != nullptr) std::fflush(audit_);
 }
+
+bool MpiCommunicator::lost_a_rank() { return g_lost_a_rank; }
 
 int MpiCommunicator::neighbours_dropped() const {
   return static_cast<int>(std::count(gone_.begin(), gone_.end(), 1));
@@ -439,19 +445,22 @@ void MpiCommunicator::async_close() {
     if (Clock::now() > deadline) {
       std::fprintf(stderr, "warning: rank %d: async messages still in flight after %g s at the end\n", rank_,
                    options_.timeout_seconds);
+      g_lost_a_rank = true;
       break;
     }
     std::this_thread::sleep_for(std::chrono::microseconds(200));
   }
-  for (auto& per_round : recv_req_)
-    for (auto& req : per_round)
-      if (req != MPI_REQUEST_NULL) {
-        MPI_Cancel(&req);
-        MPI_Wait(&req, MPI_STATUS_IGNORE);
+  // Requests towards a neighbour that is gone are left alone: one matched to a message the dead
+  // rank never finished cannot be cancelled, and waiting for it would hang (measured).
+  for (int r = 0; r < 2; ++r)
+    for (std::size_t k = 0; k < nbrs_.size(); ++k) {
+      if (gone_[k]) continue;
+      if (recv_req_[r][k] != MPI_REQUEST_NULL) {
+        MPI_Cancel(&recv_req_[r][k]);
+        MPI_Wait(&recv_req_[r][k], MPI_STATUS_IGNORE);
       }
-  for (auto& per_round : send_req_)
-    for (auto& req : per_round)
-      if (req != MPI_REQUEST_NULL) MPI_Request_free(&req);
+      if (send_req_[r][k] != MPI_REQUEST_NULL) MPI_Request_free(&send_req_[r][k]);
+    }
 }
 
 }  // namespace depaint::comm

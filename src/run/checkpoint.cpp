@@ -7,6 +7,7 @@
 #include <map>
 #include <sstream>
 #include <chrono>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -220,6 +221,7 @@ void test_fault_hook(int iteration, int rank) {
   const int only = number("DEPAINT_TEST_FAULT_RANK");
   if (only >= 0 && only != rank) return;
   if (number("DEPAINT_TEST_EXIT_AT_ITERATION") == iteration) _exit(1);  // a crash: no cleanup, no flush
+  if (number("DEPAINT_TEST_KILL_AT_ITERATION") == iteration) std::raise(SIGKILL);  // killed from outside
   if (number("DEPAINT_TEST_HANG_AT_ITERATION") == iteration)
     for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
 }

@@ -10,6 +10,7 @@
 // iteration, one integer each, so every rank stops after the same iteration.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <thread>
@@ -46,7 +47,15 @@ struct MpiSession {
   ~MpiSession() {
     int finalized = 0;
     MPI_Finalized(&finalized);
-    if (!finalized) MPI_Finalize();
+    if (finalized) return;
+    if (comm::MpiCommunicator::lost_a_rank()) {
+      // Async with a rank gone: MPI_Finalize would wait for it for ever. The outputs are written;
+      // exit without it (mpirun then reports this rank as ending without MPI_Finalize).
+      std::fprintf(stderr, "warning: a rank was lost: this one leaves without MPI_Finalize (docs/mpi.md)\n");
+      std::fflush(stderr);
+      return;
+    }
+    MPI_Finalize();
   }
 };
 

@@ -79,6 +79,34 @@ PY
     echo "ok: async mode runs and learns on 3 ranks, with and without injected loss and delay"
     ;;
 
+  async_kill)
+    # Async: rank 2 is killed (SIGKILL, test hook) at iteration 60 of 300. Open MPI 4.1's mpirun
+    # would end the job at once; with --enable-recovery it lets the others run on. They must drop
+    # rank 2 after the 5 s timeout, finish every iteration, write their outputs, and end well
+    # within a minute (no hang). The exit code of mpirun is whatever Open MPI makes of the killed
+    # rank (non-zero).
+    n=3
+    start=$(date +%s)
+    set +e
+    DEPAINT_TEST_KILL_AT_ITERATION=60 DEPAINT_TEST_FAULT_RANK=2 "${MPIRUN[@]}" --enable-recovery -n $n "$BIN" train \
+      --quiet --no-plot --backend mpi --private-metrics --set iterations=300 --set threads=1 --set eval_episodes=4 \
+      --set mpi_mode=async --set comm_timeout_seconds=5 --set seed=3 --out killed > killed.log 2>&1
+    rc=$?
+    set -e
+    took=$(($(date +%s) - start))
+    echo "killed rank: mpirun exit $rc after $took s"
+    [[ $took -le 60 ]] || { cat killed.log; fail "the job took $took s"; }
+    for r in 0 1; do
+      grep -qE "warning: rank $r: no (tracking|parameters) message newer than iteration [0-9]+ from neighbour 2 for 5 s" \
+        killed.log || { cat killed.log; fail "rank $r did not report dropping rank 2"; }
+      grep -q "# rank $r: async, 1 neighbours dropped" killed.log || { cat killed.log; fail "rank $r: drop not counted"; }
+      [[ $(wc -l < "killed/metrics.rank$r.csv") == 302 ]] || { cat killed.log; fail "rank $r did not finish 300 iterations"; }
+    done
+    grep -q "warning: rank 0: no final policy from rank 2" killed.log || { cat killed.log; fail "rank 0 did not report the missing policy"; }
+    [[ -f killed/policy.bin ]] || { cat killed.log; fail "no policy.bin"; }
+    echo "ok: async survives a killed rank: the others drop it, finish and write their outputs"
+    ;;
+
   equal)
     n=$1
     train_ip --set agents="$n" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }

@@ -86,18 +86,19 @@ case $CASE in
     echo "ok: the ranks ran at $(tr "\n" " " < where.txt)"
     ;;
   async_shaped)
-    # Async over the rate-limited links with 10% loss and late messages (link_delay = 2) injected at
-    # the sender: must complete; each rank's objective gain (last 50 iterations - first 50) is printed.
+    # Async over the rate-limited links with 10% loss and 100 ms delay injected at the sender: must
+    # complete with no neighbour dropped, and learn (each rank's objective, last 50 iterations - first 50).
     async_run() {  # out, learn(1|0), extra args
       local out=$1 learn=$2; shift 2
       local start end
       start=$(date +%s.%N)
       "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --private-metrics --set iterations="${IT:-800}" --set threads=1 \
-        --set eval_episodes=20 --set mpi_mode=async --set async_max_staleness="${STALENESS:-50}" --set link_drop_rate=0.1 \
+        --set eval_episodes=20 --set mpi_mode=async --set async_max_staleness="${STALENESS:-10}" --set link_drop_rate=0.1 \
         --set seed="${SEED:-3}" --out "$out" "$@" > "$out.log" 2>&1 || { cat "$out.log"; fail "async run $out"; }
       end=$(date +%s.%N)
       grep "# rank\|warning" "$out.log" || true
       echo "$out: $(echo "$end - $start" | bc) s"
+      [[ $(grep -c "async, 0 neighbours dropped" "$out.log") == "$N" ]] || fail "a neighbour was dropped ($out)"
       /usr/bin/python3 - "$out" $N "$learn" <<'PY' || fail "async over shaped links did not learn ($out)"
 import csv, sys
 out, n, learn = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
@@ -106,24 +107,24 @@ for r in range(n):
     obj = [float(x["objective_return"]) for x in csv.DictReader(open(f"{out}/metrics.rank{r}.csv"))]
     gain.append(sum(obj[-50:]) / 50 - sum(obj[:50]) / 50)
 print(out, "objective gain per rank (last 50 - first 50):", " ".join(f"{g:.2f}" for g in gain))
-sys.exit(0 if not learn or min(gain) > 1 else 1)
+sys.exit(0 if not learn or min(gain) > 0.5 else 1)
 PY
     }
-    # Learning is not asserted: over 10 Mbit/s it was not reliable in 800 iterations (docs/mpi.md, measured gains).
-    async_run late 0 --set link_delay_seconds="${DELAY_S:-0.1}"
-    echo "ok: async over $N namespaces at $RATE with 10% loss and late messages completes"
+    # Each rank's gain must exceed 0.5 (measured 1.37 to 4.07 on seeds 1-5, docs/mpi.md).
+    async_run late 1 --set link_delay_seconds="${DELAY_S:-0.1}"
+    echo "ok: async over $N namespaces at $RATE with 10% loss and 100 ms delay completes and learns"
     ;;
   timing)
     # Measurement, not a test: wall time of sync and async over the shaped links (docs/mpi.md).
     IT=${IT:-30}
     for mode in sync async; do
-      extra=(); [[ $mode == async ]] && extra=(--private-metrics --set mpi_mode=async --set async_max_staleness=50)
+      extra=(); [[ $mode == async ]] && extra=(--private-metrics --set mpi_mode=async --set async_max_staleness="${STALENESS:-10}")
       start=$(date +%s.%N)
       "${MPIRUN[@]}" "$BIN" train --quiet --no-plot --backend mpi --set iterations="$IT" --set threads=1 \
-        --set eval_episodes=10 --set link_delay="${DELAY:-0}" --set seed=1 --out "t_$mode" "${extra[@]}" > "t_$mode.log" 2>&1 \
+        --set eval_episodes=10 --set link_delay_seconds="${DELAY_S:-0}" --set seed=1 --out "t_$mode" "${extra[@]}" > "t_$mode.log" 2>&1 \
         || { cat "t_$mode.log"; fail "$mode"; }
       end=$(date +%s.%N)
-      echo "timing: $mode $IT iterations at $RATE, link_delay ${DELAY:-0}: $(echo "$end - $start" | bc) s"
+      echo "timing: $mode $IT iterations at $RATE, link_delay_seconds ${DELAY_S:-0}: $(echo "$end - $start" | bc) s"
     done
     ;;
   *) fail "unknown case $CASE" ;;
