@@ -89,8 +89,8 @@ class MpiCommunicator final : public Communicator {
   // Async: neighbours dropped after a timeout so far, and neighbours that said they finished.
   int neighbours_dropped() const;
   int neighbours_finished() const;
-  // Async: this process has given up on another rank (dropped a neighbour, missed a final policy,
-  // or the end barrier timed out). MPI_Finalize would then wait for the lost rank for ever (a
+  // Async: this process has given up on another rank (rank 0 missed its final policy, the final
+  // messages did not leave, or the end barrier timed out: a rank never reached the end). MPI_Finalize would then wait for the lost rank for ever (a
   // fence over every process), so the caller should exit without it (docs/mpi.md).
   static bool lost_a_rank();
   // Async: this rank has done its last iteration. Sends every neighbour a final message in each

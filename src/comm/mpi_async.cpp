@@ -232,7 +232,6 @@ void MpiCommunicator::async_mix(Round round, const float* msg, float* out, std::
       for (std::size_t k = 0; k < deg; ++k)
         if (!async_silent(k) && latest_iter_[r][k] < need) {
           gone_[k] = 1;
-          g_lost_a_rank = true;
           std::fprintf(stderr,
                        "warning: rank %d: no %s message newer than iteration %d from neighbour %d for %g s "
                        "(iteration %d; newest from it: tracking %d, parameters %d; sent to it: tracking %d, "
@@ -450,11 +449,13 @@ void MpiCommunicator::async_close() {
     }
     std::this_thread::sleep_for(std::chrono::microseconds(200));
   }
-  // Requests towards a neighbour that is gone are left alone: one matched to a message the dead
-  // rank never finished cannot be cancelled, and waiting for it would hang (measured).
+  // When a rank never reached the end (the barrier timed out), requests towards a dropped
+  // neighbour are left alone: one matched to a message a dead rank never finished cannot be
+  // cancelled, and waiting for it hung (measured). A dropped neighbour that did reach the end is
+  // alive, and its requests are completed as every other's.
   for (int r = 0; r < 2; ++r)
     for (std::size_t k = 0; k < nbrs_.size(); ++k) {
-      if (gone_[k]) continue;
+      if (g_lost_a_rank && gone_[k]) continue;
       if (recv_req_[r][k] != MPI_REQUEST_NULL) {
         MPI_Cancel(&recv_req_[r][k]);
         MPI_Wait(&recv_req_[r][k], MPI_STATUS_IGNORE);
