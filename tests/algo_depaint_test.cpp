@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "algo/depaint.hpp"
+#include "algo/rollout.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
 
@@ -326,6 +327,16 @@ TEST(Depaint, EvaluationUsesEachAgentsOwnCopyAndRejectsAWrongTeamSize) {
   EXPECT_LT(e1.objective_return, 0.0);  // distances are positive: the reward is negative
   thetas.pop_back();
   EXPECT_THROW(evaluate_team(task, o, thetas, 16, 5), std::invalid_argument);
+}
+
+TEST(Depaint, ModeActionIsTheMostProbableAndTheLowestAmongEquals) {
+  Eigen::MatrixXf log_probs(5, 3);
+  log_probs.col(0) << -3, -2, -0.5f, -4, -1;  // action 2
+  log_probs.col(1) << -1, -2, -3, -4, -0.9f;  // action 4: the last index is reachable
+  log_probs.col(2) << -1, -3, -1, -1, -2;     // a tie of 0, 2, 3: the lowest, 0
+  EXPECT_EQ(mode_action(log_probs, 0), 2);
+  EXPECT_EQ(mode_action(log_probs, 1), 4);
+  EXPECT_EQ(mode_action(log_probs, 2), 0);
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/metrics.hpp"
+#include "io/policy_file.hpp"
 #include "support/test_support.hpp"
 
 namespace {
@@ -68,10 +69,59 @@ TEST(CliLearn, AdamEntropyAndNormalisationResumeBitForBit) {
   EXPECT_NE(mp.at("objective_return").back(), ms.at("objective_return").back());
 }
 
+// A linear schedule scales iteration t's rate by 1 - (t - 1)/T: the first
+// iteration steps with the full rate (T = 1: the same policy as constant) and
+// the second with less (T = 2: another policy).
+TEST(CliLearn, LinearSchedulesStartAtTheFullRate) {
+  depaint::testing::TempDir dir("learn-schedule");
+  const std::string opts = " --set seed=3 --set step_rule=adam --set eta1=0.001"
+                           " --set entropy_coef=0.05 --set normalize_advantages=true";
+  auto theta = [](const fs::path& run) { return depaint::io::read_policy_file((run / "policy.bin").string()).theta; };
+  for (const std::string& schedule : {std::string("eta1_schedule"), std::string("entropy_schedule")})
+    for (int iterations : {1, 2}) {
+      const std::string tag = schedule + "-" + std::to_string(iterations);
+      const fs::path constant = fs::path(dir.path()) / (tag + "-constant");
+      const fs::path linear = fs::path(dir.path()) / (tag + "-linear");
+      const std::string budget = " --set iterations=" + std::to_string(iterations);
+      train(constant, opts + budget);
+      train(linear, opts + budget + " --set " + schedule + "=linear");
+      if (iterations == 1)
+        EXPECT_EQ(theta(constant), theta(linear)) << tag;
+      else
+        EXPECT_NE(theta(constant), theta(linear)) << tag;
+    }
+}
+
+// eval --actions mode takes each policy's most probable action: no draws, so the
+// same episodes give other figures than sampling, and the JSON says which.
+TEST(CliLearn, EvalWithModeActions) {
+  depaint::testing::TempDir dir("learn-mode");
+  const fs::path run = fs::path(dir.path()) / "run";
+  train(run, "--set iterations=30 --set seed=5 --set step_rule=adam --set eta1=0.001");
+  const std::string policy = (run / "policy.bin").string();
+  auto eval = [&](const std::string& extra) {
+    const auto r = run_command(DEPAINT_BIN, "eval --json --episodes 200 --policy " + policy + extra);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    return nlohmann::json::parse(r.output);
+  };
+  const auto sampled = eval(""), mode = eval(" --actions mode"), mode_again = eval(" --actions mode");
+  EXPECT_EQ(sampled["actions"], "sample");
+  EXPECT_EQ(mode["actions"], "mode");
+  EXPECT_NE(sampled["objective_return"].get<double>(), mode["objective_return"].get<double>());
+  EXPECT_EQ(mode["objective_return"].get<double>(), mode_again["objective_return"].get<double>());
+  auto r = run_command(DEPAINT_BIN, "eval --policy " + policy + " --actions greedy");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--actions"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller landmark --actions mode");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
 TEST(CliLearn, BadValuesOfTheNewKeysAreClearErrors) {
   depaint::testing::TempDir dir("learn-bad");
   for (const std::string& bad : {std::string("step_rule=newton"), std::string("adam_beta1=1"),
-                                 std::string("adam_eps=0"), std::string("entropy_coef=-1")}) {
+                                 std::string("adam_eps=0"), std::string("entropy_coef=-1"),
+                                 std::string("eta1_schedule=cosine"), std::string("entropy_schedule=exp"),
+                                 std::string("eval_actions=argmax")}) {
     const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + dir.path() + "/x --set " + bad);
     EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.output;
     const std::string key = bad.substr(0, bad.find('='));

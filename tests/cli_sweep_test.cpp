@@ -256,6 +256,31 @@ TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
   EXPECT_EQ(line.substr(line.size() - 6), " n/a |") << line;
 }
 
+// One task in the whole sweep: its figures carry the reference teams as dashed
+// lines (the objective figure differs from the one drawn with --no-controllers)
+// and the report says which they are.
+TEST_F(CliSweepTest, ReportDrawsTheReferenceTeamsIntoTheFiguresOfAOneTaskSweep) {
+  const fs::path file = dir_ / "one.toml";
+  std::ofstream(file) << "iterations = 6\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n"
+                         "[sweep]\nname = \"one\"\nseeds = [0, 1]\n"
+                         "[[sweep.axis]]\nname = \"beta\"\nkey = \"depaint.beta\"\nvalues = [0.2, 1.0]\n";
+  const fs::path out = dir_ / "out";
+  Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("report " + out.string() + " --controller-episodes 50");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run("report " + out.string() + " --no-controllers --out " + (dir_ / "plain").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string with = depaint::io::read_file((out / "report" / "one_objective_return.png").string());
+  const std::string without = depaint::io::read_file((dir_ / "plain" / "one_objective_return.png").string());
+  EXPECT_GT(without.size(), 1000u);
+  EXPECT_NE(with, without);
+  const std::string md = depaint::io::read_file((out / "report" / "report.md").string());
+  EXPECT_NE(md.find("draw these reference teams (random, landmark) as dashed"), std::string::npos) << md;
+  const std::string plain_md = depaint::io::read_file((dir_ / "plain" / "report.md").string());
+  EXPECT_EQ(plain_md.find("dashed"), std::string::npos) << plain_md;
+}
+
 }  // namespace
 
 // scale_axis (configs/scale.toml): the final numbers and the wall time against a

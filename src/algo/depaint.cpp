@@ -106,6 +106,12 @@ double consensus_error_of(std::span<const T* const> thetas, std::size_t d, WorkP
   return total / (static_cast<double>(n) * static_cast<double>(n));
 }
 
+// A scheduled rate's factor at iteration t of T (the initialisation, t = 0, counts as t = 1).
+double schedule_factor(Schedule schedule, int t, int total) {
+  if (schedule == Schedule::kConstant || total < 1) return 1.0;
+  return 1.0 - static_cast<double>(std::max(t, 1) - 1) / total;
+}
+
 }  // namespace
 
 // What agent i carries from one iteration to the next: the state its messages
@@ -378,6 +384,8 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   const std::size_t samples = static_cast<std::size_t>(horizon) * num_traj;
   const Index cols = static_cast<Index>(samples);
   const double gamma = options_.gamma;
+  const double entropy_coef =
+      options_.entropy_coef * schedule_factor(options_.entropy_schedule, iteration_, options_.iterations);
 
   // 1. Sample B trajectories, every member acting from this agent's own theta_i^t.
   std::vector<const float*> members(n);
@@ -473,7 +481,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
                       : 0.0f;
   if (options_.entropy_coef > 0)
     for (std::size_t k = 0; k < samples; ++k)
-      a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(options_.entropy_coef / num_traj) : 0.0f;
+      a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(entropy_coef / num_traj) : 0.0f;
   accumulate_gradient(a.theta, a.lp_new, a.u);
   if (options_.diagnostics) {
     double share_c = 0, total = 0, entropy = 0, alive = 0;
@@ -540,7 +548,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
                                                         num_traj)
                                    : 0.0f;
       if (options_.entropy_coef > 0)
-        a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * options_.entropy_coef / num_traj) : 0.0f;
+        a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
     const float beta = static_cast<float>(options_.beta);
@@ -777,7 +785,7 @@ IterationStats Depaint::iterate() {
       a.failure = -1;
     }
   });
-  exchange_and_update(options_.eta1);
+  exchange_and_update(options_.eta1 * schedule_factor(options_.eta1_schedule, iteration_, options_.iterations));
   return gather_stats();
 }
 
@@ -793,6 +801,7 @@ EvaluationResult evaluate_team(const env::TaskConfig& task_config, const Depaint
   batch.resize(options.horizon, episodes, n, task->state_dim());
   std::mt19937_64 rng(mix_seed(seed, 0xe7a1));
   SoftmaxPolicyChooser chooser(net, rng);
+  chooser.set_mode_actions(options.eval_mode_actions);
   chooser.set_members(members);
   EpisodeScratch scratch;
   sample_episodes(*task, chooser, batch, scratch);

@@ -10,6 +10,9 @@ namespace depaint::algo {
 enum class Advantage { kReinforce, kGae };
 // How theta moves along the (clipped) tracked direction x^(t+1) in round (b).
 enum class StepRule { kSgd, kAdam };
+// How a rate changes over the run: kConstant, or kLinear from its value at
+// iteration 1 down to 1/T of it at iteration T (factor 1 - (t - 1) / T).
+enum class Schedule { kConstant, kLinear };
 
 struct DepaintOptions {
   int iterations = 2000;     // T (the loop t = 1..T after the initialisation)
@@ -39,6 +42,9 @@ struct DepaintOptions {
   double adam_beta1 = 0.9, adam_beta2 = 0.999, adam_eps = 1e-8;
   bool normalize_advantages = false;  // A^R and A^C each to mean 0, std 1 over the batch's alive steps
   double entropy_coef = 0.0;          // + coef * grad of the policies' mean entropy in u (and ubar)
+  Schedule eta1_schedule = Schedule::kConstant;     // of eta1 (the initialisation's eta1_init is not scheduled)
+  Schedule entropy_schedule = Schedule::kConstant;  // of entropy_coef
+  bool eval_mode_actions = false;  // the final evaluation takes each policy's most probable action (no draw)
   bool diagnostics = false;           // extra diag_* columns in metrics.csv (docs/formats.md)
   std::uint64_t seed = 0;
   int threads = 0;             // worker threads over agents; 0 = all cores

@@ -33,6 +33,13 @@ int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rn
   return num_actions - 1;  // also absorbs rounding when the probabilities sum to just under 1
 }
 
+int mode_action(const Eigen::MatrixXf& log_probs, int col) {
+  int best = 0;
+  for (int a = 1; a < static_cast<int>(log_probs.rows()); ++a)
+    if (log_probs(a, col) > log_probs(best, col)) best = a;
+  return best;
+}
+
 void SoftmaxPolicyChooser::set_members(std::span<const float* const> member_params) {
   members_.assign(member_params.begin(), member_params.end());
 }
@@ -50,7 +57,9 @@ void SoftmaxPolicyChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& state
     net_.forward(members_[j], states, ws_[j]);
     nn::log_softmax<float>(net_.output(ws_[j]), log_probs_[j]);
     for (Eigen::Index b = 0; b < num_envs; ++b)
-      actions[static_cast<std::size_t>(b) * n + j] = sample_action(log_probs_[j], static_cast<int>(b), rng_);
+      actions[static_cast<std::size_t>(b) * n + j] =
+          mode_actions_ ? mode_action(log_probs_[j], static_cast<int>(b))
+                        : sample_action(log_probs_[j], static_cast<int>(b), rng_);
   }
 }
 

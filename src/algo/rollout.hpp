@@ -69,6 +69,8 @@ void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuff
 
 // Draw an action index from column `col` of log-probabilities (A x B).
 int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng);
+// The most probable action of column `col` (the lowest index among equals).
+int mode_action(const Eigen::MatrixXf& log_probs, int col);
 
 // Team member j acts from its own policy network parameters member_params[j]:
 // one batched forward per member, then one draw per copy, member by member.
@@ -76,6 +78,8 @@ class SoftmaxPolicyChooser final : public ActionChooser {
  public:
   SoftmaxPolicyChooser(const nn::Mlp<float>& net, std::mt19937_64& rng) : net_(net), rng_(rng) {}
   void set_members(std::span<const float* const> member_params);
+  // On: each member takes its most probable action (lowest index on a tie) and draws nothing.
+  void set_mode_actions(bool on) { mode_actions_ = on; }
   void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override;
   // Member j's log-probabilities of the last step (A x B).
   const Eigen::MatrixXf& log_probs(int member) const { return log_probs_[member]; }
@@ -86,6 +90,7 @@ class SoftmaxPolicyChooser final : public ActionChooser {
   std::vector<const float*> members_;
   std::vector<nn::MlpWorkspace<float>> ws_;  // per member
   std::vector<Eigen::MatrixXf> log_probs_;   // per member, A x B
+  bool mode_actions_ = false;
 };
 
 }  // namespace depaint::algo

@@ -27,6 +27,7 @@ struct EvalArgs {
   std::vector<std::string> overrides;  // --controller: key=value
   int episodes = 100;
   std::uint64_t seed = 12345;
+  std::string actions;  // --policy: sample | mode; empty: the run's depaint.eval_actions
   bool json = false;
 };
 int run_eval(const EvalArgs& args);

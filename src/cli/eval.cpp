@@ -53,11 +53,17 @@ int run_eval(const EvalArgs& args) {
   if (args.policy_path.empty()) throw io::ConfigError("eval: give --policy FILE or --controller NAME");
   const run::SavedTeam saved = run::load_saved_team(args.policy_path);
   const io::PolicyFile& policy = saved.policy;
-  const io::RunConfig& config = saved.config;
+  io::RunConfig config = saved.config;
+  if (!args.actions.empty()) {
+    if (config.algorithm != "depaint")
+      throw io::ConfigError("eval --actions: " + config.algorithm + " policies act greedily on Q; the option is DePAint's");
+    config.depaint.eval_mode_actions = args.actions == "mode";
+  }
   // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
   const auto r = run::evaluate(config, policy.theta, args.episodes, args.seed);
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path}, {"seed", args.seed}};
+    if (config.algorithm == "depaint") j["actions"] = config.depaint.eval_mode_actions ? "mode" : "sample";
     j.update(run::evaluation_json(r));
     std::cout << j.dump(2) << "\n";
     return 0;

@@ -73,6 +73,10 @@ int run_command(int argc, char** argv) {
       ->needs(eval_controller);
   eval_cmd->add_option("--episodes", eval.episodes, "episodes")->capture_default_str()->check(CLI::PositiveNumber);
   eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes")->capture_default_str();
+  eval_cmd->add_option("--actions", eval.actions,
+                       "--policy, DePAint: sample actions from the policies or take their mode (default: the run's depaint.eval_actions)")
+      ->check(CLI::IsMember({"sample", "mode"}))
+      ->excludes(eval_controller);
   eval_cmd->add_flag("--json", eval.json, "print JSON");
 
   std::vector<std::string> plot_dirs;

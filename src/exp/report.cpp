@@ -101,8 +101,9 @@ struct LoadedRun {
 
 // The reference table of one task: the final evaluations (summary.json) of each
 // grid point's runs on that task, and the reference teams on the same task.
+using ReferenceLines = std::vector<std::pair<std::string, algo::EvaluationResult>>;
 void reference_section(const std::vector<std::pair<std::string, std::vector<std::string>>>& points,
-                       const ReportOptions& options, std::string& md, nlohmann::json& js);
+                       const ReportOptions& options, std::string& md, nlohmann::json& js, ReferenceLines& lines);
 struct Row {  // one grid point
   std::string label, panel, curve;
   std::vector<std::pair<std::string, std::string>> coords;
@@ -115,6 +116,9 @@ struct Sweep {
   bool common_budget = false;
   std::string scale_axis;  // empty: no figure against an axis
   std::vector<Row> rows;
+  // The task's scripted controllers' evaluations, drawn as dashed lines in the
+  // figures (only when every run of the sweep is on one task; filled by the table).
+  ReferenceLines references;
 };
 
 std::string join(const std::vector<std::string>& parts, const std::string& sep) {
@@ -193,6 +197,15 @@ void draw_figure(const fs::path& scratch, const std::string& name, const std::st
   }
   if (std::rename(tmp_png.c_str(), png.c_str()) != 0)
     throw std::runtime_error("cannot rename " + tmp_png + " to " + png + ": " + std::strerror(errno));
+}
+
+// A reference team's figure for a metrics column (NaN: none for that column).
+double reference_value(const algo::EvaluationResult& r, const std::string& column) {
+  if (column == "objective_return") return r.objective_return;
+  if (column == "utility_return") return r.utility_return;
+  if (column == "constraint_violation") return r.constraint_violation;
+  if (column == "peak_violation_rate") return r.peak_violation_rate;
+  return NAN;
 }
 
 std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, int smooth_arg,
@@ -277,6 +290,13 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
       if (c.runs > 1) plot += src + "3:4 with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
       plot += src + "2 with lines lw 2 lc rgb " + colour + " title " +
               gp_quote(c.label + " (" + std::to_string(c.runs) + ")");
+    }
+    for (const auto& [name, r] : s.references) {  // evaluation figures of the scripted controllers
+      const double y = reference_value(r, metric.column);
+      if (!std::isfinite(y)) continue;
+      const bool random = name == "random";
+      plot += (plot.empty() ? "" : ", ") + num(y) + (random ? " with lines dt 3 lw 1.5 lc rgb '#999999'" : " with lines dt 2 lw 1.5 lc rgb '#333333'") +
+              " title " + gp_quote(random ? "random actions (evaluation)" : name + " controller (evaluation)");
     }
     gp += "set title " + gp_quote(panel == s.title ? std::string() : panel) + "\n";  // no panel axes: one untitled panel
     gp += "plot " + plot + "\n";
@@ -419,7 +439,7 @@ struct ScratchDir {
 };
 
 void reference_section(const std::vector<std::pair<std::string, std::vector<std::string>>>& points,
-                       const ReportOptions& options, std::string& md, nlohmann::json& js) {
+                       const ReportOptions& options, std::string& md, nlohmann::json& js, ReferenceLines& lines) {
   // Group the grid points by the task their runs trained on (with the horizon,
   // peak penalty and discount the evaluation scores with).
   struct Group {
@@ -473,6 +493,7 @@ void reference_section(const std::vector<std::pair<std::string, std::vector<std:
                     r.standard_error.utility_return, r.constraint_violation, r.standard_error.constraint_violation,
                     r.peak_violation_rate, r.standard_error.peak_violation_rate);
       md += buf;
+      if (groups.size() == 1) lines.emplace_back(name, r);
       const auto& se = r.standard_error;
       jg["teams"].push_back({{"controller", name},
                              {"episodes", r.episodes},
@@ -607,7 +628,7 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
   js["final_window_iterations"] = kFinalWindow;
   js["speed_smoothing_iterations"] = kSpeedSmoothing;
   js["sweeps"] = nlohmann::json::array();
-  for (const auto& s : sweeps) {
+  for (auto& s : sweeps) {
     md += "## " + s.name + (s.title != s.name ? ": " + s.title : "") + "\n\n";
     int planned = 0, complete = 0;
     for (const auto& r : s.rows) {
@@ -722,7 +743,14 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         for (const auto& run : r.runs) dirs.push_back(run.dir);
         points.emplace_back(r.label, dirs);
       }
-      reference_section(points, options, md, jref);
+      reference_section(points, options, md, jref, s.references);
+      if (options.figures && !s.references.empty()) {
+        std::string names;
+        for (const auto& ref : s.references) names += (names.empty() ? "" : ", ") + ref.first;
+        md += "The figures above draw these reference teams (" + names +
+              ") as dashed horizontal lines at their evaluation figures: a training curve is measured on "
+              "training batches, the lines on evaluation episodes.\n\n";
+      }
     }
     js["sweeps"].push_back({{"name", s.name}, {"title", s.title}, {"dir", s.dir}, {"rows", jrows}});
     if (options.controllers) js["sweeps"].back()["references"] = jref;

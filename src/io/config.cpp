@@ -239,6 +239,27 @@ std::vector<Spec> build_specs() {
                        "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"));
   v.push_back(float_key("depaint.entropy_coef", at_least(0), [](RunConfig& c) { return &c.depaint.entropy_coef; },
                         "weight of the policies' entropy gradient added to the primal estimate (0: none)"));
+  v.push_back(string_key(
+      "depaint.eta1_schedule", {"constant", "linear"},
+      [](const RunConfig& c) { return std::string(c.depaint.eta1_schedule == algo::Schedule::kLinear ? "linear" : "constant"); },
+      [](RunConfig& c, const std::string& s) {
+        c.depaint.eta1_schedule = s == "linear" ? algo::Schedule::kLinear : algo::Schedule::kConstant;
+      },
+      "eta1 over the run: constant | linear (eta1 x (1 - (t - 1)/T) at iteration t)"));
+  v.push_back(string_key(
+      "depaint.entropy_schedule", {"constant", "linear"},
+      [](const RunConfig& c) {
+        return std::string(c.depaint.entropy_schedule == algo::Schedule::kLinear ? "linear" : "constant");
+      },
+      [](RunConfig& c, const std::string& s) {
+        c.depaint.entropy_schedule = s == "linear" ? algo::Schedule::kLinear : algo::Schedule::kConstant;
+      },
+      "entropy_coef over the run: constant | linear (entropy_coef x (1 - (t - 1)/T) at iteration t)"));
+  v.push_back(string_key(
+      "depaint.eval_actions", {"sample", "mode"},
+      [](const RunConfig& c) { return std::string(c.depaint.eval_mode_actions ? "mode" : "sample"); },
+      [](RunConfig& c, const std::string& s) { c.depaint.eval_mode_actions = s == "mode"; },
+      "actions of the final evaluation (and depaint eval): sample from the policy | mode (its most probable)"));
   v.push_back(bool_key("depaint.diagnostics", [](RunConfig& c) { return &c.depaint.diagnostics; },
                        "append the diag_* columns to metrics.csv (docs/formats.md)"));
   // [cmix] (docs/cmix.md); leaf names differ from [depaint]'s so every alias stays unique.
