@@ -151,15 +151,18 @@ double evaluation_objective(const fs::path& run) {
 
 // The shipped best settings against the paper's at the same small budget: 300
 // iterations, 3 agents, ring, seed 1, 300 evaluation episodes (about 15 s for both).
-// Measured (evaluation objective, violation): seed 1 best -41.1, 1.80 vs paper -57.4, 12.6;
-// seed 2 best -42.8, 2.28 vs paper -57.8, 14.7. Asserted: 10 points of objective and
-// half the violation (smallest measured: 15.0 points, a seventh).
+// Measured (evaluation objective, violation; the schedules span the 300 iterations):
+// seed 1 best -41.9, 2.25 vs paper -57.4, 12.6; seed 2 best -44.1, 1.21 vs paper -57.8,
+// 14.7. Asserted: 10 points of objective and half the violation (smallest measured:
+// 13.8 points, a fifth of the violation).
 TEST(CliLearn, BestConfigBeatsThePapersSettingsAtASmallBudget) {
   depaint::testing::TempDir dir("learn-best");
   const fs::path best = fs::path(dir.path()) / "best", paper = fs::path(dir.path()) / "paper";
   const std::string budget = " --set iterations=300 --set seed=1 --set eval_episodes=300 --set threads=1";
   const std::string config = std::string(DEPAINT_SOURCE_DIR) + "/configs/cooperative_navigation_best.toml";
-  auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --config " + config + " --out " + best.string() + budget);
+  // Both evaluated by sampling their actions: the margin is the learner's, not the evaluation protocol's.
+  auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --config " + config + " --out " + best.string() + budget +
+                                        " --set eval_actions=sample");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + paper.string() + budget);
   ASSERT_EQ(r.exit_code, 0) << r.output;

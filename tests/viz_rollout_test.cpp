@@ -185,6 +185,21 @@ TEST(VizRollout, RecordsTheEpisodesEvalScores) {
   EXPECT_NEAR(mean, eval.objective_return, 1e-9 * (1 + std::abs(mean)));
 }
 
+TEST(VizRollout, RecordsTheEpisodesEvalScoresWithModeActionsToo) {
+  const io::RunConfig sampled = small_config({"agents=3"});
+  const io::RunConfig mode = small_config({"agents=3", "eval_actions=mode"});
+  const auto team = viz::untrained_team(sampled);
+  auto rollout_mean = [&](const io::RunConfig& c) {
+    const viz::Rollout r = viz::record_rollout(c, team, 6, 42, "random");
+    double mean = 0;
+    for (const auto& ep : r.episodes) mean += viz::team_return(ep, ep.steps.size()) / 6;
+    return mean;
+  };
+  const double m = rollout_mean(mode);
+  EXPECT_NEAR(m, algo::evaluate_team(mode.task, mode.depaint, team, 6, 42).objective_return, 1e-9 * (1 + std::abs(m)));
+  EXPECT_NE(m, rollout_mean(sampled));
+}
+
 TEST(VizRollout, UntrainedTeamIsOneSharedStartDrawnFromTheSeed) {
   const auto a = viz::untrained_team(small_config({"agents=3"}));
   ASSERT_EQ(a.size(), 3u);

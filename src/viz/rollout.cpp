@@ -307,6 +307,7 @@ Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vecto
   r.header = rollout_header(config, *task, episodes, seed, policy_label);
   std::mt19937_64 rng(algo::mix_seed(seed, 0xe7a1));
   algo::SoftmaxPolicyChooser chooser(net, rng);
+  chooser.set_mode_actions(config.depaint.eval_mode_actions);  // as eval: --set eval_actions=... changes both
   chooser.set_members(members);
   Recorder recorder(r, chooser);
   algo::RolloutBuffer batch;
