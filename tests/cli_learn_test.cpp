@@ -112,6 +112,12 @@ TEST(CliLearn, EvalWithModeActions) {
   auto r = run_command(DEPAINT_BIN, "eval --policy " + policy + " --actions greedy");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("--actions"), std::string::npos) << r.output;
+  // summary.json says when its evaluation took the mode (and only then: the default file is unchanged).
+  const auto summary = nlohmann::json::parse(depaint::testing::slurp(run / "summary.json"));
+  EXPECT_FALSE(summary["evaluation"].contains("actions"));
+  const fs::path mode_run = fs::path(dir.path()) / "mode_run";
+  train(mode_run, "--set iterations=2 --set eval_actions=mode");
+  EXPECT_EQ(nlohmann::json::parse(depaint::testing::slurp(mode_run / "summary.json"))["evaluation"]["actions"], "mode");
   r = run_command(DEPAINT_BIN, "eval --controller landmark --actions mode");
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }

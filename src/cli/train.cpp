@@ -36,12 +36,14 @@ void print_results(const run::TrainResult& r) {
               << "   last: " << last(name) << "\n";
   }
   const auto& e = s["evaluation"];
-  std::cout << "evaluation (" << count_of(e["episodes"].get<int>(), "episode") << ", each agent acting from its own copy): objective "
+  const std::string mode = e.contains("actions") ? ", " + e["actions"].get<std::string>() + " actions" : "";
+  std::cout << "evaluation (" << count_of(e["episodes"].get<int>(), "episode") << ", each agent acting from its own copy"
+            << mode << "): objective "
             << e["objective_return"].get<double>() << ", utility " << e["utility_return"].get<double>()
             << ", violation " << e["constraint_violation"].get<double>() << ", peak rate "
             << e["peak_violation_rate"].get<double>();
   for (const auto& [name, value] : e.items()) {
-    if (name == "episodes" || name == "standard_error" || std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end())
+    if (name == "episodes" || name == "standard_error" || name == "actions" || std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end())
       continue;
     std::cout << ", " << name << " " << value.get<double>();
   }

@@ -427,6 +427,8 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
   // Final decentralized evaluation: every agent acts from its own copy.
   const auto eval = evaluate(config, thetas, config.eval_episodes, config.depaint.seed + 1000003);
   result.summary = summary_of(team->rows(), result.iterations_done, eval);
+  // Said only when not the default, so a default run's summary.json is unchanged.
+  if (config.algorithm == "depaint" && config.depaint.eval_mode_actions) result.summary["evaluation"]["actions"] = "mode";
   io::write_file_atomic(result.summary_path, result.summary.dump(2) + "\n");
   if (options.plot) {
     const std::string png = (out / "curves.png").string();
