@@ -169,7 +169,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     }
     expect_same(parse_config("", "t", sets), expected);
   }
-  EXPECT_EQ(ref.size(), 38u + 8u + 7u + 24u);  // 8: the network keys (docs/mpi.md); 7: issue 13's [depaint] options; 24: the [cmix] section
+  EXPECT_EQ(ref.size(), 38u + 8u + 10u + 24u);  // 8: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section
 }
 
 TEST(Config, SetOverridesTheFile) {
