@@ -98,6 +98,18 @@ Spec string_key(std::string key, std::vector<std::string> choices, std::string (
   return s;
 }
 
+// A [depaint] rate schedule (algo::Schedule) spelled "constant" | "linear".
+template <algo::Schedule algo::DepaintOptions::*field>
+Spec schedule_key(std::string key, std::string meaning) {
+  return string_key(
+      std::move(key), {"constant", "linear"},
+      [](const RunConfig& c) { return std::string(c.depaint.*field == algo::Schedule::kLinear ? "linear" : "constant"); },
+      [](RunConfig& c, const std::string& s) {
+        c.depaint.*field = s == "linear" ? algo::Schedule::kLinear : algo::Schedule::kConstant;
+      },
+      std::move(meaning));
+}
+
 Kind kind_of(const env::OptionValue& v) {
   return std::holds_alternative<int>(v) ? Kind::kInt : std::holds_alternative<bool>(v) ? Kind::kBool : Kind::kFloat;
 }
@@ -241,21 +253,10 @@ std::vector<Spec> build_specs() {
                        "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"));
   v.push_back(float_key("depaint.entropy_coef", at_least(0), [](RunConfig& c) { return &c.depaint.entropy_coef; },
                         "weight of the policies' entropy gradient added to the primal estimate (0: none)"));
-  v.push_back(string_key(
-      "depaint.eta1_schedule", {"constant", "linear"},
-      [](const RunConfig& c) { return std::string(c.depaint.eta1_schedule == algo::Schedule::kLinear ? "linear" : "constant"); },
-      [](RunConfig& c, const std::string& s) {
-        c.depaint.eta1_schedule = s == "linear" ? algo::Schedule::kLinear : algo::Schedule::kConstant;
-      },
-      "eta1 over the run: constant | linear (eta1 x (1 - (t - 1)/T) at iteration t)"));
-  v.push_back(string_key(
-      "depaint.entropy_schedule", {"constant", "linear"},
-      [](const RunConfig& c) {
-        return std::string(c.depaint.entropy_schedule == algo::Schedule::kLinear ? "linear" : "constant");
-      },
-      [](RunConfig& c, const std::string& s) {
-        c.depaint.entropy_schedule = s == "linear" ? algo::Schedule::kLinear : algo::Schedule::kConstant;
-      },
+  v.push_back(schedule_key<&algo::DepaintOptions::eta1_schedule>(
+      "depaint.eta1_schedule", "eta1 over the run: constant | linear (eta1 x (1 - (t - 1)/T) at iteration t)"));
+  v.push_back(schedule_key<&algo::DepaintOptions::entropy_schedule>(
+      "depaint.entropy_schedule",
       "entropy_coef over the run: constant | linear (entropy_coef x (1 - (t - 1)/T) at iteration t)"));
   v.push_back(string_key(
       "depaint.eval_actions", {"sample", "mode"},
