@@ -154,13 +154,20 @@ void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::
     throw std::logic_error(std::string("mpi mix: expected the ") + (in_tracking_ ? "tracking" : "parameters") +
                            " round, got " + round_name(round));
   if (options_.async || link_.active()) {
-    if (options_.async) {
-      prepare_async(len);
-      async_mix(round, msgs[0], outs[0], len);
-    } else {
-      prepare_link_buffers(len);
-      lossy_sync_mix(round, msgs[0], outs[0], len);
+    if (link_len_ != len) {  // the first round sizes the per-link buffers; every message then has that length
+      if (link_len_ != 0)
+        throw std::invalid_argument("mpi mix: message length changed from " + std::to_string(link_len_) + " to " +
+                                    std::to_string(len));
+      link_len_ = len;
+      if (options_.async)
+        prepare_async(len);
+      else
+        prepare_link_buffers(len);
     }
+    if (options_.async)
+      async_mix(round, msgs[0], outs[0], len);
+    else
+      lossy_sync_mix(round, msgs[0], outs[0], len);
     in_tracking_ = !tracking;
     if (!tracking) {
       ++iteration_;
@@ -265,11 +272,6 @@ void MpiCommunicator::hold_for_delay() const {
 }
 
 void MpiCommunicator::prepare_link_buffers(std::size_t len) {
-  if (link_len_ == len) return;
-  if (link_len_ != 0)
-    throw std::invalid_argument("mpi mix: message length changed from " + std::to_string(link_len_) + " to " +
-                                std::to_string(len));
-  link_len_ = len;
   const std::size_t slots = static_cast<std::size_t>(link_.options().delay) + 1, deg = nbrs_.size();
   sums_.assign(slots, std::vector<double>(len, 0.0));
   inbox_sum_.assign(deg, std::vector<double>(len));

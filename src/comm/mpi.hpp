@@ -122,11 +122,11 @@ class MpiCommunicator final : public Communicator {
   int agree(int value, MPI_Op op, const char* kind, const char* what);
   void hold_for_delay() const;  // sync: link_delay_seconds before a round's sends
   void lossy_sync_mix(Round round, const float* msg, float* out, std::size_t len);
-  void prepare_link_buffers(std::size_t len);
+  void prepare_link_buffers(std::size_t len);  // once, for the first round's length (mix checks the rest)
   void sync_close();  // sync with the link model: take in late messages, complete every send (destructor)
   // async (mpi_async.cpp)
   using Clock = std::chrono::steady_clock;
-  void prepare_async(std::size_t len);
+  void prepare_async(std::size_t len);  // once, as prepare_link_buffers
   void async_mix(Round round, const float* msg, float* out, std::size_t len);
   void async_drain();                     // take in every message that has arrived, re-post the receives
   void async_offer();                      // tracking: give this iteration's kept shares to links now free

@@ -33,11 +33,6 @@ bool g_lost_a_rank = false;
 }  // namespace
 
 void MpiCommunicator::prepare_async(std::size_t len) {
-  if (link_len_ == len) return;
-  if (link_len_ != 0)
-    throw std::invalid_argument("mpi mix: message length changed from " + std::to_string(link_len_) + " to " +
-                                std::to_string(len));
-  link_len_ = len;
   const std::size_t deg = nbrs_.size();
   const int count = count_of(len);
   for (int r = 0; r < 2; ++r) {
