@@ -14,36 +14,20 @@
 #include "algo/rollout.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
+#include "support/depaint_team.hpp"
 
 namespace depaint::algo {
 namespace {
 
-struct TeamRun {
-  std::unique_ptr<comm::InProcessCommunicator> comm;
-  std::unique_ptr<Depaint> learner;
-  std::vector<IterationStats> stats;
-};
-
-DepaintOptions small_options() {
-  DepaintOptions o;
-  o.batch = 4;
-  o.horizon = 8;
-  o.seed = 7;
-  o.threads = 1;
-  return o;
-}
+using testing::small_options;
+using testing::TeamRun;
 
 TeamRun start(const DepaintOptions& o, int agents = 3, const std::string& topology = "ring",
-          double average_threshold = 10.0) {
+              double average_threshold = 10.0) {
   env::TaskConfig task;
   task.set("agents", agents);
   task.set("average_threshold", average_threshold);
-  auto topo = graph::make_topology(topology, agents);
-  TeamRun run;
-  run.comm = std::make_unique<comm::InProcessCommunicator>(topo.graph, topo.weights, o.threads);
-  run.learner = std::make_unique<Depaint>(o, task, *run.comm);
-  run.stats.push_back(run.learner->initialise());
-  return run;
+  return testing::start_team(o, task, topology);
 }
 
 std::vector<float> copy(std::span<const float> s) { return {s.begin(), s.end()}; }

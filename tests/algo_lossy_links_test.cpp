@@ -15,34 +15,18 @@
 #include "comm/in_process.hpp"
 #include "comm/link_model.hpp"
 #include "graph/mixing.hpp"
+#include "support/depaint_team.hpp"
 
 namespace depaint::algo {
 namespace {
 
-struct TeamRun {
-  std::unique_ptr<comm::InProcessCommunicator> comm;
-  std::unique_ptr<Depaint> learner;
-};
-
-DepaintOptions small_options() {
-  DepaintOptions o;
-  o.batch = 4;
-  o.horizon = 8;
-  o.seed = 7;
-  o.threads = 1;
-  return o;
-}
+using testing::small_options;
+using testing::TeamRun;
 
 TeamRun start(const comm::LinkOptions& link, int agents = 4, const std::string& topology = "ring") {
-  const DepaintOptions o = small_options();
   env::TaskConfig task;
   task.set("agents", agents);
-  auto topo = graph::make_topology(topology, agents);
-  TeamRun run;
-  run.comm = std::make_unique<comm::InProcessCommunicator>(topo.graph, topo.weights, o.threads, link);
-  run.learner = std::make_unique<Depaint>(o, task, *run.comm);
-  run.learner->initialise();
-  return run;
+  return testing::start_team(small_options(), task, topology, link);
 }
 
 // max_e |sum_i x_i[e] (+ in flight[e]) - sum_i uhat_i[e]| relative to max_e |sum_i uhat_i[e]|.
