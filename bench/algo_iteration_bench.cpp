@@ -30,8 +30,8 @@ void BM_DepaintIteration(benchmark::State& state) {
   algo::Depaint learner(problem, options, task, comm);
   learner.initialise();
   for (auto _ : state) benchmark::DoNotOptimize(learner.iterate());
-  state.counters["env_steps/s"] = benchmark::Counter(
-      static_cast<double>(agents) * options.batch * problem.horizon, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["env_steps/s"] = benchmark::Counter(static_cast<double>(agents) * options.batch * problem.horizon,
+                                                     benchmark::Counter::kIsIterationInvariantRate);
 }
 
 // One Safe Dec-PG iteration at the same sizes (docs/baselines.md): DePAint's engine without momentum.
@@ -50,8 +50,9 @@ void BM_SafeDecPgIteration(benchmark::State& state) {
   algo::SafeDecPg learner(problem, options, task, comm);
   learner.initialise();
   for (auto _ : state) benchmark::DoNotOptimize(learner.iterate());
-  state.counters["env_steps/s"] = benchmark::Counter(static_cast<double>(agents) * options.trajectories * problem.horizon,
-                                                     benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["env_steps/s"] =
+      benchmark::Counter(static_cast<double>(agents) * options.trajectories * problem.horizon,
+                         benchmark::Counter::kIsIterationInvariantRate);
 }
 
 }  // namespace

@@ -31,8 +31,8 @@ void BM_PpoLagrangianIteration(benchmark::State& state, algo::CriticView view) {
   algo::PpoLagrangian learner(view, problem(threads), options, task);
   learner.initialise();
   for (auto _ : state) benchmark::DoNotOptimize(learner.iterate());
-  state.counters["env_steps/s"] = benchmark::Counter(static_cast<double>(options.rollouts) * 20,
-                                                     benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["env_steps/s"] =
+      benchmark::Counter(static_cast<double>(options.rollouts) * 20, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_DepaintIterationBeside(benchmark::State& state) {
@@ -57,8 +57,17 @@ void Args(benchmark::internal::Benchmark* b) {
 }  // namespace
 
 BENCHMARK_CAPTURE(BM_PpoLagrangianIteration, mappo_lagrangian, algo::CriticView::kGlobalState)
-    ->ArgNames({"agents", "threads"})->Apply(Args)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgNames({"agents", "threads"})
+    ->Apply(Args)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_PpoLagrangianIteration, ippo_lagrangian, algo::CriticView::kOwnObservation)
-    ->ArgNames({"agents", "threads"})->Apply(Args)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgNames({"agents", "threads"})
+    ->Apply(Args)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_DepaintIterationBeside)
-    ->ArgNames({"agents", "threads"})->Apply(Args)->Unit(benchmark::kMillisecond)->UseRealTime();
+    ->ArgNames({"agents", "threads"})
+    ->Apply(Args)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();

@@ -38,8 +38,8 @@ void BM_PolicyForwardBackward(benchmark::State& state) {
   const double macs = net.forward_macs_per_sample();
   const double first = double(in) * 128;
   const double flops = 2.0 * double(N) * (macs + macs + (macs - first));
-  state.counters["FLOP/s"] = benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate,
-                                                benchmark::Counter::kIs1000);
+  state.counters["FLOP/s"] =
+      benchmark::Counter(flops, benchmark::Counter::kIsIterationInvariantRate, benchmark::Counter::kIs1000);
   state.counters["samples/s"] = benchmark::Counter(double(N), benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -59,9 +59,9 @@ void BM_PolicyForward(benchmark::State& state) {
     benchmark::DoNotOptimize(ws.act.back().data());
     benchmark::ClobberMemory();
   }
-  state.counters["FLOP/s"] = benchmark::Counter(2.0 * double(N) * net.forward_macs_per_sample(),
-                                                benchmark::Counter::kIsIterationInvariantRate,
-                                                benchmark::Counter::kIs1000);
+  state.counters["FLOP/s"] =
+      benchmark::Counter(2.0 * double(N) * net.forward_macs_per_sample(), benchmark::Counter::kIsIterationInvariantRate,
+                         benchmark::Counter::kIs1000);
 }
 
 template <typename T>

@@ -23,8 +23,8 @@
 
 #include "algo/cmix.hpp"
 #include "algo/depaint.hpp"
-#include "env/episodes.hpp"
 #include "algo/team_policy.hpp"
+#include "env/episodes.hpp"
 #include "env/task.hpp"
 #include "io/config.hpp"
 #include "io/footprint.hpp"
@@ -35,9 +35,9 @@
 #include "viz/rollout.hpp"
 
 void bind_build_record(pybind11::module_& m);  // build_record.cpp
-void bind_protocol(pybind11::module_& m);  // protocol.cpp
+void bind_protocol(pybind11::module_& m);      // protocol.cpp
 #ifdef DEPAINT_HAVE_TRAINER
-void bind_trainer(pybind11::module_& m);  // train_binding.cpp
+void bind_trainer(pybind11::module_& m);      // train_binding.cpp
 void bind_python_task(pybind11::module_& m);  // py_task.cpp
 #endif
 
@@ -117,8 +117,8 @@ class Batch {
     actions_.resize(static_cast<std::size_t>(num_envs_) * n_);
     for (std::size_t k = 0; k < actions_.size(); ++k) {
       if (a[k] < 0 || a[k] >= shape_.num_actions)
-        throw py::value_error("action " + std::to_string(a[k]) + " of agent " + std::to_string(k % n_) +
-                              " in copy " + std::to_string(k / n_) + " is out of range: expected 0.." +
+        throw py::value_error("action " + std::to_string(a[k]) + " of agent " + std::to_string(k % n_) + " in copy " +
+                              std::to_string(k / n_) + " is out of range: expected 0.." +
                               std::to_string(shape_.num_actions - 1));
       actions_[k] = static_cast<int>(a[k]);
     }
@@ -248,8 +248,9 @@ class Batch {
     task_->observe(states_);
     std::memcpy(base.mutable_data(), states_.data(), sizeof(float) * states_.size());
     const auto f = static_cast<py::ssize_t>(sizeof(float));
-    py::array_t<float> obs({static_cast<py::ssize_t>(num_envs_), static_cast<py::ssize_t>(n_), static_cast<py::ssize_t>(dim_)},
-                           {dim_ * f, py::ssize_t{0}, f}, base.data(), base);
+    py::array_t<float> obs(
+        {static_cast<py::ssize_t>(num_envs_), static_cast<py::ssize_t>(n_), static_cast<py::ssize_t>(dim_)},
+        {dim_ * f, py::ssize_t{0}, f}, base.data(), base);
     py::detail::array_proxy(obs.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
     return obs;
   }
@@ -288,8 +289,10 @@ class Batch {
 
 // One network's output for a batch of inputs: (N, in) float32 -> (N, out).
 // kind "policy": log-probabilities (log-softmax of the logits); "q": raw outputs.
-py::array_t<float> mlp_forward(const std::vector<int>& sizes, const py::array_t<float, py::array::c_style | py::array::forcecast>& params,
-                               const py::array_t<float, py::array::c_style | py::array::forcecast>& inputs, bool log_softmax) {
+py::array_t<float> mlp_forward(const std::vector<int>& sizes,
+                               const py::array_t<float, py::array::c_style | py::array::forcecast>& params,
+                               const py::array_t<float, py::array::c_style | py::array::forcecast>& inputs,
+                               bool log_softmax) {
   if (sizes.size() < 2) throw py::value_error("layer sizes need at least an input and an output size");
   const nn::Mlp<float> net(sizes);
   if (params.ndim() != 1 || params.shape(0) != net.num_params())
@@ -422,8 +425,10 @@ py::dict read_policy(const std::string& path) {
     // files from before that key had 5, the only count depaint.train accepted then.
     const auto actions = io::task_integer_in(p.config_toml, "actions").value_or(env::kParticleActions);
     if (actions < 1 || p.layer_sizes.back() % actions != 0)
-      throw py::value_error(path + ": a team trained on a Python environment, but its embedded config has no valid "
-                            "[env] actions for its " + std::to_string(p.layer_sizes.back()) + " outputs");
+      throw py::value_error(path +
+                            ": a team trained on a Python environment, but its embedded config has no valid "
+                            "[env] actions for its " +
+                            std::to_string(p.layer_sizes.back()) + " outputs");
     d["num_actions"] = actions;
     return d;
   }
@@ -451,11 +456,10 @@ void check_simulation_size(const io::RunConfig& config, int num_envs) {
   const double bytes = per_copy * std::max(num_envs, 1);
   const double limit = io::memory_limit_bytes() / 2;
   if (bytes > limit)
-    throw py::value_error("num_envs=" + std::to_string(num_envs) + ": " + std::to_string(num_envs) +
-                          " copies need about " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
-                          " MB, more than half of the machine's memory (" +
-                          std::to_string(static_cast<long long>(io::memory_limit_bytes() / (1 << 20))) +
-                          " MB); lower num_envs");
+    throw py::value_error(
+        "num_envs=" + std::to_string(num_envs) + ": " + std::to_string(num_envs) + " copies need about " +
+        std::to_string(static_cast<long long>(bytes / (1 << 20))) + " MB, more than half of the machine's memory (" +
+        std::to_string(static_cast<long long>(io::memory_limit_bytes() / (1 << 20))) + " MB); lower num_envs");
 }
 
 // ParallelEnv.step's common case in one call: `actions` holds exactly the live agents,
@@ -528,10 +532,13 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
 }
 
 void bind_simulation_config(py::module_& m) {
-  m.def("resolve_simulation_config", [](const std::string& path, const std::vector<std::string>& overrides) {
-    return io::to_toml(simulation_config(path, overrides));
-  }, py::arg("path"), py::arg("overrides"),
-        "As resolve_config, without training's memory estimate (the config of an environment that is only simulated).");
+  m.def(
+      "resolve_simulation_config",
+      [](const std::string& path, const std::vector<std::string>& overrides) {
+        return io::to_toml(simulation_config(path, overrides));
+      },
+      py::arg("path"), py::arg("overrides"),
+      "As resolve_config, without training's memory estimate (the config of an environment that is only simulated).");
 }
 
 }  // namespace
@@ -543,10 +550,13 @@ PYBIND11_MODULE(_core, m) {
   py::register_exception<io::ConfigError>(m, "ConfigError", PyExc_ValueError);
   py::register_exception<viz::RolloutError>(m, "RolloutError", PyExc_ValueError);
 
-  m.def("resolve_config", [](const std::string& path, const std::vector<std::string>& overrides) {
-    return io::to_toml(resolve_config(path, overrides));
-  }, py::arg("path"), py::arg("overrides"),
-        "The resolved config (TOML text, every key) of a file (\"\": defaults) and key=value overrides.");
+  m.def(
+      "resolve_config",
+      [](const std::string& path, const std::vector<std::string>& overrides) {
+        return io::to_toml(resolve_config(path, overrides));
+      },
+      py::arg("path"), py::arg("overrides"),
+      "The resolved config (TOML text, every key) of a file (\"\": defaults) and key=value overrides.");
   m.def("config_reference", [] {
     py::list rows;
     for (const auto& k : io::config_reference())
@@ -557,38 +567,48 @@ PYBIND11_MODULE(_core, m) {
   bind_simulation_config(m);
   // The built-in tasks declare the same layout for a state of a given size (learners
   // first, their own rows in order): cooperative navigation's with that state, as it declares it.
-  m.def("builtin_observation_layout", [](int state_dim) {
-    for (int n = 2; n <= state_dim; ++n) {
-      const env::TaskShape shape = env::task_shape(env::TaskConfig{"cooperative_navigation", {}}.set("agents", n));
-      if (shape.state_dim == state_dim) return slices(shape);
-      if (shape.state_dim > state_dim) break;
-    }
-    throw py::value_error("no built-in task has a " + std::to_string(state_dim) +
-                          "-number state; pass the environment's observation_layout");
-  }, py::arg("state_dim"));
-  m.def("policy_layer_sizes", &algo::policy_layer_sizes, py::arg("state_dim"), py::arg("num_actions") = env::kParticleActions);
-  m.def("cmix_greedy_actions", [](const py::array_t<float, py::array::c_style | py::array::forcecast>& q, int components,
-                                  int num_actions) {
-    const int A = num_actions;
-    if (A < 1 || components < 1) throw py::value_error("components and num_actions must be at least 1");
-    if (q.ndim() != 2 || q.shape(1) != components * A)
-      throw py::value_error("Q values must have shape (N, " + std::to_string(components * A) + ")");
-    auto a = new_array<std::int64_t>({q.shape(0)});
-    for (py::ssize_t r = 0; r < q.shape(0); ++r)
-      a.mutable_data()[r] = algo::cmix_greedy_action(q.data() + r * q.shape(1), components, A);
-    return a;
-  }, py::arg("q"), py::arg("components"), py::arg("num_actions"));
+  m.def(
+      "builtin_observation_layout",
+      [](int state_dim) {
+        for (int n = 2; n <= state_dim; ++n) {
+          const env::TaskShape shape = env::task_shape(env::TaskConfig{"cooperative_navigation", {}}.set("agents", n));
+          if (shape.state_dim == state_dim) return slices(shape);
+          if (shape.state_dim > state_dim) break;
+        }
+        throw py::value_error("no built-in task has a " + std::to_string(state_dim) +
+                              "-number state; pass the environment's observation_layout");
+      },
+      py::arg("state_dim"));
+  m.def("policy_layer_sizes", &algo::policy_layer_sizes, py::arg("state_dim"),
+        py::arg("num_actions") = env::kParticleActions);
+  m.def(
+      "cmix_greedy_actions",
+      [](const py::array_t<float, py::array::c_style | py::array::forcecast>& q, int components, int num_actions) {
+        const int A = num_actions;
+        if (A < 1 || components < 1) throw py::value_error("components and num_actions must be at least 1");
+        if (q.ndim() != 2 || q.shape(1) != components * A)
+          throw py::value_error("Q values must have shape (N, " + std::to_string(components * A) + ")");
+        auto a = new_array<std::int64_t>({q.shape(0)});
+        for (py::ssize_t r = 0; r < q.shape(0); ++r)
+          a.mutable_data()[r] = algo::cmix_greedy_action(q.data() + r * q.shape(1), components, A);
+        return a;
+      },
+      py::arg("q"), py::arg("components"), py::arg("num_actions"));
   m.def("mlp_forward", &mlp_forward, py::arg("layer_sizes"), py::arg("params"), py::arg("inputs"),
         py::arg("log_softmax"));
   m.def("read_policy", &read_policy, py::arg("path"));
-  m.def("learner_facts", [](const std::string& algorithm) {
-    const algo::LearnerSpec& l = algo::find_learner(algorithm);  // std::invalid_argument: ValueError
-    return py::dict(py::arg("label") = l.label, py::arg("needs_communicator") = l.needs_communicator,
-                    py::arg("runs_under_mpi") = l.runs_under_mpi, py::arg("checkpoints") = l.checkpoints,
-                    py::arg("local_observations") = l.local_observations,
-                    py::arg("acts_greedily") = l.action_key.empty());
-  }, py::arg("algorithm"), "the declared facts of a registered learner (algo::LearnerSpec)");
-  py::class_<SavedTeamPolicy>(m, "TeamPolicy", "a saved team acting as depaint eval has it act (its learner's team policy)")
+  m.def(
+      "learner_facts",
+      [](const std::string& algorithm) {
+        const algo::LearnerSpec& l = algo::find_learner(algorithm);  // std::invalid_argument: ValueError
+        return py::dict(py::arg("label") = l.label, py::arg("needs_communicator") = l.needs_communicator,
+                        py::arg("runs_under_mpi") = l.runs_under_mpi, py::arg("checkpoints") = l.checkpoints,
+                        py::arg("local_observations") = l.local_observations,
+                        py::arg("acts_greedily") = l.action_key.empty());
+      },
+      py::arg("algorithm"), "the declared facts of a registered learner (algo::LearnerSpec)");
+  py::class_<SavedTeamPolicy>(m, "TeamPolicy",
+                              "a saved team acting as depaint eval has it act (its learner's team policy)")
       .def(py::init<const std::string&, const std::string&>(), py::arg("path"), py::arg("actions") = "")
       .def("act", &SavedTeamPolicy::act, py::arg("states"), py::arg("seed") = py::none(),
            "states (B, state_dim) -> (actions (B, n), probabilities (B, n, num_actions))")
@@ -605,16 +625,22 @@ PYBIND11_MODULE(_core, m) {
   py::class_<env::EpisodeStepper>(m, "EpisodeStepper")
       .def(py::init<int, int>(), py::arg("num_envs"), py::arg("horizon"))
       .def("start", &env::EpisodeStepper::start)
-      .def("advance", [](env::EpisodeStepper& e, const py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>& done) {
-        if (done.ndim() != 1 || done.shape(0) != e.num_envs())
-          throw py::value_error("episode ends must have shape (" + std::to_string(e.num_envs()) + ",)");
-        e.advance({done.data(), static_cast<std::size_t>(e.num_envs())});
-      }, py::arg("episode_done"))
-      .def("running", [](const env::EpisodeStepper& e) {
-        auto a = new_array<bool>({e.num_envs()});
-        for (int b = 0; b < e.num_envs(); ++b) a.mutable_data()[b] = !e.ended()[b];
-        return a;
-      }, "Per copy: its episode has not ended.")
+      .def(
+          "advance",
+          [](env::EpisodeStepper& e, const py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>& done) {
+            if (done.ndim() != 1 || done.shape(0) != e.num_envs())
+              throw py::value_error("episode ends must have shape (" + std::to_string(e.num_envs()) + ",)");
+            e.advance({done.data(), static_cast<std::size_t>(e.num_envs())});
+          },
+          py::arg("episode_done"))
+      .def(
+          "running",
+          [](const env::EpisodeStepper& e) {
+            auto a = new_array<bool>({e.num_envs()});
+            for (int b = 0; b < e.num_envs(); ++b) a.mutable_data()[b] = !e.ended()[b];
+            return a;
+          },
+          "Per copy: its episode has not ended.")
       .def("ends_episode", &env::EpisodeStepper::ends_episode, py::arg("all_agents_done"), py::arg("any_terminated"))
       .def_property_readonly("t", &env::EpisodeStepper::t)
       .def_property_readonly("horizon", &env::EpisodeStepper::horizon)

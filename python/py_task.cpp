@@ -178,57 +178,65 @@ void bind_python_task(py::module_& m) {
   // and a built-in parallel_env's reset(seed=X) seeds its generator with
   // mix_seed(X, 0, 0), so X is the word for which the two agree (splitmix64 is
   // a bijection). For any other environment it is just a well-mixed 64-bit seed.
-  m.def("stream_seed", [](std::uint64_t seed, std::uint64_t stream, std::uint64_t copy) {
-    std::uint64_t x = util::mix_seed(seed, stream, copy);
-    for (int i = 0; i < 3; ++i) x = splitmix64_inverse(x);
-    return x;
-  }, py::arg("seed"), py::arg("stream"), py::arg("copy"));
-  m.def("mix_seed", [](std::uint64_t a, std::uint64_t b, std::uint64_t c) { return util::mix_seed(a, b, c); },
-        py::arg("a"), py::arg("b") = 0, py::arg("c") = 0);
+  m.def(
+      "stream_seed",
+      [](std::uint64_t seed, std::uint64_t stream, std::uint64_t copy) {
+        std::uint64_t x = util::mix_seed(seed, stream, copy);
+        for (int i = 0; i < 3; ++i) x = splitmix64_inverse(x);
+        return x;
+      },
+      py::arg("seed"), py::arg("stream"), py::arg("copy"));
+  m.def(
+      "mix_seed", [](std::uint64_t a, std::uint64_t b, std::uint64_t c) { return util::mix_seed(a, b, c); },
+      py::arg("a"), py::arg("b") = 0, py::arg("c") = 0);
 
-  m.def("register_python_task", [](py::object make_streams, const std::vector<std::string>& agent_types,
-                                   int state_dim, const std::vector<bool>& has_average,
-                                   const std::vector<double>& average_threshold,
-                                   const std::vector<double>& peak_threshold, int num_actions,
-                                   const std::vector<std::pair<int, int>>& local_observation) {
-    static std::atomic<int> counter{0};
-    auto ctx = std::make_shared<Context>();
-    ctx->name = "python_env_" + std::to_string(++counter);
-    ctx->make_streams = std::move(make_streams);
-    ctx->shape.num_agents = static_cast<int>(agent_types.size());
-    ctx->shape.state_dim = state_dim;
-    ctx->shape.agent_types = agent_types;
-    // The environment's layout: its actions and each agent's own slice of state() (offset, size).
-    ctx->shape.num_actions = num_actions;
-    if (num_actions < 1) throw py::value_error("the environment needs at least one action, got " + std::to_string(num_actions));
-    if (!local_observation.empty() && local_observation.size() != agent_types.size())
-      throw py::value_error(std::to_string(local_observation.size()) + " local observations for " +
-                            std::to_string(agent_types.size()) + " agents");
-    for (std::size_t i = 0; i < local_observation.size(); ++i) {
-      const auto [offset, size] = local_observation[i];
-      if (size < 1 || offset < 0 || offset + size > state_dim)
-        throw py::value_error("agent " + std::to_string(i) + " (" + agent_types[i] + ")'s observation (" +
-                              std::to_string(size) + " numbers at offset " + std::to_string(offset) +
-                              ") does not fit the " + std::to_string(state_dim) + "-number state");
-      ctx->shape.local_observation.push_back({offset, size});
-    }
-    for (std::size_t i = 0; i < agent_types.size(); ++i)
-      ctx->constraints.push_back({has_average.at(i), average_threshold.at(i), peak_threshold.at(i)});
-    env::TaskSpec spec;
-    spec.name = ctx->name;
-    // Written into config.toml and policy.bin's embedded config ([env] actions), so a process that
-    // does not know this task can still read the team's action count (depaint.load_policy).
-    const double k = num_actions;
-    spec.options.push_back(env::int_option("actions", num_actions, env::OptionRange{k, k, false, false},
-                                           "the environment's discrete actions per agent (its action_space; fixed)"));
-    const env::TaskShape shape = ctx->shape;
-    spec.shape = [shape](const env::TaskOptions&) { return shape; };
-    spec.make = [ctx](const env::TaskConfig&, int num_envs, std::uint64_t seed, std::uint64_t stream) {
-      return std::unique_ptr<env::BatchedTask>(std::make_unique<PythonTask>(ctx, num_envs, seed, stream));
-    };
-    env::register_task(std::move(spec));
-    return Registration(ctx);
-  }, py::arg("make_streams"), py::arg("agent_types"), py::arg("state_dim"), py::arg("has_average"),
-        py::arg("average_threshold"), py::arg("peak_threshold"), py::arg("num_actions"),
-        py::arg("local_observation") = std::vector<std::pair<int, int>>{});
+  m.def(
+      "register_python_task",
+      [](py::object make_streams, const std::vector<std::string>& agent_types, int state_dim,
+         const std::vector<bool>& has_average, const std::vector<double>& average_threshold,
+         const std::vector<double>& peak_threshold, int num_actions,
+         const std::vector<std::pair<int, int>>& local_observation) {
+        static std::atomic<int> counter{0};
+        auto ctx = std::make_shared<Context>();
+        ctx->name = "python_env_" + std::to_string(++counter);
+        ctx->make_streams = std::move(make_streams);
+        ctx->shape.num_agents = static_cast<int>(agent_types.size());
+        ctx->shape.state_dim = state_dim;
+        ctx->shape.agent_types = agent_types;
+        // The environment's layout: its actions and each agent's own slice of state() (offset, size).
+        ctx->shape.num_actions = num_actions;
+        if (num_actions < 1)
+          throw py::value_error("the environment needs at least one action, got " + std::to_string(num_actions));
+        if (!local_observation.empty() && local_observation.size() != agent_types.size())
+          throw py::value_error(std::to_string(local_observation.size()) + " local observations for " +
+                                std::to_string(agent_types.size()) + " agents");
+        for (std::size_t i = 0; i < local_observation.size(); ++i) {
+          const auto [offset, size] = local_observation[i];
+          if (size < 1 || offset < 0 || offset + size > state_dim)
+            throw py::value_error("agent " + std::to_string(i) + " (" + agent_types[i] + ")'s observation (" +
+                                  std::to_string(size) + " numbers at offset " + std::to_string(offset) +
+                                  ") does not fit the " + std::to_string(state_dim) + "-number state");
+          ctx->shape.local_observation.push_back({offset, size});
+        }
+        for (std::size_t i = 0; i < agent_types.size(); ++i)
+          ctx->constraints.push_back({has_average.at(i), average_threshold.at(i), peak_threshold.at(i)});
+        env::TaskSpec spec;
+        spec.name = ctx->name;
+        // Written into config.toml and policy.bin's embedded config ([env] actions), so a process that
+        // does not know this task can still read the team's action count (depaint.load_policy).
+        const double k = num_actions;
+        spec.options.push_back(
+            env::int_option("actions", num_actions, env::OptionRange{k, k, false, false},
+                            "the environment's discrete actions per agent (its action_space; fixed)"));
+        const env::TaskShape shape = ctx->shape;
+        spec.shape = [shape](const env::TaskOptions&) { return shape; };
+        spec.make = [ctx](const env::TaskConfig&, int num_envs, std::uint64_t seed, std::uint64_t stream) {
+          return std::unique_ptr<env::BatchedTask>(std::make_unique<PythonTask>(ctx, num_envs, seed, stream));
+        };
+        env::register_task(std::move(spec));
+        return Registration(ctx);
+      },
+      py::arg("make_streams"), py::arg("agent_types"), py::arg("state_dim"), py::arg("has_average"),
+      py::arg("average_threshold"), py::arg("peak_threshold"), py::arg("num_actions"),
+      py::arg("local_observation") = std::vector<std::pair<int, int>>{});
 }

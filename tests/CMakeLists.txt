@@ -35,3 +35,7 @@ add_test(NAME install_consumer
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_consumer.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+
+# The tree follows .clang-format (clang-format 14; skipped, and says so, without it).
+add_test(NAME format_check COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format/check_format.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(format_check PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)

@@ -44,8 +44,7 @@ struct LossCase {
   CmixModel<double> model;
   Vector<double> params;
   CmixBatch<double> batch;
-  explicit LossCase(std::uint64_t seed, CmixOptions o = small_options())
-      : options(o), model(particle_shape(3), o) {
+  explicit LossCase(std::uint64_t seed, CmixOptions o = small_options()) : options(o), model(particle_shape(3), o) {
     std::mt19937_64 rng(seed);
     params.resize(model.num_params());
     model.init(params.data(), rng);
@@ -315,8 +314,8 @@ TEST(CmixTrainer, LearnsCooperativeNavigation) {
   auto violation = [](const depaint::algo::IterationStats& r) { return r.constraint_violation; };
   const double obj0 = mean(0, objective), obj1 = mean(rows.size() - window, objective);
   const double viol0 = mean(0, violation), viol1 = mean(rows.size() - window, violation);
-  std::printf("CMIX coop-nav 3 agents, seed 1: objective %.2f -> %.2f, violation %.3f -> %.3f\n", obj0, obj1,
-              viol0, viol1);
+  std::printf("CMIX coop-nav 3 agents, seed 1: objective %.2f -> %.2f, violation %.3f -> %.3f\n", obj0, obj1, viol0,
+              viol1);
   EXPECT_GT(obj1, obj0 + 6.0);
   EXPECT_LT(viol1, 0.3 * viol0);
   EXPECT_EQ(rows.back().env_steps, cmix.replay().pushed());

@@ -158,8 +158,8 @@ TEST(Depaint, ParameterUpdateMovesTheTeamAverageAlongTheTrackedGradient) {
 
 TEST(Depaint, LambdaGrowsWhileTheConstraintIsViolatedAndStaysAtZeroWhenSatisfied) {
   testing::DepaintSetup o = small_options();
-  o.peak_penalty = 0.0;  // only the average constraint decides
-  TeamRun violated = start(o, 3, "ring", 1000.0);   // J^C can never reach 1000
+  o.peak_penalty = 0.0;                              // only the average constraint decides
+  TeamRun violated = start(o, 3, "ring", 1000.0);    // J^C can never reach 1000
   TeamRun satisfied = start(o, 3, "ring", -1000.0);  // always satisfied
   std::vector<double> last(3, 0.0);
   for (int t = 0; t < 4; ++t) {

@@ -142,7 +142,8 @@ TEST(LossyLinks, AStragglerKeepsItsStateForTheIteration) {
     for (int k = 0; k < n; ++k) EXPECT_EQ(skips[k], model.straggles(t, k));
     r.learner->iterate();
     for (int k = 0; k < n; ++k) {
-      const bool same = std::memcmp(before[k].data(), r.learner->theta(k).data(), before[k].size() * sizeof(float)) == 0;
+      const bool same =
+          std::memcmp(before[k].data(), r.learner->theta(k).data(), before[k].size() * sizeof(float)) == 0;
       EXPECT_EQ(same, static_cast<bool>(skips[k])) << "agent " << k << " iteration " << t;
       (skips[k] ? skipped : moved)++;
     }

@@ -58,8 +58,8 @@ TEST(DepaintMultiGoal, TeamLearnsToReachItsGoalsAndLeaveHazardsAndWalls) {
   auto run = testing::start_team(learning_options(0), task, "ring");
   for (int t = 1; t <= iterations; ++t) run.stats.push_back(run.learner->iterate());
   const Window first = mean_of(run.stats, 0, window), last = mean_of(run.stats, iterations + 1 - window, window);
-  std::printf("objective %.3f -> %.3f  utility %.3f -> %.3f  peak rate %.4f -> %.4f\n", first.objective,
-              last.objective, first.utility, last.utility, first.peak_rate, last.peak_rate);
+  std::printf("objective %.3f -> %.3f  utility %.3f -> %.3f  peak rate %.4f -> %.4f\n", first.objective, last.objective,
+              first.utility, last.utility, first.peak_rate, last.peak_rate);
   EXPECT_GT(last.objective, first.objective + 1.5);
   EXPECT_LT(last.peak_rate, first.peak_rate - 0.08);
 }

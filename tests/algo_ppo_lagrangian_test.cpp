@@ -52,8 +52,8 @@ TEST(PpoLagrangianLoss, ClippedObjectiveAndGradientMatchAHandComputation) {
   EXPECT_NEAR(grad(0, 2), 1.25 / 3.0 * 0.5, 1e-12);
   EXPECT_NEAR(grad(1, 2), -1.25 / 3.0 * 0.5, 1e-12);
   // The entropy term: L gains -w * mean entropy (H of (0.6, 0.4), (0.7, 0.3), (0.5, 0.5)).
-  const double h = -(0.6 * std::log(0.6) + 0.4 * std::log(0.4)) - (0.7 * std::log(0.7) + 0.3 * std::log(0.3)) +
-                   std::log(2.0);
+  const double h =
+      -(0.6 * std::log(0.6) + 0.4 * std::log(0.4)) - (0.7 * std::log(0.7) + 0.3 * std::log(0.3)) + std::log(2.0);
   const PpoActorLoss with_entropy = ppo_actor_loss<double>(lp, actions, old, adv, 0.2, 0.1, weight, entropy, grad);
   EXPECT_NEAR(with_entropy.entropy, h / 3.0, 1e-12);
   EXPECT_NEAR(with_entropy.total, -1.15 / 3.0 - 0.1 * h / 3.0, 1e-12);
@@ -80,11 +80,11 @@ TEST(PpoLagrangianLoss, DualStepAscendsOnAViolationAndStaysInItsInterval) {
   PpoLagrangianOptions o;
   o.multiplier_lr = 0.5;
   o.multiplier_max = 3.0;
-  EXPECT_DOUBLE_EQ(ppo_multiplier_step(1.0, 10.0, 8.0, o), 2.0);  // Jhat below c: lambda grows by lr (c - Jhat)
+  EXPECT_DOUBLE_EQ(ppo_multiplier_step(1.0, 10.0, 8.0, o), 2.0);   // Jhat below c: lambda grows by lr (c - Jhat)
   EXPECT_DOUBLE_EQ(ppo_multiplier_step(1.0, 10.0, 16.0, o), 0.0);  // satisfied with slack: down, projected at 0
   EXPECT_DOUBLE_EQ(ppo_multiplier_step(2.5, 10.0, 0.0, o), 3.0);   // capped at multiplier_max
   o.multiplier_max = 0;
-  EXPECT_DOUBLE_EQ(ppo_multiplier_step(2.5, 10.0, 0.0, o), 7.5);   // 0: unbounded above
+  EXPECT_DOUBLE_EQ(ppo_multiplier_step(2.5, 10.0, 0.0, o), 7.5);  // 0: unbounded above
 }
 
 // ------------------------------------------------ finite differences of the backward passes
@@ -110,8 +110,8 @@ TEST(PpoLagrangianGradients, ActorLossThroughTheNetworkMatchesFiniteDifferences)
   auto loss_at = [&](const std::vector<double>& p) {
     net.forward(p.data(), obs, ws);
     nn::log_softmax<double>(net.output(ws), lp);
-    return ppo_actor_loss<double>(lp, actions.data(), old.data(), adv.data(), 0.2, 0.05, weight.data(),
-                                  entropy.data(), grad_logits);
+    return ppo_actor_loss<double>(lp, actions.data(), old.data(), adv.data(), 0.2, 0.05, weight.data(), entropy.data(),
+                                  grad_logits);
   };
   // Old log-probabilities a little off the current ones, so some ratios fall outside [0.8, 1.2].
   net.forward(params.data(), obs, ws);

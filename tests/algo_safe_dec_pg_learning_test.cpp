@@ -38,7 +38,8 @@ TEST(SafeDecPgLearning, BeatsTheUntrainedTeamOnCooperativeNavigation) {
   const auto untrained = find_learner("safe_dec_pg").initial_team(s);
   const EvaluationResult before = evaluate_saved_team(s, untrained, 200, 77);
   const EvaluationResult after = evaluate_saved_team(s, trained, 200, 77);
-  RecordProperty("objective", std::to_string(before.objective_return) + " -> " + std::to_string(after.objective_return));
+  RecordProperty("objective",
+                 std::to_string(before.objective_return) + " -> " + std::to_string(after.objective_return));
   EXPECT_GT(after.objective_return, before.objective_return + 3.5)
       << before.objective_return << " -> " << after.objective_return;
   EXPECT_LT(after.constraint_violation, 0.75 * before.constraint_violation)

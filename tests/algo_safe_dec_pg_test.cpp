@@ -143,8 +143,7 @@ TEST(SafeDecPg, ThePerturbationHoldsTheMultiplierBack) {
   b.learner->initialise();
   // Iteration 0 samples at the same theta^0 with the same streams, so only delta * lambda^0
   // separates the two dual steps: lambda^1 differs by eta2 * delta * lambda^0 (dense W: exact mean).
-  for (int k = 0; k < 3; ++k)
-    EXPECT_NEAR(a.learner->lambda(k) - b.learner->lambda(k), 1e-3 * 10.0 * 5.0, 1e-6) << k;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.learner->lambda(k) - b.learner->lambda(k), 1e-3 * 10.0 * 5.0, 1e-6) << k;
 }
 
 // fold_peak = false learns from C alone: where peaks are broken, the first step differs;

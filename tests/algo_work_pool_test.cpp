@@ -20,9 +20,8 @@ TEST(WorkPool, NestedLoopsRunEveryUnitOnceOnAnyThreadCount) {
     constexpr int kOuter = 7, kInner = 11;
     for (int repeat = 0; repeat < 20; ++repeat) {
       std::vector<std::atomic<int>> hits(kOuter * kInner);
-      pool.parallel_for(kOuter, [&](int i) {
-        pool.parallel_for(kInner, [&](int j) { hits[i * kInner + j].fetch_add(1); });
-      });
+      pool.parallel_for(kOuter,
+                        [&](int i) { pool.parallel_for(kInner, [&](int j) { hits[i * kInner + j].fetch_add(1); }); });
       for (int k = 0; k < kOuter * kInner; ++k) ASSERT_EQ(hits[k].load(), 1) << "threads " << threads << " unit " << k;
     }
   }

@@ -55,7 +55,7 @@ TEST_F(CliExitCodes, NonFiniteWeightsAreRefusedByEvalAndRolloutNamingFileAndAgen
   for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
     const std::string path = write_team("nan.bin", {12, 128, 64, 5}, bad, true);
     for (const std::string& cmd : {"eval --episodes 2 --policy " + path,
-                                  "rollout --episodes 1 --out " + (dir_ / "r.jsonl").string() + " --policy " + path}) {
+                                   "rollout --episodes 1 --out " + (dir_ / "r.jsonl").string() + " --policy " + path}) {
       const Result r = run(cmd);
       EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.output;
       EXPECT_NE(r.output.find(path), std::string::npos) << r.output;
@@ -70,7 +70,7 @@ TEST_F(CliExitCodes, LayerSizesTheConfigDoesNotBuildAreRefusedByBoth) {
   // eval used to accept it (and run a network its config never trains).
   const std::string path = write_team("odd.bin", {12, 8, 724, 5});
   for (const std::string& cmd : {"eval --episodes 2 --policy " + path,
-                                "rollout --episodes 1 --out " + (dir_ / "r.jsonl").string() + " --policy " + path}) {
+                                 "rollout --episodes 1 --out " + (dir_ / "r.jsonl").string() + " --policy " + path}) {
     const Result r = run(cmd);
     EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.output;
     EXPECT_NE(r.output.find("layer_sizes = [12, 8, 724, 5] but its config (depaint, cooperative_navigation) builds "
@@ -105,7 +105,8 @@ TEST_F(CliExitCodes, BadOrUnreadableInputAndUnwritablePathsExitTwo) {
   ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=3 --episodes 1 --out " + jsonl).exit_code, 0);
   const Result render = run("render " + jsonl + " --size 64 --out /proc/no/such/r.png");
   EXPECT_EQ(render.exit_code, 2) << render.output;
-  EXPECT_NE(render.output.find("cannot create /proc/no/such/r"), std::string::npos) << render.output;  // the first file it writes
+  EXPECT_NE(render.output.find("cannot create /proc/no/such/r"), std::string::npos)
+      << render.output;  // the first file it writes
   // A damaged checkpoint: bad input too.
   const std::string run_dir = (dir_ / "ck").string();
   ASSERT_EQ(run("train --quiet --no-plot --out " + run_dir +
@@ -128,11 +129,12 @@ TEST_F(CliExitCodes, BadOrUnreadableInputAndUnwritablePathsExitTwo) {
 
 TEST_F(CliExitCodes, AFullStandardOutputIsAFailureWithAMessage) {
   const std::string good = write_team("good.bin");
-  const Result r = depaint::testing::run_command("sh", "-c '" + std::string(DEPAINT_BIN) + " eval --episodes 2 --policy " +
-                                                  good + " > /dev/full'");
+  const Result r = depaint::testing::run_command(
+      "sh", "-c '" + std::string(DEPAINT_BIN) + " eval --episodes 2 --policy " + good + " > /dev/full'");
   EXPECT_NE(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("cannot write to standard output"), std::string::npos) << r.output;
-  const Result keys = depaint::testing::run_command("sh", "-c '" + std::string(DEPAINT_BIN) + " config-keys > /dev/full'");
+  const Result keys =
+      depaint::testing::run_command("sh", "-c '" + std::string(DEPAINT_BIN) + " config-keys > /dev/full'");
   EXPECT_NE(keys.exit_code, 0) << keys.output;
 }
 
@@ -161,7 +163,8 @@ TEST_F(CliExitCodes, ConfigsTooBigForMemoryAreRefusedNamingTheKeyBeforeAllocatin
   EXPECT_EQ(huge.exit_code, 2) << huge.output;
   EXPECT_NE(huge.output.find("env.agents"), std::string::npos) << huge.output;
   // A long bad value is echoed cut short.
-  const Result lng = run("train --quiet --out " + (dir_ / "big").string() + " --set topology=" + std::string(5000, 'x'));
+  const Result lng =
+      run("train --quiet --out " + (dir_ / "big").string() + " --set topology=" + std::string(5000, 'x'));
   EXPECT_EQ(lng.exit_code, 2);
   EXPECT_LT(lng.output.size(), 1000u) << lng.output.size();
 }

@@ -51,12 +51,13 @@ TEST(CliLearn, DiagnosticsOnlyAppendColumns) {
 TEST(CliLearn, AdamEntropyAndNormalisationResumeBitForBit) {
   depaint::testing::TempDir dir("learn-resume");
   const fs::path straight = fs::path(dir.path()) / "straight", split = fs::path(dir.path()) / "split";
-  const std::string opts = " --set seed=2 --set step_rule=adam --set eta1=0.001 --set entropy_coef=0.02"
-                           " --set normalize_advantages=true --set lambda_max=2 --set checkpoint_every=5";
+  const std::string opts =
+      " --set seed=2 --set step_rule=adam --set eta1=0.001 --set entropy_coef=0.02"
+      " --set normalize_advantages=true --set lambda_max=2 --set checkpoint_every=5";
   train(straight, "--set iterations=12" + opts);
   train(split, "--set iterations=5" + opts);
-  const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --resume " + split.string() +
-                                              " --set iterations=12");
+  const auto r =
+      run_command(DEPAINT_BIN, "train --quiet --no-plot --resume " + split.string() + " --set iterations=12");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   auto ms = depaint::io::read_metrics_csv((straight / "metrics.csv").string());
   auto mr = depaint::io::read_metrics_csv((split / "metrics.csv").string());
@@ -74,8 +75,9 @@ TEST(CliLearn, AdamEntropyAndNormalisationResumeBitForBit) {
 // the second with less (T = 2: another policy).
 TEST(CliLearn, LinearSchedulesStartAtTheFullRate) {
   depaint::testing::TempDir dir("learn-schedule");
-  const std::string opts = " --set seed=3 --set step_rule=adam --set eta1=0.001"
-                           " --set entropy_coef=0.05 --set normalize_advantages=true";
+  const std::string opts =
+      " --set seed=3 --set step_rule=adam --set eta1=0.001"
+      " --set entropy_coef=0.05 --set normalize_advantages=true";
   auto theta = [](const fs::path& run) { return depaint::io::read_policy_file((run / "policy.bin").string()).theta; };
   for (const std::string& schedule : {std::string("eta1_schedule"), std::string("entropy_schedule")})
     for (int iterations : {1, 2}) {
@@ -124,10 +126,10 @@ TEST(CliLearn, EvalWithModeActions) {
 
 TEST(CliLearn, BadValuesOfTheNewKeysAreClearErrors) {
   depaint::testing::TempDir dir("learn-bad");
-  for (const std::string& bad : {std::string("step_rule=newton"), std::string("adam_beta1=1"),
-                                 std::string("adam_eps=0"), std::string("entropy_coef=-1"),
-                                 std::string("eta1_schedule=cosine"), std::string("entropy_schedule=exp"),
-                                 std::string("eval_actions=argmax")}) {
+  for (const std::string& bad :
+       {std::string("step_rule=newton"), std::string("adam_beta1=1"), std::string("adam_eps=0"),
+        std::string("entropy_coef=-1"), std::string("eta1_schedule=cosine"), std::string("entropy_schedule=exp"),
+        std::string("eval_actions=argmax")}) {
     const auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + dir.path() + "/x --set " + bad);
     EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.output;
     const std::string key = bad.substr(0, bad.find('='));

@@ -55,7 +55,9 @@ TEST_F(CliOutput, TheResolvedConfigShowsOnlyTheSectionsThatApply) {
 
 TEST_F(CliOutput, EvalReportsAStandardErrorBesideEachMean) {
   ASSERT_EQ(run("train --quiet --no-plot --out " + (dir_ / "p").string() +
-                " --set iterations=1 --set batch=2 --set horizon=4 --set eval_episodes=2").exit_code, 0);
+                " --set iterations=1 --set batch=2 --set horizon=4 --set eval_episodes=2")
+                .exit_code,
+            0);
   Result r = run("eval --policy " + (dir_ / "p/policy.bin").string() + " --episodes 30");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_CONTAINS(r.output, "each figure \u00b1 its standard error");

@@ -10,8 +10,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <filesystem>
 #include <algorithm>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <string>
@@ -165,7 +165,8 @@ TEST(Robustness, NonsenseKeyCombinationsAreRefusedNamingBothKeys) {
 TEST(Robustness, ResumeCannotExtendALinearSchedule) {
   depaint::testing::TempDir dir("depaint-i28");
   const std::string out = dir / "lin";
-  Result r = run("train" + kSmall + "--set iterations=3 --set checkpoint_every=1 --set eta1_schedule=linear --out " + out);
+  Result r =
+      run("train" + kSmall + "--set iterations=3 --set checkpoint_every=1 --set eta1_schedule=linear --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   r = run("train --quiet --no-plot --resume " + out + " --set iterations=5");
   EXPECT_EQ(r.exit_code, 2) << r.output;
@@ -267,13 +268,17 @@ TEST(Robustness, TmpFilesOfKilledWritersAreCleanedAndGnuplotDiesWithItsParent) {
   fs::create_directories(dir / "bin");
   {
     std::ofstream f(dir / "bin/gnuplot");
-    f << "#!/bin/sh\necho $$ > " << dir / "gp.pid" << "\nexec sleep 30\n";
+    f << "#!/bin/sh\necho $$ > " << dir / "gp.pid"
+      << "\nexec sleep 30\n";
   }
   fs::permissions(dir / "bin/gnuplot", fs::perms::owner_all);
   const std::string script =
       "PATH=" + dir / "bin" + ":$PATH " + DEPAINT_BIN + " plot " + out + " --out " + dir / "p.png" +
-      " >/dev/null 2>&1 & dp=$!; i=0; while [ ! -s " + dir / "gp.pid" + " ] && [ $i -lt 100 ]; do sleep 0.1; "
-      "i=$((i+1)); done; kill -9 $dp; sleep 1; gp=$(cat " + dir / "gp.pid" + "); "
+      " >/dev/null 2>&1 & dp=$!; i=0; while [ ! -s " + dir / "gp.pid" +
+      " ] && [ $i -lt 100 ]; do sleep 0.1; "
+      "i=$((i+1)); done; kill -9 $dp; sleep 1; gp=$(cat " +
+      dir / "gp.pid" +
+      "); "
       "st=$(ps -o stat= -p $gp); case $st in ''|Z*) echo GONE;; *) kill $gp; echo ALIVE;; esac";  // a zombie is dead
   std::ofstream(dir / "kill.sh") << script << "\n";
   const Result k = depaint::testing::run_command("sh", dir / "kill.sh");

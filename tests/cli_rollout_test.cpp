@@ -1,8 +1,8 @@
 // depaint rollout / render end to end: a trained and an untrained team are
 // recorded and drawn, the same seed gives the same file, and bad input gets a
 // clear error naming the file or key with a non-zero exit.
-#include <cstdlib>
 #include <gtest/gtest.h>
+#include <cstdlib>
 
 #include "support/test_support.hpp"
 
@@ -91,15 +91,16 @@ TEST_F(CliRollout, SameSeedGivesTheSameFileAndRandomNeedsNoPolicy) {
     ASSERT_EQ(run("rollout --random --set agents=3 --set horizon=6 --episodes 2 --out " + p.string()).exit_code, 0);
   EXPECT_EQ(slurp(a), slurp(b));
   EXPECT_NE(slurp(a).find("\"policy\":\"random\""), std::string::npos);
-  ASSERT_EQ(run("rollout --random --set agents=3 --set horizon=6 --episodes 2 --seed 4 --out " + c.string()).exit_code, 0);
+  ASSERT_EQ(run("rollout --random --set agents=3 --set horizon=6 --episodes 2 --seed 4 --out " + c.string()).exit_code,
+            0);
   EXPECT_NE(slurp(a), slurp(c));
   const Result pp = run("rollout --random --config " + std::string(DEPAINT_SOURCE_DIR) +
                         "/configs/predator_prey_2v1.toml --set horizon=4 --out " + (dir_ / "pp.jsonl").string());
   ASSERT_EQ(pp.exit_code, 0) << pp.output;
   EXPECT_NE(slurp(dir_ / "pp.jsonl").find("\"type\":\"predator\""), std::string::npos);
-  EXPECT_EQ(run("render " + (dir_ / "pp.jsonl").string() + " --out " + (dir_ / "pp.png").string() + " --size 64")
-                .exit_code,
-            0);
+  EXPECT_EQ(
+      run("render " + (dir_ / "pp.jsonl").string() + " --out " + (dir_ / "pp.png").string() + " --size 64").exit_code,
+      0);
   EXPECT_TRUE(fs::exists(dir_ / "pp_anim.png"));
 }
 
@@ -144,7 +145,8 @@ TEST_F(CliRollout, BadInputGetsAClearErrorAndANonZeroExit) {
 TEST_F(CliRollout, RenderFormatsFollowTheExtension) {
   const fs::path in = dir_ / "two.jsonl";
   ASSERT_EQ(run("rollout --random --set agents=2 --set horizon=4 --episodes 3 --out " + in.string()).exit_code, 0);
-  Result r = run("render " + in.string() + " --out " + (dir_ / "t.gif").string() + " --episodes 0-2 --view box --size 96");
+  Result r =
+      run("render " + in.string() + " --out " + (dir_ / "t.gif").string() + " --episodes 0-2 --view box --size 96");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_EQ(slurp(dir_ / "t.gif").substr(0, 6), "GIF89a");
   EXPECT_EQ(slurp(dir_ / "t_summary.png").substr(1, 3), "PNG");
@@ -170,7 +172,7 @@ TEST_F(CliRollout, RenderWritesAnMp4WhenFfmpegIsInstalled) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string mp4 = slurp(dir_ / "v.mp4");
   ASSERT_GT(mp4.size(), 8u);
-  EXPECT_EQ(mp4.substr(4, 4), "ftyp");  // an ISO media file's first box
+  EXPECT_EQ(mp4.substr(4, 4), "ftyp");             // an ISO media file's first box
   EXPECT_NE(mp4.find("avc1"), std::string::npos);  // H.264 video track
   EXPECT_TRUE(fs::exists(dir_ / "v_summary.png"));
 }

@@ -42,10 +42,12 @@ TEST_F(RunSafety, AFolderHoldingARunIsNotReplacedWithoutForce) {
 
 TEST_F(RunSafety, ASecondRunIntoTheSameFolderIsRefusedWhileTheFirstHoldsIt) {
   const std::string first = std::string(DEPAINT_BIN) + " " + train("busy", "--set iterations=1000000");
-  const std::string script = first + " > /dev/null 2>&1 & pid=$!; "
-                             "while [ ! -f " + (dir_ / "busy/config.toml").string() + " ]; do sleep 0.1; done; sleep 0.5; " +
-                             DEPAINT_BIN + " " +
-                             train("busy", "--set iterations=3 --force") + "; echo second=$?; kill -TERM $pid; wait $pid; echo first=$?";
+  const std::string script = first +
+                             " > /dev/null 2>&1 & pid=$!; "
+                             "while [ ! -f " +
+                             (dir_ / "busy/config.toml").string() + " ]; do sleep 0.1; done; sleep 0.5; " +
+                             DEPAINT_BIN + " " + train("busy", "--set iterations=3 --force") +
+                             "; echo second=$?; kill -TERM $pid; wait $pid; echo first=$?";
   const auto r = depaint::testing::run_command("bash", "-c '" + script + "'");
   EXPECT_CONTAINS(r.output, "is in use by another depaint run (pid ");
   EXPECT_CONTAINS(r.output, "second=2");

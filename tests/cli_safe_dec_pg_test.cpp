@@ -32,8 +32,9 @@ class SafeDecPgCli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string small(const std::string& out, int iterations = 6) const {
-    return "train --quiet --no-plot --out " + (dir_ / out).string() + " --set algorithm=safe_dec_pg --set iterations=" +
-           std::to_string(iterations) + " --set trajectories=3 --set horizon=6 --set eval_episodes=4";
+    return "train --quiet --no-plot --out " + (dir_ / out).string() +
+           " --set algorithm=safe_dec_pg --set iterations=" + std::to_string(iterations) +
+           " --set trajectories=3 --set horizon=6 --set eval_episodes=4";
   }
   fs::path dir_;
 };

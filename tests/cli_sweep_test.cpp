@@ -58,9 +58,12 @@ TEST_F(CliSweepTest, ShippedExperimentFilesExpandToThePaperGrids) {
   const std::string src = DEPAINT_SOURCE_DIR;
   // 6 tasks x 3 graphs, 6 tasks x 2 learners, 2 betas; x 5 seeds. pursuit: 3 tasks x 2 variants x 3 seeds.
   // baselines: 3 tasks x 6 learners x 5 seeds; the tunings: 12 and 6 settings x 2 seeds.
-  const std::pair<const char*, int> expected[] = {{"exp1", 90},      {"exp2", 60},
-                                                  {"exp3", 10},      {"pursuit", 18},
-                                                  {"baselines", 90}, {"tune_ppo_lagrangian", 24},
+  const std::pair<const char*, int> expected[] = {{"exp1", 90},
+                                                  {"exp2", 60},
+                                                  {"exp3", 10},
+                                                  {"pursuit", 18},
+                                                  {"baselines", 90},
+                                                  {"tune_ppo_lagrangian", 24},
                                                   {"tune_safe_dec_pg", 12}};
   for (const auto& [name, runs] : expected) {
     const Result r = run("sweep " + src + "/configs/" + name + ".toml --dry-run --out " + (dir_ / "x").string());
@@ -206,9 +209,10 @@ TEST_F(CliSweepTest, SweepThenReportOnACiSizedGrid) {
     }
     // The Markdown row says the same numbers (4 significant digits).
     char cell[64];
-    std::snprintf(cell, sizeof cell, "%.4g ± ", 0.5 * (per_seed["objective_return"][0] + per_seed["objective_return"][1]));
-    const std::string coords = "| " + std::string(row["coords"]["task"]) + " | " +
-                               std::string(row["coords"]["algorithm"]) + " | 2 | " + cell;
+    std::snprintf(cell, sizeof cell, "%.4g ± ",
+                  0.5 * (per_seed["objective_return"][0] + per_seed["objective_return"][1]));
+    const std::string coords =
+        "| " + std::string(row["coords"]["task"]) + " | " + std::string(row["coords"]["algorithm"]) + " | 2 | " + cell;
     EXPECT_NE(md.find(coords), std::string::npos) << coords << "\n" << md;
   }
   EXPECT_NE(md.find("last 100 iterations"), std::string::npos);
@@ -219,12 +223,13 @@ TEST_F(CliSweepTest, SweepThenReportOnACiSizedGrid) {
 // for the cooperative-navigation row.
 TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
   const fs::path file = dir_ / "pp.toml";
-  std::ofstream(file) << "iterations = 12\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n"
-                         "[sweep]\nname = \"pp\"\nseeds = [0, 1]\n"
-                         "[[sweep.axis]]\nname = \"task\"\nvalues = [\n"
-                         "  { label = \"cn\", set = { env.agents = 2 } },\n"
-                         "  { label = \"chase\", set = { env.name = \"predator_prey\", env.predators = 2, env.prey = 1,"
-                         " env.scripted_prey = true, env.scripted_prey_inset = 0.3, env.pursuit_shaping = 1.0 } },\n]\n";
+  std::ofstream(file)
+      << "iterations = 12\neval_episodes = 2\n[depaint]\nbatch = 2\nhorizon = 5\n"
+         "[sweep]\nname = \"pp\"\nseeds = [0, 1]\n"
+         "[[sweep.axis]]\nname = \"task\"\nvalues = [\n"
+         "  { label = \"cn\", set = { env.agents = 2 } },\n"
+         "  { label = \"chase\", set = { env.name = \"predator_prey\", env.predators = 2, env.prey = 1,"
+         " env.scripted_prey = true, env.scripted_prey_inset = 0.3, env.pursuit_shaping = 1.0 } },\n]\n";
   const fs::path out = dir_ / "out";
   Result r = run("sweep " + file.string() + " --out " + out.string() + " --jobs 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
@@ -255,8 +260,8 @@ TEST_F(CliSweepTest, ReportTablesCarryCaptureRateWhereRunsLogIt) {
   const auto at = md.find("| cn | 2 |");
   ASSERT_NE(at, std::string::npos) << md;
   std::string line = md.substr(at, md.find('\n', at) - at);
-  line = line.substr(0, line.size() - 2);              // drop the final " |"
-  line = line.substr(0, line.rfind(" |") + 2);         // drop the wall-seconds cell
+  line = line.substr(0, line.size() - 2);       // drop the final " |"
+  line = line.substr(0, line.rfind(" |") + 2);  // drop the wall-seconds cell
   EXPECT_EQ(line.substr(line.size() - 6), " n/a |") << line;
 }
 

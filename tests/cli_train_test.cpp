@@ -8,12 +8,12 @@
 
 #include <algorithm>
 #include <array>
-#include <vector>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -30,8 +30,8 @@ class CliTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("depaint_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
-            "_" + std::to_string(getpid()));
+           ("depaint_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+            std::to_string(getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -79,8 +79,8 @@ TEST_F(CliTest, RunLeavesResolvedConfigMetricsPolicyAndSummaryAndEvalReadsThePol
   EXPECT_NE(e.output.find("objective_return"), std::string::npos) << e.output;
   EXPECT_NE(e.output.find("4 agents"), std::string::npos) << e.output;
   // The resolved config trains again as it is.
-  const Result again = run("train --quiet --no-plot --config " + (dir_ / "run" / "config.toml").string() +
-                           " --out " + (dir_ / "again").string() + " --set iterations=1");
+  const Result again = run("train --quiet --no-plot --config " + (dir_ / "run" / "config.toml").string() + " --out " +
+                           (dir_ / "again").string() + " --set iterations=1");
   EXPECT_EQ(again.exit_code, 0) << again.output;
 }
 
@@ -108,11 +108,12 @@ TEST_F(CliTest, InterruptStopsCleanlyAndKeepsWhatWasReported) {
 // run); one right after the first (a sweep forwarding a terminal's Ctrl-C) waits too.
 TEST_F(CliTest, SecondSignalEndsARunStuckInALongIteration) {
   const fs::path out = dir_ / "long_iteration";
-  const std::string script = std::string(DEPAINT_BIN) + " train --quiet --no-plot --out " + out.string() +
-                             " --set iterations=2 --set batch=2 --set horizon=5 --set critic_epochs=1000000000" +
-                             " & pid=$!; (sleep 30; kill -9 $pid) > /dev/null 2>&1 & dog=$!; sleep 1.5; kill -TERM $pid; " +
-                             "sleep 0.2; kill -TERM $pid; sleep 1; kill -0 $pid && echo alive_after_duplicate; sleep 5; " +
-                             "kill -TERM $pid; wait $pid; echo exit=$?; kill $dog 2> /dev/null";
+  const std::string script =
+      std::string(DEPAINT_BIN) + " train --quiet --no-plot --out " + out.string() +
+      " --set iterations=2 --set batch=2 --set horizon=5 --set critic_epochs=1000000000" +
+      " & pid=$!; (sleep 30; kill -9 $pid) > /dev/null 2>&1 & dog=$!; sleep 1.5; kill -TERM $pid; " +
+      "sleep 0.2; kill -TERM $pid; sleep 1; kill -0 $pid && echo alive_after_duplicate; sleep 5; " +
+      "kill -TERM $pid; wait $pid; echo exit=$?; kill $dog 2> /dev/null";
   const auto r = depaint::testing::run_command("bash", "-c '" + script + "'");
   EXPECT_NE(r.output.find("alive_after_duplicate"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("exit=143"), std::string::npos) << r.output;  // SIGTERM's own exit, not the watchdog's 137

@@ -185,8 +185,7 @@ TEST(InProcess, MixRejectsBadBuffers) {
 
 TEST(InProcess, ConstructorRejectsInconsistentInputs) {
   const Graph ring = depaint::graph::ring(4);
-  expect_invalid_with([&] { InProcessCommunicator(ring, Eigen::MatrixXd::Identity(3, 3), 1); },
-                      "graph has 4 agents");
+  expect_invalid_with([&] { InProcessCommunicator(ring, Eigen::MatrixXd::Identity(3, 3), 1); }, "graph has 4 agents");
   const Eigen::MatrixXd dense_w = depaint::graph::metropolis_hastings(depaint::graph::dense(4));
   expect_invalid_with([&] { InProcessCommunicator(ring, dense_w, 1); }, "weight outside the graph's edges");
   expect_invalid_with([&] { InProcessCommunicator(ring, depaint::graph::metropolis_hastings(ring), -1); },

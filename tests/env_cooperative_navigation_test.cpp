@@ -3,9 +3,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <new>
 #include <cstring>
 #include <memory>
+#include <new>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -16,8 +16,8 @@
 #include "support/count_allocations.hpp"
 
 #include "env/cooperative_navigation.hpp"
-#include "util/random.hpp"
 #include "env/task.hpp"
+#include "util/random.hpp"
 
 using namespace depaint::env;
 
@@ -37,8 +37,7 @@ std::vector<int> random_actions(std::mt19937_64& rng, std::size_t count) {
 }
 
 bool same_bits(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b) {
-  return a.rows() == b.rows() && a.cols() == b.cols() &&
-         std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0;
+  return a.rows() == b.rows() && a.cols() == b.cols() && std::memcmp(a.data(), b.data(), sizeof(float) * a.size()) == 0;
 }
 
 }  // namespace
@@ -153,7 +152,7 @@ TEST(EnvCoopNav, ObservationLayout) {
 TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {
   CooperativeNavigation task(config_with(3), 1, 0, 0);
   task.set_agent(0, 0, 0.0, 0.0);
-  task.set_agent(0, 1, 0.2, 0.0);   // collides with agent 0 (0.2 < 0.3)
+  task.set_agent(0, 1, 0.2, 0.0);  // collides with agent 0 (0.2 < 0.3)
   task.set_agent(0, 2, 0.9, 0.5);
   task.set_landmark(0, 0, 0.1, 0.0);   // 0.1 away: done
   task.set_landmark(0, 1, 0.2, 0.5);   // 0.5 away

@@ -67,7 +67,7 @@ TEST(EnvEpisodes, MaskZeroesTheRowsOfCopiesNotAlive) {
   const std::vector<std::uint8_t> first{0, 1, 0};
   const std::vector<std::uint8_t> none{0, 0, 0};
   e.advance(first);
-  e.advance(none);  // copy 1 is over now
+  e.advance(none);                                  // copy 1 is over now
   const std::vector<double> src{1, 2, 3, 4, 5, 6};  // 3 copies x 2 agents
   std::vector<double> dst(6, -1);
   e.mask(src, 2, dst);

@@ -81,7 +81,7 @@ TEST(EnvMultiGoal, BadKeysNameTheKey) {
   EXPECT_NE(error_of(mg(3, 3).set("hazard_radius", 0.0)).find("env.hazard_radius"), std::string::npos);
   EXPECT_NE(error_of(mg(0, 3)).find("env.agents"), std::string::npos);
   EXPECT_THROW(task_shape(mg(3, 40)), std::invalid_argument);
-  EXPECT_EQ(error_of(mg(3, 6)), "");  // 6 pi 0.35^2 + pi 0.25^2 = 2.5 <= 3
+  EXPECT_EQ(error_of(mg(3, 6)), "");                                          // 6 pi 0.35^2 + pi 0.25^2 = 2.5 <= 3
   EXPECT_NE(error_of(mg(3, 8)).find("cannot be placed"), std::string::npos);  // 3.28 > 3
 }
 
@@ -201,8 +201,8 @@ TEST(EnvMultiGoal, ObservationLayout) {
   task.set_entity(0, task.goal_entity(1), 0.0, 0.0);
   Eigen::MatrixXf s(12, 1);
   task.observe(s);
-  const std::vector<float> want = {0.25f, 0.0f, 0.5f, -0.5f, 0.25f, 0.5f,      // hazard 0 is nearer
-                                   -0.5f, -0.25f, 0.5f, 0.25f, 0.0f, 0.75f};  // hazard 1 is nearer
+  const std::vector<float> want = {0.25f, 0.0f,   0.5f, -0.5f, 0.25f, 0.5f,    // hazard 0 is nearer
+                                   -0.5f, -0.25f, 0.5f, 0.25f, 0.0f,  0.75f};  // hazard 1 is nearer
   for (int k = 0; k < 12; ++k) EXPECT_EQ(s(k, 0), want[k]) << k;
 }
 
@@ -255,10 +255,13 @@ TEST(EnvMultiGoal, GoalSeekerBeatsRandomActions) {
     StepOutput out;
     for (int t = 0; t < horizon; ++t) {
       task->observe(s);
-      if (team == 0) controller->choose(s, acts);
-      else for (auto& x : acts) x = static_cast<int>(rng() % 5);
+      if (team == 0)
+        controller->choose(s, acts);
+      else
+        for (auto& x : acts) x = static_cast<int>(rng() % 5);
       task->step(acts.data(), out);
-      for (std::size_t k = 0; k < out.reward.size(); ++k) reward[team] += out.reward[k] / envs, cost[team] -= out.utility[k] / envs;
+      for (std::size_t k = 0; k < out.reward.size(); ++k)
+        reward[team] += out.reward[k] / envs, cost[team] -= out.utility[k] / envs;
     }
   }
   // Measured (seed 11, 200 copies, per copy summed over agents): reward 8.03 vs -0.36, hazard steps 0.335 vs 2.35.

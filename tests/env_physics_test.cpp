@@ -288,7 +288,6 @@ TEST(EnvPhysics, PenetrationMatchesPlainFormulaAcrossRange) {
     const double x = -(dist - 0.3) / k;
     if (x > 700) continue;  // plain exp would overflow
     const double plain = k * std::log1p(std::exp(x));
-    EXPECT_NEAR(contact_penetration(dist, 0.3, k), plain, 1e-15 * std::max(plain, 1e-300))
-        << "gap " << gap;
+    EXPECT_NEAR(contact_penetration(dist, 0.3, k), plain, 1e-15 * std::max(plain, 1e-300)) << "gap " << gap;
   }
 }

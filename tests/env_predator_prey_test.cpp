@@ -181,11 +181,11 @@ TEST(EnvPredatorPrey, InterTypeContactIsEqualAndOppositePerFormula) {
 TEST(EnvPredatorPrey, RewardsUtilitiesAndMarginsOnAHandBuiltState) {
   PredatorPrey task(pp_config(3, 2), 2, 0, 0);
   const int b = 1;
-  task.set_body(b, 0, 0.0, 0.0);     // predator 0: touches prey 0 (0.1 < 0.125)
-  task.set_body(b, 1, 0.1, 0.05);    // predator 1: touches prey 0 (0.05)
-  task.set_body(b, 2, -0.5, 1.25);   // predator 2: outside the box, touches prey 1 (0.05)
-  task.set_body(b, 3, 0.1, 0.0);     // prey 0
-  task.set_body(b, 4, -0.5, 1.2);    // prey 1: outside the box
+  task.set_body(b, 0, 0.0, 0.0);    // predator 0: touches prey 0 (0.1 < 0.125)
+  task.set_body(b, 1, 0.1, 0.05);   // predator 1: touches prey 0 (0.05)
+  task.set_body(b, 2, -0.5, 1.25);  // predator 2: outside the box, touches prey 1 (0.05)
+  task.set_body(b, 3, 0.1, 0.0);    // prey 0
+  task.set_body(b, 4, -0.5, 1.2);   // prey 1: outside the box
   StepOutput out;
   task.measure(out);
   const double* r = &out.reward[b * 5];
@@ -405,10 +405,10 @@ TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
     PredatorPrey shaped(cfg, 1, 0, 0);
     PredatorPrey plain(pp_config(2, 2, scripted), 1, 0, 0);
     for (PredatorPrey* t : {&shaped, &plain}) {
-      t->set_body(0, 0, 0.0, 0.0);    // predator 0: touches prey 0 (0.1)
-      t->set_body(0, 1, -0.6, 0.8);   // predator 1: nearest prey is prey 1 (0.5 vs 1.1)
-      t->set_body(0, 2, 0.1, 0.0);    // prey 0
-      t->set_body(0, 3, -0.3, 0.4);   // prey 1
+      t->set_body(0, 0, 0.0, 0.0);   // predator 0: touches prey 0 (0.1)
+      t->set_body(0, 1, -0.6, 0.8);  // predator 1: nearest prey is prey 1 (0.5 vs 1.1)
+      t->set_body(0, 2, 0.1, 0.0);   // prey 0
+      t->set_body(0, 3, -0.3, 0.4);  // prey 1
     }
     StepOutput a, b;
     shaped.measure(a);
@@ -461,7 +461,10 @@ TEST(EnvPredatorPrey, ScriptedPreyKeepToTheInsetSquare) {
   for (int t = 0; t < 400; ++t) {
     int acts[4];
     for (int& x : acts) x = static_cast<int>(rng() % 5);
-    if (t % 40 < 20) acts[0] = a; else acts[0] = 1 - a;  // copy 0's predator sweeps along x
+    if (t % 40 < 20)
+      acts[0] = a;
+    else
+      acts[0] = 1 - a;  // copy 0's predator sweeps along x
     big.step(acts, out);
     for (int b = 0; b < 4; ++b) {
       ASSERT_LE(std::abs(big.body_position(b, 1)[0]), wall);

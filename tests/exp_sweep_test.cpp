@@ -169,7 +169,8 @@ values = ["depaint", "cmix"]
 }
 
 TEST_F(SweepTest, MatchBudgetUnderBothNamesIsRefused) {
-  const std::string axis = "[[sweep.axis]]\nname = \"algorithm\"\nkey = \"algorithm\"\nvalues = [\"depaint\", \"cmix\"]\n";
+  const std::string axis =
+      "[[sweep.axis]]\nname = \"algorithm\"\nkey = \"algorithm\"\nvalues = [\"depaint\", \"cmix\"]\n";
   try {
     exp::parse_sweep("[sweep]\nname = \"b\"\nmatch_budget = true\nmatch_cmix_budget = true\n" + axis, "b.toml");
     FAIL() << "both names accepted";
@@ -202,8 +203,7 @@ TEST_F(SweepTest, FinishedRunsAreSkippedPartialOnesAreNot) {
   for (std::size_t k = 0; k < runs.size(); ++k) EXPECT_EQ(runs[k].complete, k == 3) << k;
 
   // A finished run of another configuration is an error naming it and the difference.
-  io::write_file_atomic(done.dir + "/config.toml",
-                        io::to_toml(io::load_config("", [&] {
+  io::write_file_atomic(done.dir + "/config.toml", io::to_toml(io::load_config("", [&] {
                           auto o = done.overrides;
                           o.push_back("batch=3");
                           return o;
@@ -231,23 +231,26 @@ TEST_F(SweepTest, BadFilesNameTheKey) {
   EXPECT_NE(bad_base.find("bad.toml:2:"), std::string::npos) << bad_base;
   EXPECT_NE(bad_base.find("unknown key beta"), std::string::npos) << bad_base;
   // Axis mistakes.
-  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [\"ring\"]\n")
-                .find("sweep.axis[0].key"),
-            std::string::npos);
-  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nkey = \"topology\"\nvalues = [\"a\", \"b\"]\n"
-                     "labels = [\"x\"]\n")
-                .find("sweep.axis[0].labels"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [\"ring\"]\n").find("sweep.axis[0].key"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nkey = \"topology\"\nvalues = [\"a\", \"b\"]\n"
+               "labels = [\"x\"]\n")
+          .find("sweep.axis[0].labels"),
+      std::string::npos);
   EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [{ label = \"a b\", set = {} }]\n")
                 .find("may only use"),
             std::string::npos);
   EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[[sweep.axis]]\nname = \"t\"\nvalues = [{ set = { agents = 3 } }]\n")
                 .find("sweep.axis[0].values[0].label"),
             std::string::npos);
-  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\npanels = [\"nope\"]\n").find("\"nope\" is not an axis"),
+  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\npanels = [\"nope\"]\n")
+                .find("\"nope\" is not an axis"),
             std::string::npos);
-  EXPECT_NE(error_of("[sweep]\nname = \"a\"\n[sweep.report]\ncolor = 1\n" + axis).find("unknown key sweep.report.color"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("[sweep]\nname = \"a\"\n[sweep.report]\ncolor = 1\n" + axis).find("unknown key sweep.report.color"),
+      std::string::npos);
   EXPECT_NE(error_of("[sweep\n").find("TOML syntax error"), std::string::npos);
   // scale_axis: an axis, whose labels are numbers.
   EXPECT_NE(error_of("[sweep]\nname = \"a\"\n" + axis + "[sweep.report]\nscale_axis = \"n\"\n")
@@ -291,7 +294,9 @@ std::string fake_binary(const fs::path& dir) {
                            "while [ $# -gt 0 ]; do\n"
                            "  case \"$1\" in --out) out=\"$2\"; shift;; esac; shift\n"
                            "done\n"
-                           "echo started >> \"" << (dir / "starts.txt").string() << "\"\n"
+                           "echo started >> \""
+                        << (dir / "starts.txt").string()
+                        << "\"\n"
                            "case \"$out\" in *fail*) echo boom >&2; exit 3;; esac\n"
                            "echo '{}' > \"$out/summary.json\"\n";
   ::chmod(script.c_str(), 0755);
@@ -360,10 +365,11 @@ TEST(SweepScale, A300By300GridExpandsQuicklyAndRepeatsAreStillFound) {
   EXPECT_LT(seconds, 5.0) << "parse + expand of 90 000 points (quadratic: about 12 s)";
 
   // Labels x + y_z and x_y + z join to the same folder name.
-  const std::string clash = head +
-                            "[[sweep.axis]]\nname = \"a\"\nkey = \"horizon\"\nvalues = [3, 4]\nlabels = [\"x\", \"x_y\"]\n"
-                            "[[sweep.axis]]\nname = \"b\"\nkey = \"topology\"\nvalues = [\"ring\", \"dense\"]\n"
-                            "labels = [\"y_z\", \"z\"]\n";
+  const std::string clash =
+      head +
+      "[[sweep.axis]]\nname = \"a\"\nkey = \"horizon\"\nvalues = [3, 4]\nlabels = [\"x\", \"x_y\"]\n"
+      "[[sweep.axis]]\nname = \"b\"\nkey = \"topology\"\nvalues = [\"ring\", \"dense\"]\n"
+      "labels = [\"y_z\", \"z\"]\n";
   try {
     exp::expand(exp::parse_sweep(clash, "clash.toml"));
     ADD_FAILURE() << "no error for x_y_z twice";

@@ -2,8 +2,8 @@
 
 #include <gtest/gtest.h>
 
-#include "support/test_support.hpp"
 #include <unistd.h>
+#include "support/test_support.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -86,12 +86,11 @@ TEST(MetropolisHastings, FiveAgentRingIsAllOneThird) {
 TEST(MetropolisHastings, FiveAgentBipartiteByHand) {
   // Left {0,1,2} have degree 2, right {3,4} degree 3: every edge weighs 1/(1+3),
   // left diagonals 1 - 2/4, right diagonals 1 - 3/4.
-  const MatrixXd expected = mat(5, 5,
-                                {0.50, 0.00, 0.00, 0.25, 0.25,  //
-                                 0.00, 0.50, 0.00, 0.25, 0.25,  //
-                                 0.00, 0.00, 0.50, 0.25, 0.25,  //
-                                 0.25, 0.25, 0.25, 0.25, 0.00,  //
-                                 0.25, 0.25, 0.25, 0.00, 0.25});
+  const MatrixXd expected = mat(5, 5, {0.50, 0.00, 0.00, 0.25, 0.25,  //
+                                       0.00, 0.50, 0.00, 0.25, 0.25,  //
+                                       0.00, 0.00, 0.50, 0.25, 0.25,  //
+                                       0.25, 0.25, 0.25, 0.25, 0.00,  //
+                                       0.25, 0.25, 0.25, 0.00, 0.25});
   const MatrixXd w = depaint::graph::metropolis_hastings(depaint::graph::bipartite(5));
   EXPECT_EQ(w, expected);  // all dyadic: exact
 }
@@ -205,8 +204,7 @@ TEST_F(MatrixFile, BadFilesNameFileAndLine) {
   const auto empty = write("d.txt", "# only a comment\n");
   expect_throw_with<std::runtime_error>([&] { depaint::graph::load_matrix(empty); }, {empty, "no rows"});
   const auto missing = (dir_ / "missing.txt").string();
-  expect_throw_with<std::runtime_error>([&] { depaint::graph::load_matrix(missing); },
-                                        {missing, "cannot open"});
+  expect_throw_with<std::runtime_error>([&] { depaint::graph::load_matrix(missing); }, {missing, "cannot open"});
 }
 
 using MakeTopology = TempDir;
@@ -233,8 +231,7 @@ TEST_F(MakeTopology, OneAgentIsTheIdentity) {
   const auto t = depaint::graph::make_topology("matrix:" + write("one.txt", "1\n"), 1);
   EXPECT_EQ(t.weights, mat(1, 1, {1.0}));
   expect_throw_with<std::invalid_argument>(
-      [&] { depaint::graph::make_topology("matrix:" + write("half.txt", "0.5\n"), 1); },
-      {"not doubly stochastic"});
+      [&] { depaint::graph::make_topology("matrix:" + write("half.txt", "0.5\n"), 1); }, {"not doubly stochastic"});
 }
 
 TEST_F(MakeTopology, TwoAgentsIsTheSingleEdgeWithHalfWeights) {
@@ -269,8 +266,9 @@ TEST_F(MakeTopology, MatrixSpec) {
 
   expect_throw_with<std::invalid_argument>([&] { depaint::graph::make_topology("matrix:" + path, 4); },
                                            {"matrix file " + path + " has 3 rows but agents = 4"});
-  const auto bad = write("bad.txt", "0.3333333333333333 0.3333333333333333\n"
-                                    "0.3333333333333333 0.3333333333333333\n");
+  const auto bad = write("bad.txt",
+                         "0.3333333333333333 0.3333333333333333\n"
+                         "0.3333333333333333 0.3333333333333333\n");
   expect_throw_with<std::invalid_argument>([&] { depaint::graph::make_topology("matrix:" + bad, 2); },
                                            {bad, "not doubly stochastic", "row 0 sums to 0.6667"});
   const auto ident = write("id.txt", "1 0\n0 1\n");
@@ -280,9 +278,9 @@ TEST_F(MakeTopology, MatrixSpec) {
 
 TEST_F(MakeTopology, BadSpecs) {
   for (const std::string spec : {"star", "file:", "matrix:", "Ring", ""}) {
-    expect_throw_with<std::invalid_argument>([&] { depaint::graph::make_topology(spec, 3); },
-                                             {"unknown topology '" + spec + "'", "ring", "dense", "bipartite",
-                                              "file:PATH", "matrix:PATH"});
+    expect_throw_with<std::invalid_argument>(
+        [&] { depaint::graph::make_topology(spec, 3); },
+        {"unknown topology '" + spec + "'", "ring", "dense", "bipartite", "file:PATH", "matrix:PATH"});
   }
   expect_throw_with<std::invalid_argument>([] { depaint::graph::make_topology("ring", 0); },
                                            {"need at least 1 agent", "got 0"});

@@ -2,8 +2,8 @@
 
 #include <gtest/gtest.h>
 
-#include "support/test_support.hpp"
 #include <unistd.h>
+#include "support/test_support.hpp"
 
 #include <filesystem>
 #include <fstream>
@@ -90,8 +90,7 @@ TEST(Topology, DenseDegreesAndEdges) {
 
 TEST(Topology, BipartiteDegreesAndEdges) {
   EXPECT_EQ(depaint::graph::bipartite(3).edges, (Edges{{0, 1}, {0, 2}}));
-  EXPECT_EQ(depaint::graph::bipartite(5).edges,
-            (Edges{{0, 3}, {0, 4}, {1, 3}, {1, 4}, {2, 3}, {2, 4}}));
+  EXPECT_EQ(depaint::graph::bipartite(5).edges, (Edges{{0, 3}, {0, 4}, {1, 3}, {1, 4}, {2, 3}, {2, 4}}));
   for (int n = 3; n <= 6; ++n) {
     const Graph g = depaint::graph::bipartite(n);
     expect_consistent(g);
@@ -137,8 +136,11 @@ TEST(Graph, FromEdgesRejectsBadEdges) {
   expect_throw_with<std::invalid_argument>([] { Graph::from_edges(3, {{0, 3}}); }, {"0--3", "0..2"});
   expect_throw_with<std::invalid_argument>([] { Graph::from_edges(3, {{-1, 2}}); }, {"-1--2"});
   expect_throw_with<std::invalid_argument>([] { Graph::from_edges(3, {{1, 1}}); }, {"self loop", "1--1"});
-  expect_throw_with<std::invalid_argument>([] { Graph::from_edges(3, {{0, 2}, {1, 2}, {2, 0}}); },
-                                           {"duplicate edge", "0--2"});
+  expect_throw_with<std::invalid_argument>(
+      [] {
+        Graph::from_edges(3, {{0, 2}, {1, 2}, {2, 0}});
+      },
+      {"duplicate edge", "0--2"});
   expect_throw_with<std::invalid_argument>([] { Graph::from_edges(0, {}); }, {"at least 1 node"});
 }
 
@@ -194,6 +196,5 @@ TEST_F(EdgeListFile, BadLinesNameFileAndLine) {
 
 TEST_F(EdgeListFile, MissingFileNamesThePath) {
   const auto path = (dir_ / "does_not_exist.txt").string();
-  expect_throw_with<std::runtime_error>([&] { depaint::graph::load_edge_list(path, 3); },
-                                        {path, "cannot open"});
+  expect_throw_with<std::runtime_error>([&] { depaint::graph::load_edge_list(path, 3); }, {path, "cannot open"});
 }

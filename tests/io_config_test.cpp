@@ -19,8 +19,8 @@ using depaint::test::depaint_of;
 namespace {
 
 using depaint::io::ConfigError;
-using depaint::io::RunConfig;
 using depaint::io::parse_config;
+using depaint::io::RunConfig;
 
 // Field-by-field equality: RunConfig has no operator== and adding one would touch other rooms.
 // Every field of every options struct (RunConfig, ProblemSettings, DepaintOptions,
@@ -116,8 +116,10 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(p.seed, q.seed);
   EXPECT_EQ(p.threads, q.threads);
   if (a.algorithm != b.algorithm) return;
-  if (a.algorithm == "depaint") expect_same_depaint(depaint_of(a), depaint_of(b));
-  else if (a.algorithm == "cmix") expect_same_cmix(cmix_of(a), cmix_of(b));
+  if (a.algorithm == "depaint")
+    expect_same_depaint(depaint_of(a), depaint_of(b));
+  else if (a.algorithm == "cmix")
+    expect_same_cmix(cmix_of(a), cmix_of(b));
   // Any learner (a registered one too): every key of its section reads the same.
   for (const auto& o : a.learner_spec().options) EXPECT_EQ(o.get(a.learner), o.get(b.learner)) << o.key;
 }
@@ -175,8 +177,8 @@ TEST(Config, DefaultsAreThePapers) {
 }
 
 TEST(Config, ShortAliasesInSet) {
-  const RunConfig c = parse_config(
-      "", "t", {"iterations=2000", "seed=3", "agents=5", "topology=dense", "beta=1", "private_dual=true"});
+  const RunConfig c =
+      parse_config("", "t", {"iterations=2000", "seed=3", "agents=5", "topology=dense", "beta=1", "private_dual=true"});
   EXPECT_EQ(c.problem.iterations, 2000);
   EXPECT_EQ(c.problem.seed, 3u);
   EXPECT_EQ(c.task.options.integer("agents"), 5);
@@ -230,8 +232,8 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
       expected.task.name = owners.front();
       sets.insert(sets.begin(), "env.name=" + owners.front());
     }
-    if (const std::string section = k.key.substr(0, k.key.find('.')); k.key.find('.') != std::string::npos &&
-                                                                       section != "env" && section != expected.algorithm) {
+    if (const std::string section = k.key.substr(0, k.key.find('.'));
+        k.key.find('.') != std::string::npos && section != "env" && section != expected.algorithm) {
       expected.choose_learner(section);  // a learner's key, for that learner
       sets.insert(sets.begin(), "algorithm=" + section);
     }
@@ -342,7 +344,9 @@ TEST(Config, OutOfRange) {
   for (const auto& c : cases) EXPECT_CONTAINS(set_error(c.set), c.message);
   EXPECT_CONTAINS(set_error("horizon=3000000000"), "too large");
   EXPECT_CONTAINS(set_error("beta=nan"), "not finite");
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"omega_min=3", "omega_max=2"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"omega_min=3", "omega_max=2"});
+                  }),
                   "depaint.omega_max = 2 must be >= depaint.omega_min = 3");
   const auto pp_error = [](const std::string& set) {
     return error_of([&] { parse_config("", "t", {"name=predator_prey", set}); });
@@ -353,9 +357,13 @@ TEST(Config, OutOfRange) {
   // The pursuit settings are refused where they would change nothing or leave no room.
   EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"pursuit_shaping=1"}); }),
                   "env.pursuit_shaping belongs to predator_prey, not cooperative_navigation");
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=1"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=1"});
+                  }),
                   "env.scripted_prey_inset = 1 must be < env.box = 1");
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=0.3"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"name=predator_prey", "scripted_prey_inset=0.3"});
+                  }),
                   "env.scripted_prey_inset = 0.3 only applies to scripted prey");
   EXPECT_NO_THROW(parse_config("", "t", {"name=predator_prey", "scripted_prey=true", "scripted_prey_inset=0.3"}));
   EXPECT_CONTAINS(text_error("[depaint]\nbeta = 1.5\n"), "test.toml:2: depaint.beta = 1.5 is out of range (0, 1]");
@@ -469,8 +477,10 @@ TEST(Config, RoundTripEveryFieldChanged) {
     // This is a DePAint run: every other learner's section is left out.
     const bool other_learner =
         k.key.find('.') != std::string::npos && k.key.rfind("env.", 0) != 0 && k.key.rfind("depaint.", 0) != 0;
-    if (other_task || other_learner) EXPECT_EQ(text.find("\n" + leaf + " = "), std::string::npos) << leaf;
-    else EXPECT_CONTAINS(text, "\n" + leaf + " = ");
+    if (other_task || other_learner)
+      EXPECT_EQ(text.find("\n" + leaf + " = "), std::string::npos) << leaf;
+    else
+      EXPECT_CONTAINS(text, "\n" + leaf + " = ");
   }
   // And writing twice gives the same bytes.
   EXPECT_EQ(depaint::io::to_toml(parse_config(text, "roundtrip", {})), text);
@@ -549,7 +559,8 @@ TEST(Config, CmixSection) {
   const std::string text = depaint::io::to_toml(c);
   EXPECT_CONTAINS(text, "\n[cmix]\n");
   for (const char* leaf : {"horizon", "gamma", "peak_penalty"}) EXPECT_CONTAINS(text, std::string("\n") + leaf + " = ");
-  for (const char* leaf : {"batch", "eta1", "beta", "lambda_max"}) EXPECT_EQ(text.find(std::string("\n") + leaf + " = "), std::string::npos) << leaf;
+  for (const char* leaf : {"batch", "eta1", "beta", "lambda_max"})
+    EXPECT_EQ(text.find(std::string("\n") + leaf + " = "), std::string::npos) << leaf;
 }
 
 // A key of the learner the run does not use would do nothing: it is refused, naming its owner.
@@ -574,7 +585,9 @@ TEST(Config, TaskKeysBelongToTheirTask) {
   EXPECT_EQ(lone.task.options.integer("predators"), 1);
   EXPECT_TRUE(lone.task.options.boolean("scripted_prey"));
   EXPECT_FALSE(lone.task.options.has("agents"));
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "agents=1"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"name=predator_prey", "agents=1"});
+                  }),
                   "--set agents=1: env.agents belongs to cooperative_navigation, multi_goal, not predator_prey");
   EXPECT_CONTAINS(set_error("predators=2"), "env.predators belongs to predator_prey, not cooperative_navigation");
   EXPECT_CONTAINS(text_error("[env]\nprey = 2\n"), "test.toml:2: env.prey belongs to predator_prey");
@@ -584,7 +597,9 @@ TEST(Config, TaskKeysBelongToTheirTask) {
   EXPECT_EQ(parse_config("", "t", {"name=predator_prey", "box=2"}).task.options.number("box"), 2.0);
   EXPECT_EQ(parse_config("", "t", {"box=2"}).task.options.number("box"), 2.0);
   EXPECT_CONTAINS(set_error("agents=1"), "env.agents = 1 is out of range [2, 100000] for cooperative_navigation");
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=0"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"name=predator_prey", "prey=0"});
+                  }),
                   "env.prey = 0 is out of range [1, 100000] for predator_prey");
   // The resolved config lists the chosen task's keys only.
   const std::string text = depaint::io::to_toml(parse_config("", "t", {}));
@@ -604,7 +619,8 @@ TEST(Config, TaskKeysBelongToTheirTask) {
 // tasks' keys hold their defaults.
 TEST(Config, LegacyResolvedConfigsStillRead) {
   const std::string legacy =
-      "# DePAint run configuration (every key; see docs/config.md)\n\n[env]\nname = \"cooperative_navigation\"  # task\n"
+      "# DePAint run configuration (every key; see docs/config.md)\n\n[env]\nname = \"cooperative_navigation\"  # "
+      "task\n"
       "agents = 4\npredators = 1\nprey = 1\nscripted_prey = false\nscripted_prey_inset = 0.0\n"
       "pursuit_shaping = 0.0\nbox = 2.0\naverage_threshold = 10.0\npeak_threshold = 0.0\n";
   const RunConfig c = parse_config(legacy, "policy.bin", {});
@@ -633,7 +649,8 @@ TEST(Config, ShippedRunConfigsLoad) {
     ++loaded;
   }
   EXPECT_GE(loaded, 6);
-  const RunConfig p = depaint::io::load_config(std::string(DEPAINT_SOURCE_DIR) + "/configs/predator_prey_pursuit_3v2.toml", {});
+  const RunConfig p =
+      depaint::io::load_config(std::string(DEPAINT_SOURCE_DIR) + "/configs/predator_prey_pursuit_3v2.toml", {});
   EXPECT_TRUE(p.task.options.boolean("scripted_prey"));
   EXPECT_EQ(p.task.options.number("scripted_prey_inset"), 0.3);
   EXPECT_EQ(p.task.options.number("pursuit_shaping"), 1.0);
@@ -650,11 +667,14 @@ TEST(Config, PreyScriptedIsTheSpecsSpellingOfScriptedPrey) {
   EXPECT_TRUE(s.task.options.boolean("scripted_prey"));
   EXPECT_EQ(s.task.options.integer("prey"), 2);
   EXPECT_FALSE(parse_config("", "t", {"name=predator_prey", "prey=2"}).task.options.boolean("scripted_prey"));
-  EXPECT_CONTAINS(error_of([] { parse_config("", "t", {"name=predator_prey", "prey=dog"}); }),
+  EXPECT_CONTAINS(error_of([] {
+                    parse_config("", "t", {"name=predator_prey", "prey=dog"});
+                  }),
                   "env.prey: expected an integer or \"scripted\", got string \"dog\"");
   EXPECT_CONTAINS(set_error("agents=scripted"), "env.agents: expected an integer, got string");
   EXPECT_CONTAINS(error_of([] {
-                    parse_config("[env]\nname = \"predator_prey\"\nprey = \"scripted\"\nscripted_prey = false\n", "f.toml", {});
+                    parse_config("[env]\nname = \"predator_prey\"\nprey = \"scripted\"\nscripted_prey = false\n",
+                                 "f.toml", {});
                   }),
                   "f.toml: env.prey = \"scripted\" contradicts env.scripted_prey = false");
 }

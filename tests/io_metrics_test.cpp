@@ -2,18 +2,18 @@
 
 #include <gtest/gtest.h>
 
-#include "support/test_support.hpp"
 #include <unistd.h>
+#include "support/test_support.hpp"
 
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
-#include <vector>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "io/atomic_file.hpp"
 
@@ -21,8 +21,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-using depaint::testing::TempDir;
 using depaint::testing::error_of;
+using depaint::testing::TempDir;
 
 MetricsRow row(int it, double base) {
   MetricsRow r;
@@ -51,8 +51,14 @@ std::string legacy_format(double v) {
 }
 
 TEST(FormatDouble, SpellsEveryDoubleAsMetricsFilesAlwaysHave) {
-  std::vector<double> values = {0.0, -0.0, 0.1, 1.0 / 3, 2.0 / 3, 1e23, 5e-324, 1.7976931348623157e308, 100, 120000,
-                                1e15, 1e16, 1e17, 123456789012345678.0, 0.5, 9.999999999999999e22};
+  std::vector<double> values = {0.0,     -0.0,
+                                0.1,     1.0 / 3,
+                                2.0 / 3, 1e23,
+                                5e-324,  1.7976931348623157e308,
+                                100,     120000,
+                                1e15,    1e16,
+                                1e17,    123456789012345678.0,
+                                0.5,     9.999999999999999e22};
   for (int e = -1074; e <= 1023; ++e) {  // powers of two: where the round-trip interval is lopsided
     values.push_back(std::ldexp(1.0, e));
     values.push_back(std::nextafter(std::ldexp(1.0, e), 0.0));
@@ -65,7 +71,7 @@ TEST(FormatDouble, SpellsEveryDoubleAsMetricsFilesAlwaysHave) {
     std::memcpy(&v, &state, sizeof v);
     if (std::isfinite(v)) values.push_back(v);
     values.push_back(static_cast<double>(state >> 11) * 0x1p-53 * 200 - 100);  // metric-like magnitudes
-    values.push_back(static_cast<double>(static_cast<float>(values.back())));   // float-derived
+    values.push_back(static_cast<double>(static_cast<float>(values.back())));  // float-derived
   }
   for (double v : values) ASSERT_EQ(format_double(v), legacy_format(v)) << legacy_format(v);
 }

@@ -30,10 +30,11 @@ TEST(NetworkConfig, DefaultsAreReliableSynchronousLinks) {
   EXPECT_EQ(c.edge_down_rate, 0.0);
   EXPECT_EQ(c.lossy_tracking, "running_sum");
   EXPECT_EQ(c.mpi_mode, "sync");
-  const auto r = parse_config(depaint::io::to_toml(parse_config("", "t", {"link_drop_rate=0.25", "link_delay=3",
-                                                                      "straggler_rate=0.5", "edge_down_rate=0.125",
-                                                                      "lossy_tracking=naive"})),
-                              "round trip", {});
+  const auto r =
+      parse_config(depaint::io::to_toml(parse_config("", "t",
+                                                     {"link_drop_rate=0.25", "link_delay=3", "straggler_rate=0.5",
+                                                      "edge_down_rate=0.125", "lossy_tracking=naive"})),
+                   "round trip", {});
   EXPECT_EQ(r.link_drop_rate, 0.25);
   EXPECT_EQ(r.link_delay, 3);
   EXPECT_EQ(r.straggler_rate, 0.5);

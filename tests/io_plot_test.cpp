@@ -2,8 +2,8 @@
 
 #include <gtest/gtest.h>
 
-#include "support/test_support.hpp"
 #include <unistd.h>
+#include "support/test_support.hpp"
 
 #include <cmath>
 #include <cstdlib>
@@ -19,8 +19,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-using depaint::testing::TempDir;
 using depaint::testing::error_of;
+using depaint::testing::TempDir;
 
 // A synthetic run folder: `rows` iterations of smooth curves shifted by `phase`.
 void make_run(const std::string& dir, int rows, double phase, bool predator_prey) {
@@ -83,9 +83,11 @@ TEST(Plot, ReplacesAnExistingPng) {
 TEST(Plot, Errors) {
   TempDir tmp;
   // A missing folder is bad input (FileError: exit 2 in the CLI, issue 28).
-  EXPECT_CONTAINS(error_of<std::invalid_argument>([&] { plot_runs({tmp / "absent"}, tmp / "x.png", {}); }), tmp / "absent");
+  EXPECT_CONTAINS(error_of<std::invalid_argument>([&] { plot_runs({tmp / "absent"}, tmp / "x.png", {}); }),
+                  tmp / "absent");
   fs::create_directory(tmp / "empty");
-  EXPECT_CONTAINS(error_of<std::invalid_argument>([&] { plot_runs({tmp / "empty"}, tmp / "x.png", {}); }), "no metrics.csv");
+  EXPECT_CONTAINS(error_of<std::invalid_argument>([&] { plot_runs({tmp / "empty"}, tmp / "x.png", {}); }),
+                  "no metrics.csv");
   fs::create_directory(tmp / "partial");
   write_file_atomic(tmp / "partial/metrics.csv", "iteration,env_steps,objective_return\n0,10,1\n");
   EXPECT_CONTAINS(error_of([&] { plot_runs({tmp / "partial"}, tmp / "x.png", {}); }), "column utility_return missing");
@@ -210,7 +212,7 @@ TEST(Plot, AxesBandsLegendsAndFlatPanels) {
   EXPECT_CONTAINS(two.gnuplot, "set xrange [0:120000]");
   EXPECT_CONTAINS(two.gnuplot, "set ylabel 'fraction of agent-steps'");
   EXPECT_CONTAINS(two.gnuplot, "title '2 runs'");
-  EXPECT_CONTAINS(two.gnuplot, "'constant 0'");  // the consensus panel
+  EXPECT_CONTAINS(two.gnuplot, "'constant 0'");    // the consensus panel
   EXPECT_CONTAINS(two.gnuplot, "'constant -30'");  // the objective's mean (-50 and -10) is flat too
   const PlotScript one = plot_script({tmp / "s0"}, tmp / "x.png", {}, "D", "T");
   EXPECT_CONTAINS(one.gnuplot, "title '1 run'");

@@ -3,8 +3,8 @@
 
 #include <gtest/gtest.h>
 
-#include "support/test_support.hpp"
 #include <unistd.h>
+#include "support/test_support.hpp"
 
 #include <cmath>
 #include <cstring>
@@ -19,8 +19,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace depaint::io;
-using depaint::testing::TempDir;
 using depaint::testing::error_of;
+using depaint::testing::TempDir;
 
 // 2 agents, a 4 -> 3 -> 5 member network: P = 4*3+3 + 3*5+5 = 35, n*P = 70 per agent.
 PolicyFile sample() {
@@ -138,12 +138,12 @@ TEST_F(Corruption, BadJson) {
 TEST_F(Corruption, InconsistentHeader) {
   const std::string cfg = ",\"dtype\":\"float32\",\"config\":\"\"}";
   EXPECT_CONTAINS(
-      read_error(with_json("{\"num_agents\":2,\"layer_sizes\":[4,3,5],\"params_per_member\":36,\"params_per_agent\":72" +
-                           cfg)),
+      read_error(with_json(
+          "{\"num_agents\":2,\"layer_sizes\":[4,3,5],\"params_per_member\":36,\"params_per_agent\":72" + cfg)),
       "params_per_member = 36 but layer_sizes give 35");
   EXPECT_CONTAINS(
-      read_error(with_json("{\"num_agents\":2,\"layer_sizes\":[4,3,5],\"params_per_member\":35,\"params_per_agent\":35" +
-                           cfg)),
+      read_error(with_json(
+          "{\"num_agents\":2,\"layer_sizes\":[4,3,5],\"params_per_member\":35,\"params_per_agent\":35" + cfg)),
       "params_per_agent = 35");
   EXPECT_CONTAINS(read_error(with_json("{\"num_agents\":2,\"layer_sizes\":[4,3,5],\"params_per_member\":35,"
                                        "\"params_per_agent\":70,\"dtype\":\"float64\",\"config\":\"\"}")),
@@ -160,9 +160,7 @@ TEST_F(Corruption, TruncatedPayload) {
   EXPECT_CONTAINS(read_error(good_.substr(0, header_end_)), "truncated payload");
 }
 
-TEST_F(Corruption, TrailingBytes) {
-  EXPECT_CONTAINS(read_error(good_ + "xyz"), "3 trailing bytes");
-}
+TEST_F(Corruption, TrailingBytes) { EXPECT_CONTAINS(read_error(good_ + "xyz"), "3 trailing bytes"); }
 
 // NaN or inf weights are refused naming the agent whose copy holds
 // them; num_agents x params_per_member is multiplied with an overflow check.

@@ -34,9 +34,7 @@ template <typename T>
 void check_huge_logits() {
   // Columns: one dominant +1e4; mixed +-1e4 ties; all -1e4 (uniform).
   M<T> z(3, 3);
-  z << T(1e4), T(1e4), T(-1e4),
-       T(0), T(-1e4), T(-1e4),
-       T(-1e4), T(1e4), T(-1e4);
+  z << T(1e4), T(1e4), T(-1e4), T(0), T(-1e4), T(-1e4), T(-1e4), T(1e4), T(-1e4);
   M<T> lp(3, 3);
   log_softmax<T>(z, lp);
   EXPECT_TRUE(lp.allFinite());
@@ -79,7 +77,7 @@ TEST(LogSoftmax, InPlaceAndBlocks) {
 
 TEST(WeightedLogProbGrad, MatchesFormulaWithStride) {
   // Joint actions of 3 agents for 4 samples, row-major (sample n, agent j).
-  const int joint[4 * 3] = {0, 4, 1,  2, 3, 3,  1, 0, 0,  4, 2, 2};
+  const int joint[4 * 3] = {0, 4, 1, 2, 3, 3, 1, 0, 0, 4, 2, 2};
   const int j = 1;
   const double w[4] = {0.5, -1.0, 2.0, 0.0};
   M<double> z(5, 4);

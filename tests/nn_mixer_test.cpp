@@ -109,8 +109,10 @@ TEST(Mixer, MonotoneInEveryAgentUtility) {
       for (int kk = 0; kk < s.K; ++kk)
         for (int i = 0; i < s.n; ++i)
           for (Eigen::Index c = 0; c < s.N; ++c) {
-            if (kk == k) EXPECT_GE(dq(kk * s.n + i, c), 0.0) << "dQtot_k/dq_{i,k}";
-            else EXPECT_EQ(dq(kk * s.n + i, c), 0.0) << "component k sees only q_k";
+            if (kk == k)
+              EXPECT_GE(dq(kk * s.n + i, c), 0.0) << "dQtot_k/dq_{i,k}";
+            else
+              EXPECT_EQ(dq(kk * s.n + i, c), 0.0) << "component k sees only q_k";
           }
     }
     // And directly: raising any q_{i,k} never lowers Qtot_k.

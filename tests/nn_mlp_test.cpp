@@ -30,7 +30,8 @@
 static std::atomic<long> g_mallocs{0};
 static void count_malloc(const volatile void*, std::size_t) { g_mallocs.fetch_add(1, std::memory_order_relaxed); }
 static void ignore_free(const volatile void*) {}
-[[maybe_unused]] static const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(count_malloc, ignore_free);
+[[maybe_unused]] static const int g_hooks_installed =
+    __sanitizer_install_malloc_and_free_hooks(count_malloc, ignore_free);
 #define DEPAINT_COUNT_MALLOC 1
 #elif defined(__GLIBC__)
 // Count every malloc in the process. Eigen allocates with std::malloc (not
@@ -107,8 +108,8 @@ struct LinearLoss {
 // indices skipped for crossing a ReLU kink.
 template <typename LossFn, typename GradFn>
 int check_param_grads(const Mlp<double>& net, std::vector<double> flat, const Matrix<double>& x,
-                      const std::vector<Eigen::Index>& idx, LossFn loss_of_output,
-                      GradFn output_grad_of_output, double tol) {
+                      const std::vector<Eigen::Index>& idx, LossFn loss_of_output, GradFn output_grad_of_output,
+                      double tol) {
   MlpWorkspace<double> ws;
   net.prepare(ws, x.cols());
   net.forward(flat.data(), x, ws);
@@ -225,8 +226,7 @@ TEST(Mlp, ForwardMatchesNaiveLoop) {
     EXPECT_LT((net.output(ws) - naive_forward(net, flat, x)).cwiseAbs().maxCoeff(), 1e-12);
     // A column block as input (fewer columns, no copy needed).
     net.forward(flat.data(), x.leftCols(4), ws);
-    EXPECT_LT((net.output(ws) - naive_forward(net, flat, Matrix<double>(x.leftCols(4)))).cwiseAbs().maxCoeff(),
-              1e-12);
+    EXPECT_LT((net.output(ws) - naive_forward(net, flat, Matrix<double>(x.leftCols(4)))).cwiseAbs().maxCoeff(), 1e-12);
   }
   {
     Mlp<float> net({20, 128, 64, 5});
@@ -429,7 +429,11 @@ void expect_no_alloc(const std::vector<int>& sizes, Eigen::Index capacity) {
 TEST(Mlp, NoAllocationInForwardBackward) {
   // The counter must be live, or a zero count would prove nothing.
   const long before = g_mallocs.load();
-  { Matrix<float> m(64, 64); m.setZero(); EXPECT_EQ(m.sum(), 0.0f); }
+  {
+    Matrix<float> m(64, 64);
+    m.setZero();
+    EXPECT_EQ(m.sum(), 0.0f);
+  }
   ASSERT_GT(g_mallocs.load(), before);
 
   expect_no_alloc<float>({20, 128, 64, 5}, 200);

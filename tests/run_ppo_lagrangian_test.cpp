@@ -34,9 +34,16 @@ run::TrainOptions quiet(const std::string& dir) {
 }
 
 std::vector<std::string> small(const std::string& learner, std::vector<std::string> more = {}) {
-  std::vector<std::string> sets{"algorithm=" + learner, "iterations=5", "horizon=8", "eval_episodes=6", "seed=4",
-                                learner + ".rollouts=4", learner + ".minibatches=2", learner + ".epochs=2",
-                                learner + ".actor_hidden=16", learner + ".value_hidden=16"};
+  std::vector<std::string> sets{"algorithm=" + learner,
+                                "iterations=5",
+                                "horizon=8",
+                                "eval_episodes=6",
+                                "seed=4",
+                                learner + ".rollouts=4",
+                                learner + ".minibatches=2",
+                                learner + ".epochs=2",
+                                learner + ".actor_hidden=16",
+                                learner + ".value_hidden=16"};
   sets.insert(sets.end(), more.begin(), more.end());
   return sets;
 }
@@ -77,10 +84,11 @@ Margin train_and_score(const std::vector<std::string>& sets, const std::string& 
   Margin m;
   m.untrained = run::evaluate(config, viz::untrained_team(config), 200, seed);
   m.trained = run::evaluate(config, io::read_policy_file(r.policy_path).theta, 200, seed);
-  std::printf("%s: untrained objective %.2f violation %.2f peak %.4f; trained objective %.2f violation %.2f peak %.4f\n",
-              config.algorithm.c_str(), m.untrained.objective_return, m.untrained.constraint_violation,
-              m.untrained.peak_violation_rate, m.trained.objective_return, m.trained.constraint_violation,
-              m.trained.peak_violation_rate);
+  std::printf(
+      "%s: untrained objective %.2f violation %.2f peak %.4f; trained objective %.2f violation %.2f peak %.4f\n",
+      config.algorithm.c_str(), m.untrained.objective_return, m.untrained.constraint_violation,
+      m.untrained.peak_violation_rate, m.trained.objective_return, m.trained.constraint_violation,
+      m.trained.peak_violation_rate);
   return m;
 }
 
@@ -104,10 +112,10 @@ TEST(PpoLagrangianRun, EachLearnsCooperativeNavigationOnASmallBudget) {
 TEST(PpoLagrangianRun, EachLearnsPursuitOnASmallBudget) {
   TempDir dir;
   for (const std::string l : kLearners) {
-    const Margin m = train_and_score({"algorithm=" + l, "iterations=40", "seed=0", "eval_episodes=10",
-                                      "env.name=predator_prey", "predators=3", "prey=2", "scripted_prey=true",
-                                      "scripted_prey_inset=0.3", "pursuit_shaping=1.0"},
-                                     dir / l);
+    const Margin m = train_and_score(
+        {"algorithm=" + l, "iterations=40", "seed=0", "eval_episodes=10", "env.name=predator_prey", "predators=3",
+         "prey=2", "scripted_prey=true", "scripted_prey_inset=0.3", "pursuit_shaping=1.0"},
+        dir / l);
     EXPECT_GT(m.trained.objective_return, m.untrained.objective_return + 4.0) << l;
     EXPECT_LT(m.trained.constraint_violation, m.untrained.constraint_violation - 15.0) << l;
   }

@@ -168,9 +168,8 @@ algo::LearnerSpec random_search_spec() {
   spec.memory = [](const algo::LearnerSettings& s) {
     const env::TaskShape shape = env::task_shape(s.task);
     const double n = shape.num_agents, sd = shape.state_dim, a = shape.num_actions;
-    return std::vector<algo::MemoryTerm>{
-        {"random search parameters (agents x agents x state x actions floats)", "env.agents",
-         n * n * sd * a * sizeof(float)}};
+    return std::vector<algo::MemoryTerm>{{"random search parameters (agents x agents x state x actions floats)",
+                                          "env.agents", n * n * sd * a * sizeof(float)}};
   };
   spec.env_steps_per_iteration = [](const algo::LearnerSettings& s) {
     return double(s.options.as<O>().candidates) * s.problem.horizon;
@@ -187,8 +186,8 @@ const bool kRegistered = [] {
 class RegisteredLearner : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("depaint_registered_learner_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    dir_ = fs::temp_directory_path() / ("depaint_registered_learner_" +
+                                        std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -241,14 +240,15 @@ TEST_F(RegisteredLearner, TrainsEvaluatesAndRecords) {
   // The saved team loads and is evaluated by the learner's own team policy, reproducibly.
   const run::SavedTeam saved = run::load_saved_team(r.policy_path);
   EXPECT_EQ(saved.config.algorithm, "random_search");
-  EXPECT_EQ(saved.policy.layer_sizes, (std::vector<int>{env::task_shape(config.task).state_dim, env::task_shape(config.task).num_actions}));
+  EXPECT_EQ(saved.policy.layer_sizes,
+            (std::vector<int>{env::task_shape(config.task).state_dim, env::task_shape(config.task).num_actions}));
   const auto eval = run::evaluate(saved.config, saved.policy.theta, 5, config.problem.seed + 1000003);
   EXPECT_DOUBLE_EQ(eval.objective_return, r.summary["evaluation"]["objective_return"].get<double>());
   const auto again = run::evaluate(saved.config, saved.policy.theta, 5, config.problem.seed + 1000003);
   EXPECT_EQ(eval.objective_return, again.objective_return);
   // A rollout of it: the episodes eval scores, with each member's probabilities.
-  const viz::Rollout rollout = viz::record_rollout(saved.config, saved.policy.theta, 5, config.problem.seed + 1000003,
-                                                   r.policy_path);
+  const viz::Rollout rollout =
+      viz::record_rollout(saved.config, saved.policy.theta, 5, config.problem.seed + 1000003, r.policy_path);
   ASSERT_EQ(rollout.episodes.size(), 5u);
   double returns = 0;
   for (const auto& ep : rollout.episodes) {

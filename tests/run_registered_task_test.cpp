@@ -1,7 +1,8 @@
 // A task from outside src/ touches only its own code plus one registration:
 // a 1-D "reach the target" task declared in this file (its options, checks,
 // shape, rollout view), registered at static-init time, is configured by
-// io::parse_config, trained by algo::Depaint and by the library trainer (run::train), and recorded by viz::record_rollout.
+// io::parse_config, trained by algo::Depaint and by the library trainer (run::train), and recorded by
+// viz::record_rollout.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -18,10 +19,10 @@
 #include "env/registry.hpp"
 #include "graph/mixing.hpp"
 #include "io/config.hpp"
-#include "util/random.hpp"
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
 #include "support/test_support.hpp"
+#include "util/random.hpp"
 #include "viz/rollout.hpp"
 
 namespace {
@@ -36,9 +37,13 @@ class ReachTarget : public env::BatchedTask {
   static constexpr double kWalkerSize = 0.05;
 
   ReachTarget(const env::TaskConfig& config, int num_envs, std::uint64_t seed, std::uint64_t stream)
-      : n_(config.options.integer("walkers")), envs_(num_envs), stride_(config.options.number("stride")),
-        box_(config.options.number("box")), x_(static_cast<std::size_t>(num_envs) * n_),
-        target_(x_.size()), moved_(x_.size()) {
+      : n_(config.options.integer("walkers")),
+        envs_(num_envs),
+        stride_(config.options.number("stride")),
+        box_(config.options.number("box")),
+        x_(static_cast<std::size_t>(num_envs) * n_),
+        target_(x_.size()),
+        moved_(x_.size()) {
     env::AgentConstraint c;
     c.has_average = n_ > 1;
     c.average_threshold = n_ > 1 ? config.options.number("average_threshold") : 0.0;
@@ -137,7 +142,10 @@ env::TaskSpec reach_target_spec() {
   };
   spec.shape = [](const env::TaskOptions& o) {
     const int n = o.integer("walkers");
-    return env::TaskShape{n, 2 * n, std::vector<std::string>(static_cast<std::size_t>(n), "walker"), false,
+    return env::TaskShape{n,
+                          2 * n,
+                          std::vector<std::string>(static_cast<std::size_t>(n), "walker"),
+                          false,
                           3,                              // 0: left, 1: right, 2: stay
                           env::consecutive_slices(n, 2),  // walker i: its position and its target's
                           {.checkpoints = false, .rollouts = true}};
@@ -172,9 +180,13 @@ TEST(RegisteredTask, IsKnownAndSizedWithoutBuildingAWorld) {
   clash.options.push_back(env::int_option("scripted_prey", 0, {}, "an integer where predator_prey has a boolean"));
   EXPECT_CONTAINS(error_of([&] { env::register_task(clash); }), "env.scripted_prey");
   // make_task checks the options like the config does.
-  EXPECT_CONTAINS(error_of([] { env::make_task(env::TaskConfig{"reach_target", {}}.set("walkers", 9), 1, 0, 0); }),
+  EXPECT_CONTAINS(error_of([] {
+                    env::make_task(env::TaskConfig{"reach_target", {}}.set("walkers", 9), 1, 0, 0);
+                  }),
                   "env.walkers = 9 is out of range [1, 8]");
-  EXPECT_CONTAINS(error_of([] { env::make_task(env::TaskConfig{"reach_target", {}}.set("agents", 2), 1, 0, 0); }),
+  EXPECT_CONTAINS(error_of([] {
+                    env::make_task(env::TaskConfig{"reach_target", {}}.set("agents", 2), 1, 0, 0);
+                  }),
                   "env.agents is not an option of reach_target");
 }
 
@@ -203,8 +215,8 @@ TEST(RegisteredTask, DeclaresWhatItSupportsAndTheTrainerChecksIt) {
 }
 
 TEST(RegisteredTask, ConfigOffersItsKeysOnly) {
-  const io::RunConfig c = io::parse_config("[env]\nname = \"reach_target\"\nwalkers = 3\n", "t.toml",
-                                           {"stride=0.25", "box=2"});
+  const io::RunConfig c =
+      io::parse_config("[env]\nname = \"reach_target\"\nwalkers = 3\n", "t.toml", {"stride=0.25", "box=2"});
   EXPECT_EQ(c.task.options.integer("walkers"), 3);
   EXPECT_EQ(c.task.options.number("stride"), 0.25);
   EXPECT_EQ(c.task.options.number("box"), 2.0);
@@ -258,8 +270,8 @@ TEST(RegisteredTask, DepaintTrainsIt) {
 // end to end, and `rollout` records the trained team.
 TEST(RegisteredTask, TheLibraryTrainerTrainsItAndRolloutRecordsTheResult) {
   depaint::testing::TempDir dir;
-  const auto config = depaint::io::load_config("", {"env.name=reach_target", "iterations=4", "batch=3", "horizon=5",
-                                                    "eval_episodes=3"});
+  const auto config = depaint::io::load_config(
+      "", {"env.name=reach_target", "iterations=4", "batch=3", "horizon=5", "eval_episodes=3"});
   depaint::run::TrainOptions options;
   options.out_dir = dir / "run";
   options.plot = false;

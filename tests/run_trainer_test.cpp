@@ -14,9 +14,9 @@
 #include "io/config.hpp"
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
-#include "util/build_info.hpp"
-#include "support/test_support.hpp"
 #include "support/learner_options.hpp"
+#include "support/test_support.hpp"
+#include "util/build_info.hpp"
 
 namespace {
 
@@ -86,7 +86,10 @@ const std::vector<Golden>& goldens() {
       {"coop", "", {"iterations=60", "seed=3"}, 0x2ed1e9d4add90889ULL, 0x2c96e57ffd21d841ULL},
       // Re-recorded when coincident bodies got a contact push: cornered
       // scripted prey no longer stay merged, so this scripted-prey run moved.
-      {"pursuit", "predator_prey_pursuit_3v2.toml", {"iterations=60", "seed=1"}, 0xdd5c13cfc6eb5adeULL,
+      {"pursuit",
+       "predator_prey_pursuit_3v2.toml",
+       {"iterations=60", "seed=1"},
+       0xdd5c13cfc6eb5adeULL,
        0x9bec767d57a46d37ULL},
       {"cmix", "", {"algorithm=cmix", "iterations=40", "seed=2"}, 0x07c2e49c718fdd3dULL, 0xf4989ce9e6d04c34ULL},
   };
@@ -124,10 +127,11 @@ TEST(RunTrainer, SeededRunsMatchTheDigestsOfMainBeforeTheTrainer) {
 TEST(RunTrainer, ThreeMpiRanksMatchTheDigestOfMainBeforeTheTrainer) {
   if (!golden_build()) GTEST_SKIP() << "digests were recorded for an AVX-512 Release build";
   TempDir dir;
-  const auto r = depaint::testing::run_command(
-      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " DEPAINT_MPIEXEC,
-      "--oversubscribe -n 3 " DEPAINT_BIN " train --backend mpi --quiet --no-plot --set iterations=30 --set seed=5 --out " +
-          (dir / "mpi"));
+  const auto r =
+      depaint::testing::run_command("OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " DEPAINT_MPIEXEC,
+                                    "--oversubscribe -n 3 " DEPAINT_BIN
+                                    " train --backend mpi --quiet --no-plot --set iterations=30 --set seed=5 --out " +
+                                        (dir / "mpi"));
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_EQ(metrics_digest(dir / "mpi/metrics.csv"), 0xfcdd013c6af7459eULL);
   EXPECT_EQ(policy_digest(dir / "mpi/policy.bin"), 0x8dc3fea76be763aeULL);
@@ -195,9 +199,8 @@ TEST(RunTrainer, EvaluateDispatchesOnTheAlgorithmThatMadeThePolicy) {
   TempDir dir;
   for (const char* algorithm : {"depaint", "cmix"}) {
     const bool cmix = std::string(algorithm) == "cmix";
-    const io::RunConfig config = io::load_config(
-        "", {std::string("algorithm=") + algorithm, "iterations=2", cmix ? "episodes=2" : "batch=2", "horizon=4",
-             "eval_episodes=4"});
+    const io::RunConfig config = io::load_config("", {std::string("algorithm=") + algorithm, "iterations=2",
+                                                      cmix ? "episodes=2" : "batch=2", "horizon=4", "eval_episodes=4"});
     run::TrainOptions options;
     options.out_dir = dir / algorithm;
     options.plot = false;

@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "algo/depaint.hpp"
-#include "io/config.hpp"
 #include "algo/depaint_options.hpp"
+#include "io/config.hpp"
 #include "viz/rollout.hpp"
 
 namespace {
@@ -27,14 +27,16 @@ TEST(EvaluationSpread, ObjectiveStandardErrorIsTheSpreadOfTheRecordedEpisodes) {
   for (double r : returns) ss += (r - mean) * (r - mean);
   const double se = std::sqrt(ss / (episodes - 1) / episodes);
 
-  const auto eval = depaint::algo::evaluate_team(config.task, config.problem, config.options<depaint::algo::DepaintOptions>(), team, episodes, 77);
+  const auto eval = depaint::algo::evaluate_team(config.task, config.problem,
+                                                 config.options<depaint::algo::DepaintOptions>(), team, episodes, 77);
   EXPECT_NEAR(eval.objective_return, mean, 1e-9);
   EXPECT_NEAR(eval.standard_error.objective_return, se, 1e-9);
   EXPECT_GT(se, 0.1);  // untrained episodes do differ
   EXPECT_GT(eval.standard_error.utility_return, 0.0);
   EXPECT_GT(eval.standard_error.peak_violation_rate, 0.0);
   // One episode has no spread.
-  const auto one = depaint::algo::evaluate_team(config.task, config.problem, config.options<depaint::algo::DepaintOptions>(), team, 1, 77);
+  const auto one = depaint::algo::evaluate_team(config.task, config.problem,
+                                                config.options<depaint::algo::DepaintOptions>(), team, 1, 77);
   EXPECT_EQ(one.standard_error.objective_return, 0.0);
 }
 

@@ -75,7 +75,8 @@ struct Image {
   viz::Rgb at(double x, double y) const {
     const unsigned char* data = cairo_image_surface_get_data(surface.get());
     const int stride = cairo_image_surface_get_stride(surface.get());
-    const auto px = *reinterpret_cast<const std::uint32_t*>(data + static_cast<int>(y) * stride + static_cast<int>(x) * 4);
+    const auto px =
+        *reinterpret_cast<const std::uint32_t*>(data + static_cast<int>(y) * stride + static_cast<int>(x) * 4);
     return {static_cast<std::uint8_t>(px >> 16), static_cast<std::uint8_t>(px >> 8), static_cast<std::uint8_t>(px)};
   }
 };
@@ -217,8 +218,10 @@ TEST(VizRender, PredatorPreyBodiesAreColouredByType) {
 }
 
 std::uint32_t be32(const std::string& s, std::size_t at) {
-  return (std::uint32_t(static_cast<unsigned char>(s[at])) << 24) | (std::uint32_t(static_cast<unsigned char>(s[at + 1])) << 16) |
-         (std::uint32_t(static_cast<unsigned char>(s[at + 2])) << 8) | std::uint32_t(static_cast<unsigned char>(s[at + 3]));
+  return (std::uint32_t(static_cast<unsigned char>(s[at])) << 24) |
+         (std::uint32_t(static_cast<unsigned char>(s[at + 1])) << 16) |
+         (std::uint32_t(static_cast<unsigned char>(s[at + 2])) << 8) |
+         std::uint32_t(static_cast<unsigned char>(s[at + 3]));
 }
 
 TEST(VizRender, AnimationIsAWellFormedApngWithOneFramePerState) {
@@ -283,9 +286,10 @@ TEST(VizRender, GifIsAnAnimatedGifWithTheFramesColours) {
   EXPECT_EQ(static_cast<unsigned char>(gif[6]) | static_cast<unsigned char>(gif[7]) << 8, 96);
   EXPECT_EQ(static_cast<unsigned char>(gif[8]) | static_cast<unsigned char>(gif[9]) << 8, a.height);
   EXPECT_NE(gif.find("NETSCAPE2.0"), std::string::npos);  // loops
-  EXPECT_EQ(gif.back(), ';');                              // trailer
+  EXPECT_EQ(gif.back(), ';');                             // trailer
   std::size_t frames = 0;
-  for (std::size_t at = gif.find("\x21\xf9\x04"); at != std::string::npos; at = gif.find("\x21\xf9\x04", at + 1)) ++frames;
+  for (std::size_t at = gif.find("\x21\xf9\x04"); at != std::string::npos; at = gif.find("\x21\xf9\x04", at + 1))
+    ++frames;
   EXPECT_EQ(frames, a.rgb.size());
 }
 

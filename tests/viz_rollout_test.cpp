@@ -9,10 +9,10 @@
 #include <string>
 
 #include "algo/depaint.hpp"
+#include "algo/depaint_options.hpp"
 #include "env/cooperative_navigation.hpp"
 #include "env/predator_prey.hpp"
 #include "io/config.hpp"
-#include "algo/depaint_options.hpp"
 #include "viz/rollout.hpp"
 
 namespace {
@@ -125,33 +125,33 @@ TEST(VizRollout, ReplayingCooperativeNavigationFromTheRecordedStartReproducesItE
 TEST(VizRollout, ReplayingPredatorPreyWithScriptedPreyReproducesItExactly) {
   // The literal task, and the pursuit options (inner prey wall, shaped reward).
   for (const bool pursuit : {false, true}) {
-  SCOPED_TRACE(pursuit ? "pursuit" : "literal");
-  std::vector<std::string> keys = {"env.name=predator_prey", "predators=2", "prey=1", "scripted_prey=true"};
-  if (pursuit) keys.insert(keys.end(), {"scripted_prey_inset=0.3", "pursuit_shaping=1"});
-  const io::RunConfig c = small_config(keys);
-  const viz::Rollout r = viz::parse_jsonl(viz::to_jsonl(record(c, 2)), "mem.jsonl");
-  EXPECT_EQ(r.header.prey_wall, pursuit ? 0.7 : 0.0);
-  ASSERT_EQ(r.header.num_agents, 2);
-  ASSERT_EQ(r.header.bodies.size(), 3u);
-  EXPECT_EQ(r.header.bodies[0].type, "predator");
-  EXPECT_EQ(r.header.bodies[2].type, "prey");
-  EXPECT_FALSE(r.header.bodies[2].learner);
-  EXPECT_TRUE(r.header.landmark_sizes.empty());
-  for (const auto& ep : r.episodes) {
-    env::PredatorPrey task(c.task, 1, 123, 4);
-    for (int e = 0; e < 3; ++e)
-      task.set_body(0, e, ep.initial.pos[e][0], ep.initial.pos[e][1], ep.initial.vel[e][0], ep.initial.vel[e][1]);
-    env::StepOutput out;
-    for (const auto& s : ep.steps) {
-      task.step(s.action.data(), out);
-      for (int e = 0; e < 3; ++e) {
-        EXPECT_EQ(task.body_position(0, e), s.state.pos[e]);
-        EXPECT_EQ(task.body_velocity(0, e), s.state.vel[e]);
+    SCOPED_TRACE(pursuit ? "pursuit" : "literal");
+    std::vector<std::string> keys = {"env.name=predator_prey", "predators=2", "prey=1", "scripted_prey=true"};
+    if (pursuit) keys.insert(keys.end(), {"scripted_prey_inset=0.3", "pursuit_shaping=1"});
+    const io::RunConfig c = small_config(keys);
+    const viz::Rollout r = viz::parse_jsonl(viz::to_jsonl(record(c, 2)), "mem.jsonl");
+    EXPECT_EQ(r.header.prey_wall, pursuit ? 0.7 : 0.0);
+    ASSERT_EQ(r.header.num_agents, 2);
+    ASSERT_EQ(r.header.bodies.size(), 3u);
+    EXPECT_EQ(r.header.bodies[0].type, "predator");
+    EXPECT_EQ(r.header.bodies[2].type, "prey");
+    EXPECT_FALSE(r.header.bodies[2].learner);
+    EXPECT_TRUE(r.header.landmark_sizes.empty());
+    for (const auto& ep : r.episodes) {
+      env::PredatorPrey task(c.task, 1, 123, 4);
+      for (int e = 0; e < 3; ++e)
+        task.set_body(0, e, ep.initial.pos[e][0], ep.initial.pos[e][1], ep.initial.vel[e][0], ep.initial.vel[e][1]);
+      env::StepOutput out;
+      for (const auto& s : ep.steps) {
+        task.step(s.action.data(), out);
+        for (int e = 0; e < 3; ++e) {
+          EXPECT_EQ(task.body_position(0, e), s.state.pos[e]);
+          EXPECT_EQ(task.body_velocity(0, e), s.state.vel[e]);
+        }
+        for (int i = 0; i < 2; ++i) EXPECT_EQ(out.reward[i], s.reward[i]);
+        EXPECT_EQ(out.capture_count[0], s.capture_count);
       }
-      for (int i = 0; i < 2; ++i) EXPECT_EQ(out.reward[i], s.reward[i]);
-      EXPECT_EQ(out.capture_count[0], s.capture_count);
     }
-  }
   }
 }
 
@@ -172,7 +172,7 @@ TEST(VizRollout, HeaderCarriesEachBodysMassForceScaleAndSpeedClamp) {
   EXPECT_EQ(back.header.bodies[0].accel, 3.0);
   const auto coop = depaint::io::load_config("", {"agents=2", "horizon=2"});
   const auto c = depaint::viz::record_rollout(coop, depaint::viz::untrained_team(coop), 1, 3, "untrained");
-  EXPECT_EQ(c.header.bodies[0].accel, 5.0);  // the default sensitivity
+  EXPECT_EQ(c.header.bodies[0].accel, 5.0);      // the default sensitivity
   EXPECT_EQ(c.header.bodies[0].max_speed, 0.0);  // no clamp
 }
 
@@ -197,7 +197,10 @@ TEST(VizRollout, RecordsTheEpisodesEvalScoresWithModeActionsToo) {
     return mean;
   };
   const double m = rollout_mean(mode);
-  EXPECT_NEAR(m, algo::evaluate_team(mode.task, mode.problem, mode.options<depaint::algo::DepaintOptions>(), team, 6, 42).objective_return, 1e-9 * (1 + std::abs(m)));
+  EXPECT_NEAR(m,
+              algo::evaluate_team(mode.task, mode.problem, mode.options<depaint::algo::DepaintOptions>(), team, 6, 42)
+                  .objective_return,
+              1e-9 * (1 + std::abs(m)));
   EXPECT_NE(m, rollout_mean(sampled));
 }
 

@@ -8,9 +8,8 @@ namespace {
 std::size_t at(BatchShape s, int h, int b) { return static_cast<std::size_t>(h) * s.batch + b; }
 }  // namespace
 
-void reinforce_advantages(BatchShape shape, double gamma, std::span<const double> x,
-                          std::span<const double> values, std::span<const std::uint8_t> alive,
-                          std::span<double> advantages) {
+void reinforce_advantages(BatchShape shape, double gamma, std::span<const double> x, std::span<const double> values,
+                          std::span<const std::uint8_t> alive, std::span<double> advantages) {
   for (int b = 0; b < shape.batch; ++b) {
     double to_go = 0.0;
     for (int h = shape.horizon - 1; h >= 0; --h) {
@@ -46,9 +45,8 @@ void gae_advantages(BatchShape shape, double gamma, double lambda, std::span<con
   }
 }
 
-void td0_targets(BatchShape shape, double gamma, std::span<const double> x,
-                 std::span<const double> values, std::span<const std::uint8_t> terminal,
-                 bool bootstrap_horizon, std::span<double> targets) {
+void td0_targets(BatchShape shape, double gamma, std::span<const double> x, std::span<const double> values,
+                 std::span<const std::uint8_t> terminal, bool bootstrap_horizon, std::span<double> targets) {
   for (int h = 0; h < shape.horizon; ++h) {
     const bool last = h == shape.horizon - 1;
     for (int b = 0; b < shape.batch; ++b) {
@@ -59,8 +57,8 @@ void td0_targets(BatchShape shape, double gamma, std::span<const double> x,
   }
 }
 
-void discounted_returns(BatchShape shape, double gamma, std::span<const double> x,
-                        std::span<const std::uint8_t> alive, std::span<double> returns) {
+void discounted_returns(BatchShape shape, double gamma, std::span<const double> x, std::span<const std::uint8_t> alive,
+                        std::span<double> returns) {
   for (int b = 0; b < shape.batch; ++b) {
     double sum = 0.0, discount = 1.0;
     for (int h = 0; h < shape.horizon; ++h) {

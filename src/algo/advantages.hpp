@@ -18,9 +18,8 @@ struct BatchShape {
 // Reward-to-go minus baseline (the paper's REINFORCE with a critic baseline):
 // A_h = sum_{h' >= h, alive} gamma^(h'-h) x_h' - V(s_h). No bootstrap: the
 // paper's estimator is the finite-horizon sum.
-void reinforce_advantages(BatchShape shape, double gamma, std::span<const double> x,
-                          std::span<const double> values, std::span<const std::uint8_t> alive,
-                          std::span<double> advantages);
+void reinforce_advantages(BatchShape shape, double gamma, std::span<const double> x, std::span<const double> values,
+                          std::span<const std::uint8_t> alive, std::span<double> advantages);
 
 // GAE(gamma, lambda) on TD residuals delta_h = x_h + gamma * V(s_{h+1}) * (1 - terminal_h) - V(s_h);
 // a trajectory cut by the horizon bootstraps from V(s_H).
@@ -32,12 +31,11 @@ void gae_advantages(BatchShape shape, double gamma, double lambda, std::span<con
 // At the last step h = H - 1 a trajectory that did not terminate bootstraps
 // from V(s_H) only if `bootstrap_horizon`: false makes the horizon an end, so
 // V estimates the finite-horizon return-to-go that REINFORCE subtracts it from.
-void td0_targets(BatchShape shape, double gamma, std::span<const double> x,
-                 std::span<const double> values, std::span<const std::uint8_t> terminal,
-                 bool bootstrap_horizon, std::span<double> targets);
+void td0_targets(BatchShape shape, double gamma, std::span<const double> x, std::span<const double> values,
+                 std::span<const std::uint8_t> terminal, bool bootstrap_horizon, std::span<double> targets);
 
 // Per-trajectory discounted sum  sum_{h alive} gamma^h x_h  (length B).
-void discounted_returns(BatchShape shape, double gamma, std::span<const double> x,
-                        std::span<const std::uint8_t> alive, std::span<double> returns);
+void discounted_returns(BatchShape shape, double gamma, std::span<const double> x, std::span<const std::uint8_t> alive,
+                        std::span<double> returns);
 
 }  // namespace depaint::algo

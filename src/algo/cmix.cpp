@@ -21,8 +21,9 @@ int cmix_num_components(const CmixOptions& options, int num_agents) {
 
 std::vector<int> cmix_agent_layer_sizes(const CmixOptions& options, const env::TaskShape& shape) {
   if (static_cast<int>(shape.local_observation.size()) != shape.num_agents || shape.num_agents < 1)
-    throw std::invalid_argument("CMIX: the task declares no local observation per agent (its agents' Q networks "
-                                "read their own slice of the state)");
+    throw std::invalid_argument(
+        "CMIX: the task declares no local observation per agent (its agents' Q networks "
+        "read their own slice of the state)");
   const int obs = shape.local_observation.front().size;
   for (int i = 1; i < shape.num_agents; ++i)
     if (shape.local_observation[static_cast<std::size_t>(i)].size != obs)
@@ -70,14 +71,17 @@ void cmix_reward_vector(const CmixOptions& o, int n, double team_reward, const d
 // ---------------------------------------------------------------- replay
 
 ReplayBuffer::ReplayBuffer(int capacity, int state_dim, int num_agents, int num_components)
-    : states(state_dim, capacity), next_states(state_dim, capacity), rewards(num_components, capacity),
-      actions(static_cast<std::size_t>(capacity) * num_agents, 0), not_done(capacity, 0),
-      capacity_(capacity), num_agents_(num_agents) {
+    : states(state_dim, capacity),
+      next_states(state_dim, capacity),
+      rewards(num_components, capacity),
+      actions(static_cast<std::size_t>(capacity) * num_agents, 0),
+      not_done(capacity, 0),
+      capacity_(capacity),
+      num_agents_(num_agents) {
   if (capacity < 1) throw std::invalid_argument("ReplayBuffer: capacity must be >= 1");
 }
 
-void ReplayBuffer::push(const float* state, const float* next_state, const int* a, const float* r,
-                        bool nd) {
+void ReplayBuffer::push(const float* state, const float* next_state, const int* a, const float* r, bool nd) {
   const Index S = states.rows(), K = rewards.rows();
   states.col(next_).noalias() = Eigen::Map<const Eigen::VectorXf>(state, S);
   next_states.col(next_).noalias() = Eigen::Map<const Eigen::VectorXf>(next_state, S);
@@ -93,8 +97,11 @@ void ReplayBuffer::push(const float* state, const float* next_state, const int* 
 
 template <typename T>
 CmixModel<T>::CmixModel(const env::TaskShape& shape, const CmixOptions& o)
-    : n_(shape.num_agents), k_(cmix_num_components(o, shape.num_agents)), state_dim_(shape.state_dim),
-      a_(shape.num_actions), obs_(shape.local_observation),
+    : n_(shape.num_agents),
+      k_(cmix_num_components(o, shape.num_agents)),
+      state_dim_(shape.state_dim),
+      a_(shape.num_actions),
+      obs_(shape.local_observation),
       agent_(cmix_agent_layer_sizes(o, shape)),
       mixer_(shape.num_agents, shape.state_dim, cmix_num_components(o, shape.num_agents), o.mixer_embed,
              o.hyper_hidden) {}
@@ -124,8 +131,7 @@ void CmixModel<T>::agents_forward(const T* flat, const Eigen::Ref<const nn::Matr
                                   CmixScratch<T>& s) const {
   if (states.rows() != state_dim_ || states.cols() > s.capacity)
     throw std::invalid_argument("CmixModel: states do not match the model or the scratch");
-  for (int i = 0; i < n_; ++i)
-    agent_.forward(flat + i * agent_params(), observation(states, i), s.agent_ws[i]);
+  for (int i = 0; i < n_; ++i) agent_.forward(flat + i * agent_params(), observation(states, i), s.agent_ws[i]);
 }
 
 template <typename T>
@@ -149,8 +155,8 @@ template <typename T>
 CmixLoss CmixModel<T>::loss_and_grad(const T* flat, const CmixBatch<T>& b, double td_alpha, double loss_beta,
                                      CmixScratch<T>& s, T* grad) const {
   const Index N = b.states.cols();
-  if (b.targets.rows() != k_ || b.targets.cols() != N ||
-      b.actions.size() != static_cast<std::size_t>(N) * n_ || b.random_actions.size() != b.actions.size())
+  if (b.targets.rows() != k_ || b.targets.cols() != N || b.actions.size() != static_cast<std::size_t>(N) * n_ ||
+      b.random_actions.size() != b.actions.size())
     throw std::invalid_argument("CmixModel::loss_and_grad: batch shapes disagree");
   agents_forward(flat, b.states, s);
   // Agent utilities fed to the mixer: taken actions (TD), random actions a~ and their
@@ -218,8 +224,7 @@ CmixLoss CmixModel<T>::loss_and_grad(const T* flat, const CmixBatch<T>& b, doubl
       }
       g(s.argmin_k[c * n_ + i] * a_ + r, c) += to_min;
     }
-    agent_.backward(flat + i * agent_params(), observation(b.states, i), g,
-                    s.agent_ws[i], grad + i * agent_params());
+    agent_.backward(flat + i * agent_params(), observation(b.states, i), g, s.agent_ws[i], grad + i * agent_params());
   }
   return loss;
 }
@@ -243,8 +248,7 @@ class EpsilonGreedyChooser final : public ActionChooser {
     const auto& net = model_.agent_net();
     const Index num_envs = states.cols();
     for (int i = 0; i < n; ++i) {
-      net.forward(flat_ + i * model_.agent_params(), model_.observation(states, i),
-                  scratch_.agent_ws[i]);
+      net.forward(flat_ + i * model_.agent_params(), model_.observation(states, i), scratch_.agent_ws[i]);
       const auto q = net.output(scratch_.agent_ws[i]);
       for (Index b = 0; b < num_envs; ++b) {
         int a;
@@ -270,8 +274,7 @@ class CmixTeam final : public TeamPolicy {
  public:
   CmixTeam(const env::TaskConfig& task_config, const CmixOptions& options, std::span<const std::vector<float>> thetas,
            int episodes_hint, std::mt19937_64& rng)
-      : model_(env::task_shape(task_config), options),
-        chooser_(model_, scratch_, rng) {
+      : model_(env::task_shape(task_config), options), chooser_(model_, scratch_, rng) {
     const int n = model_.num_agents();
     if (static_cast<int>(thetas.size()) != n)
       throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) + " agents but the task has " +
@@ -317,8 +320,7 @@ std::unique_ptr<TeamPolicy> cmix_team_policy(const env::TaskConfig& task_config,
 // ---------------------------------------------------------------- trainer
 
 Cmix::Cmix(const ProblemSettings& problem, const CmixOptions& options, const env::TaskConfig& task_config)
-    : options_(options), problem_(problem), task_config_(task_config),
-      model_(env::task_shape(task_config), options) {
+    : options_(options), problem_(problem), task_config_(task_config), model_(env::task_shape(task_config), options) {
   task_ = env::make_task(task_config_, options_.episodes, problem_.seed, 0);
   num_agents_ = task_->num_agents();
   state_dim_ = task_->state_dim();
@@ -363,9 +365,7 @@ Cmix::Cmix(const ProblemSettings& problem, const CmixOptions& options, const env
 
 Cmix::~Cmix() = default;
 
-std::vector<float> Cmix::agent_params() const {
-  return {params_.data(), params_.data() + model_.mixer_offset()};
-}
+std::vector<float> Cmix::agent_params() const { return {params_.data(), params_.data() + model_.mixer_offset()}; }
 
 void Cmix::collect() {
   EpsilonGreedyChooser chooser(model_, act_scratch_, explore_rng_);
@@ -414,20 +414,21 @@ void Cmix::update() {
   // y_k = r_k + gamma * not_done * Qtot_k^target(s', a'), a' the target agents' greedy choice.
   model_.greedy_qtot(target_params_.data(), next_states_, scratch_, next_qtot_);
   for (int c = 0; c < N; ++c)
-    if (not_done[c])
-      minibatch_.targets.col(c) += static_cast<float>(options_.discount) * next_qtot_.col(c);
+    if (not_done[c]) minibatch_.targets.col(c) += static_cast<float>(options_.discount) * next_qtot_.col(c);
 
   grad_.setZero();
-  last_loss_ = model_.loss_and_grad(params_.data(), minibatch_, options_.td_alpha, options_.loss_beta, scratch_,
-                                    grad_.data());
+  last_loss_ =
+      model_.loss_and_grad(params_.data(), minibatch_, options_.td_alpha, options_.loss_beta, scratch_, grad_.data());
   if (!std::isfinite(last_loss_.total) || !grad_.allFinite())
     throw NonFiniteError(-1, iteration_, "CMIX loss or gradient (centralized learner)");
   if (options_.grad_clip > 0) {
     const double norm = grad_.cast<double>().norm();
     if (norm > options_.grad_clip) grad_ *= static_cast<float>(options_.grad_clip / norm);
   }
-  if (adam_) adam_->step(params_.data(), grad_.data());
-  else rmsprop_->step(params_.data(), grad_.data());
+  if (adam_)
+    adam_->step(params_.data(), grad_.data());
+  else
+    rmsprop_->step(params_.data(), grad_.data());
   if (!params_.allFinite()) throw NonFiniteError(-1, iteration_, "CMIX parameters (centralized learner)");
   ++updates_;
   if (updates_ % options_.target_interval == 0) target_params_ = params_;
@@ -471,8 +472,8 @@ IterationStats Cmix::iterate() {
 // ---------------------------------------------------------------- evaluation
 
 EvaluationResult evaluate_cmix(const env::TaskConfig& task_config, const ProblemSettings& problem,
-                               const CmixOptions& options, std::span<const std::vector<float>> thetas,
-                               int episodes, std::uint64_t seed) {
+                               const CmixOptions& options, std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed) {
   // The same evaluation streams as every saved team's, so all face the same start states.
   EvaluationBatch batch(task_config, problem, episodes, seed);
   CmixTeam team(task_config, options, thetas, episodes, batch.action_rng());

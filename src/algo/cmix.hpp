@@ -58,8 +58,7 @@ void cmix_reward_vector(const CmixOptions& options, int num_agents, double team_
 class ReplayBuffer {
  public:
   ReplayBuffer(int capacity, int state_dim, int num_agents, int num_components);
-  void push(const float* state, const float* next_state, const int* actions, const float* rewards,
-            bool not_done);
+  void push(const float* state, const float* next_state, const int* actions, const float* rewards, bool not_done);
   int size() const { return size_; }
   int capacity() const { return capacity_; }
   long long pushed() const { return pushed_; }
@@ -89,8 +88,8 @@ struct CmixScratch {
   nn::MixerWorkspace<T> mixer_ws;
   nn::MixEval<T> eval_taken, eval_random, eval_min;
   nn::Matrix<T> q_taken, q_random, q_min, dq_taken, dq_random, dq_min;  // K*n x N
-  std::vector<int> argmin_k;   // N x n: component of the minimum for a~ (gap loss)
-  std::vector<int> greedy;     // N x n
+  std::vector<int> argmin_k;  // N x n: component of the minimum for a~ (gap loss)
+  std::vector<int> greedy;    // N x n
   Eigen::Index capacity = 0;
 };
 
@@ -124,12 +123,12 @@ class CmixModel {
                    nn::Matrix<T>& out) const;
   // L = mean_c sum_k w (Qtot_k(s, a) - y_k)^2 + loss_beta * mean_c gap^2, w = 1 where
   // Qtot - y < 0, td_alpha elsewhere (w held constant). ACCUMULATES dL/dparams into grad.
-  CmixLoss loss_and_grad(const T* flat, const CmixBatch<T>& batch, double td_alpha, double loss_beta,
-                         CmixScratch<T>& s, T* grad) const;
+  CmixLoss loss_and_grad(const T* flat, const CmixBatch<T>& batch, double td_alpha, double loss_beta, CmixScratch<T>& s,
+                         T* grad) const;
 
  private:
   void agents_forward(const T* flat, const Eigen::Ref<const nn::Matrix<T>>& states, CmixScratch<T>& s) const;
-  int n_, k_, state_dim_, a_;            // agents, components K, state rows, actions |A|
+  int n_, k_, state_dim_, a_;               // agents, components K, state rows, actions |A|
   std::vector<env::ObservationSlice> obs_;  // n: agent i's rows of the state
   nn::Mlp<T> agent_;
   nn::Mixer<T> mixer_;
@@ -207,7 +206,7 @@ std::unique_ptr<TeamPolicy> cmix_team_policy(const env::TaskConfig& task_config,
 // Greedy decentralized execution of saved CMIX agents: member j acts from block j of
 // thetas[j] (policy.bin layout; every copy holds the same joint parameters).
 EvaluationResult evaluate_cmix(const env::TaskConfig& task_config, const ProblemSettings& problem,
-                               const CmixOptions& options, std::span<const std::vector<float>> thetas,
-                               int episodes, std::uint64_t seed);
+                               const CmixOptions& options, std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed);
 
 }  // namespace depaint::algo

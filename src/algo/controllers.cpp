@@ -48,8 +48,10 @@ EvaluationResult evaluate_controller(const env::TaskConfig& task_config, const s
   problem.gamma = gamma;
   EvaluationBatch batch(task_config, problem, episodes, seed);  // a saved team's start states and action stream
   std::unique_ptr<ActionChooser> team;
-  if (scripted == nullptr) team = std::make_unique<RandomChooser>(env::task_shape(task_config).num_actions, batch.action_rng());
-  else team = scripted->make(spec.complete(task_config.options));
+  if (scripted == nullptr)
+    team = std::make_unique<RandomChooser>(env::task_shape(task_config).num_actions, batch.action_rng());
+  else
+    team = scripted->make(spec.complete(task_config.options));
   return batch.run(*team);
 }
 

@@ -14,8 +14,8 @@
 #include "algo/figures.hpp"
 #include "algo/team_policy.hpp"
 #include "algo/work_pool.hpp"
-#include "util/bytes.hpp"
 #include "nn/categorical.hpp"
+#include "util/bytes.hpp"
 
 namespace depaint::algo {
 
@@ -159,8 +159,7 @@ Depaint::Depaint(const ProblemSettings& problem, const DepaintOptions& options, 
     a->critic_out_grad.resize(1, (horizon + 1) * batch);
 
     a->batch.resize(horizon, batch, num_agents_, state_dim_);
-    for (auto* vec : {&a->reward, &a->chat, &a->targets, &a->adv_r, &a->adv_c, &a->logp_new,
-                      &a->logp_old})
+    for (auto* vec : {&a->reward, &a->chat, &a->targets, &a->adv_r, &a->adv_c, &a->logp_new, &a->logp_old})
       vec->assign(samples, 0.0);
     a->values.assign(samples + batch, 0.0);
     a->log_omega.assign(batch, 0.0);
@@ -256,8 +255,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
       read_values();
       // REINFORCE subtracts V from a finite-horizon return-to-go, so its critic
       // treats the horizon as the end; GAE bootstraps truncated trajectories.
-      td0_targets(shape, gamma, x, a.values, batch.terminal,
-                  options_.advantage == Advantage::kGae, a.targets);
+      td0_targets(shape, gamma, x, a.values, batch.terminal, options_.advantage == Advantage::kGae, a.targets);
       double alive = 0;
       for (std::size_t k = 0; k < samples; ++k) alive += batch.alive[k];
       if (options_.diagnostics && epoch == 0) {  // the critic's error before this iteration's fit
@@ -268,16 +266,14 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
       }
       a.critic_out_grad.setZero();
       for (std::size_t k = 0; k < samples; ++k)
-        if (batch.alive[k])
-          a.critic_out_grad(0, k) = static_cast<float>(2.0 * (a.values[k] - a.targets[k]) / alive);
+        if (batch.alive[k]) a.critic_out_grad(0, k) = static_cast<float>(2.0 * (a.values[k] - a.targets[k]) / alive);
       a.critic_grad.setZero();
       critic_net_.backward(params.data(), states, a.critic_out_grad, a.critic_ws, a.critic_grad.data());
       adam.step(params.data(), a.critic_grad.data());
     }
     read_values();
     if (options_.advantage == Advantage::kGae)
-      gae_advantages(shape, gamma, options_.gae_lambda, x, a.values, batch.alive, batch.terminal,
-                     advantages);
+      gae_advantages(shape, gamma, options_.gae_lambda, x, a.values, batch.alive, batch.terminal, advantages);
     else
       reinforce_advantages(shape, gamma, x, a.values, batch.alive, advantages);
   };
@@ -307,14 +303,12 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     });
     std::fill(joint.begin(), joint.end(), 0.0);
     for (int j = 0; j < n; ++j)
-      for (std::size_t k = 0; k < samples; ++k)
-        joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
+      for (std::size_t k = 0; k < samples; ++k) joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
   };
   auto accumulate_gradient = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
     pool_->parallel_for(n, [&](int j) {
       grad.segment(j * p, p).setZero();
-      nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(),
-                                        a.logits_grad[j]);
+      nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(), a.logits_grad[j]);
       if (options_.entropy_coef > 0)  // + coef * grad of the mean entropy (nn/categorical.hpp)
         nn::add_weighted_entropy_grad<float>(lp[j], a.entropy_weight.data(), a.logits_grad[j]);
       policy_net_.backward(theta.data() + j * p, states, a.logits_grad[j], a.ws[j], grad.data() + j * p);
@@ -322,9 +316,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   };
   log_probs_of(a.theta, a.lp_new, a.logp_new);
   for (std::size_t k = 0; k < samples; ++k)
-    a.weight[k] = batch.alive[k]
-                      ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj)
-                      : 0.0f;
+    a.weight[k] = batch.alive[k] ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj) : 0.0f;
   if (options_.entropy_coef > 0)
     for (std::size_t k = 0; k < samples; ++k)
       a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(entropy_coef / num_traj) : 0.0f;
@@ -367,10 +359,8 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
     if (variant_.dual_perturbation > 0) a.vbar += variant_.dual_perturbation * a.lambda_prev;
     for (std::size_t k = 0; k < samples; ++k) {
       const double omega = std::exp(a.log_omega[k % num_traj]);
-      a.weight[k] = batch.alive[k] ? static_cast<float>(omega *
-                                                        (a.adv_r[k] + a.lambda_prev * a.adv_c[k]) /
-                                                        num_traj)
-                                   : 0.0f;
+      a.weight[k] =
+          batch.alive[k] ? static_cast<float>(omega * (a.adv_r[k] + a.lambda_prev * a.adv_c[k]) / num_traj) : 0.0f;
       if (options_.entropy_coef > 0)
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
@@ -396,9 +386,7 @@ void Depaint::exchange_and_update(double primal_lr) {
     sends.push_back(a->message.data());
     receives.push_back(a->mixed.data());
   }
-  auto clip = [](double value, double limit) {
-    return limit > 0 ? std::clamp(value, -limit, limit) : value;
-  };
+  auto clip = [](double value, double limit) { return limit > 0 ? std::clamp(value, -limit, limit) : value; };
 
   // 5. Gradient tracking (eq. theta_tracking, lambda_tracking), round (a).
   for (auto& a : agents_) {
@@ -480,9 +468,9 @@ void Depaint::exchange_and_update(double primal_lr) {
 // bias-corrected step m^ / (sqrt(v^) + eps) that theta ascends along with the primal rate.
 VectorXf Depaint::adam_direction(Agent& a, double limit_x) const {
   const float b1 = static_cast<float>(options_.adam_beta1), b2 = static_cast<float>(options_.adam_beta2);
-  const auto g = limit_x > 0 ? VectorXf(a.x_next.cwiseMax(static_cast<float>(-limit_x))
-                                            .cwiseMin(static_cast<float>(limit_x)))
-                             : a.x_next;
+  const auto g = limit_x > 0
+                     ? VectorXf(a.x_next.cwiseMax(static_cast<float>(-limit_x)).cwiseMin(static_cast<float>(limit_x)))
+                     : a.x_next;
   a.step_m_next = b1 * a.step_m + (1.0f - b1) * g;
   a.step_v_next = b2 * a.step_v + (1.0f - b2) * g.cwiseProduct(g);
   const double t = static_cast<double>(a.step_count + 1);
@@ -586,8 +574,7 @@ IterationStats Depaint::initialise() {
   iteration_ = 0;
   // One batch at theta^0: uhat^0 = u^0, vhat^0 = v^0; x^0 = y^0 = 0 and uhat^(-1) = 0,
   // so round (a) sends exactly uhat^0 and gives x^1 = sum_j W_ij uhat_j^0.
-  for_each_agent(static_cast<int>(agents_.size()), *pool_,
-                 [&](int k) { sample_and_estimate(*agents_[k], false); });
+  for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) { sample_and_estimate(*agents_[k], false); });
   exchange_and_update(options_.eta1_init);
   return gather_stats();
 }
@@ -648,8 +635,8 @@ std::unique_ptr<TeamPolicy> depaint_team_policy(const env::TaskConfig& task_conf
 }
 
 EvaluationResult evaluate_team(const env::TaskConfig& task_config, const ProblemSettings& problem,
-                               const DepaintOptions& options, std::span<const std::vector<float>> thetas,
-                               int episodes, std::uint64_t seed) {
+                               const DepaintOptions& options, std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed) {
   EvaluationBatch batch(task_config, problem, episodes, seed);
   const auto team = depaint_team_policy(task_config, thetas, options.eval_mode_actions, batch.action_rng());
   return batch.run(*team);

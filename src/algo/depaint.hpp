@@ -103,7 +103,7 @@ class Depaint final : public Learner {
   int iteration_ = -1;
   long long env_steps_ = 0;
   int threads_ = 1;
-  std::unique_ptr<WorkPool> pool_;  // threads_ threads: agents, and each agent's team members
+  std::unique_ptr<WorkPool> pool_;                   // threads_ threads: agents, and each agent's team members
   std::vector<double> logging_local_, logging_all_;  // consensus-error gather (MPI), reused
 };
 
@@ -118,8 +118,8 @@ std::unique_ptr<TeamPolicy> depaint_team_policy(const env::TaskConfig& task_conf
 // Decentralized execution of a saved team: member j acts from block j of
 // agent j's local copy. Returns the same figures as training reports.
 EvaluationResult evaluate_team(const env::TaskConfig& task_config, const ProblemSettings& problem,
-                               const DepaintOptions& options, std::span<const std::vector<float>> thetas,
-                               int episodes, std::uint64_t seed);
+                               const DepaintOptions& options, std::span<const std::vector<float>> thetas, int episodes,
+                               std::uint64_t seed);
 
 // Layer sizes of one member's policy network, and of each agent's two critics, for a task with this state size.
 std::vector<int> policy_layer_sizes(int state_dim, int num_actions);

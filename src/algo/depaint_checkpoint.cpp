@@ -68,10 +68,9 @@ void Depaint::load_agent_state(int local_index, std::string_view bytes) {
   const auto n = r.pod<std::int32_t>();
   const auto d = r.pod<std::int64_t>();
   if (id != a.id || n != num_agents_ || d != a.theta.size())
-    throw std::runtime_error("checkpoint is of agent " + std::to_string(id) + " of " + std::to_string(n) +
-                             " with " + std::to_string(d) + " parameters; expected agent " +
-                             std::to_string(a.id) + " of " + std::to_string(num_agents_) + " with " +
-                             std::to_string(a.theta.size()));
+    throw std::runtime_error("checkpoint is of agent " + std::to_string(id) + " of " + std::to_string(n) + " with " +
+                             std::to_string(d) + " parameters; expected agent " + std::to_string(a.id) + " of " +
+                             std::to_string(num_agents_) + " with " + std::to_string(a.theta.size()));
   const int iteration = r.pod<std::int32_t>();
   const long long env_steps = r.pod<std::int64_t>();
   AgentState::for_each_field(static_cast<AgentState&>(a), FieldReader{r});

@@ -38,8 +38,10 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("eta2", &O::eta2, at_least(0), "dual learning rate"),
       float_option("eta1_init", &O::eta1_init, at_least(0), "primal learning rate of the initialisation step"),
       float_option("critic_lr", &O::critic_lr, at_least(0), "critic learning rate (Adam)"),
-      int_option("critic_epochs", &O::critic_epochs, at_least(1), "full-batch Adam steps per iteration for each critic"),
-      float_option("beta", &O::beta, half_open_above(0, 1), "momentum of the primal and dual estimators (1: no momentum)"),
+      int_option("critic_epochs", &O::critic_epochs, at_least(1),
+                 "full-batch Adam steps per iteration for each critic"),
+      float_option("beta", &O::beta, half_open_above(0, 1),
+                   "momentum of the primal and dual estimators (1: no momentum)"),
       word_option("advantage", &O::advantage, {{"reinforce", Advantage::kReinforce}, {"gae", Advantage::kGae}},
                   "advantage estimator"),
       float_option("gae_lambda", &O::gae_lambda, closed(0, 1), "GAE lambda (advantage = gae)"),
@@ -52,8 +54,9 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("lambda_max", &O::lambda_max, at_least(0),
                    "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"),
       // Beyond the paper (docs/algorithm.md): every default is the paper's DePAint.
-      word_option("step_rule", &O::step_rule, {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}},
-                  "primal step along the clipped tracked direction: sgd (the paper's) | adam (each agent's own moments)"),
+      word_option(
+          "step_rule", &O::step_rule, {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}},
+          "primal step along the clipped tracked direction: sgd (the paper's) | adam (each agent's own moments)"),
       float_option("adam_beta1", &O::adam_beta1, unit_open, "step_rule = adam: first-moment decay"),
       float_option("adam_beta2", &O::adam_beta2, unit_open, "step_rule = adam: second-moment decay"),
       float_option("adam_eps", &O::adam_eps, above(0), "step_rule = adam: added to the root of the second moment"),
@@ -65,8 +68,9 @@ std::vector<LearnerOption> depaint_keys() {
                   "eta1 over the run: constant | linear (eta1 x (1 - (t - 1)/T) at iteration t)"),
       word_option("entropy_schedule", &O::entropy_schedule, schedules,
                   "entropy_coef over the run: constant | linear (entropy_coef x (1 - (t - 1)/T) at iteration t)"),
-      word_option("eval_actions", &O::eval_mode_actions, {{"sample", false}, {"mode", true}},
-                  "actions of the final evaluation (and depaint eval): sample from the policy | mode (its most probable)"),
+      word_option(
+          "eval_actions", &O::eval_mode_actions, {{"sample", false}, {"mode", true}},
+          "actions of the final evaluation (and depaint eval): sample from the policy | mode (its most probable)"),
       bool_option("diagnostics", &O::diagnostics, "append the diag_* columns to metrics.csv (docs/formats.md)"),
   };
 }
@@ -77,7 +81,8 @@ std::vector<MemoryTerm> depaint_memory(const LearnerSettings& s) {
   const env::TaskShape shape = env::task_shape(s.task);
   const double n = shape.num_agents, sd = shape.state_dim, f = sizeof(float);
   const double h = s.problem.horizon, b = o.batch, samples = b * h;
-  const std::vector<int> policy = policy_layer_sizes(shape.state_dim, shape.num_actions), critic = critic_layer_sizes(shape.state_dim);
+  const std::vector<int> policy = policy_layer_sizes(shape.state_dim, shape.num_actions),
+                         critic = critic_layer_sizes(shape.state_dim);
   const double p = mlp_params(policy), cp = mlp_params(critic);
   // One policy workspace: the activations of every layer but the input (sd + 197 units for the built-in network).
   const double policy_units = units_of(policy), critic_units = units_of(critic) - sd;
@@ -136,15 +141,16 @@ LearnerSpec depaint_learner_spec() {
       throw std::invalid_argument("depaint.omega_max = " + shortest_text(o.omega_max) +
                                   " must be >= depaint.omega_min = " + shortest_text(o.omega_min));
     if (o.lambda_max > 0 && o.lambda_init > o.lambda_max)
-      throw std::invalid_argument("depaint.lambda_init, depaint.lambda_max: depaint.lambda_init = " +
-                                  shortest_text(o.lambda_init) + " lies above depaint.lambda_max = " +
-                                  shortest_text(o.lambda_max) + " (the dual set is [0, lambda_max])");
+      throw std::invalid_argument(
+          "depaint.lambda_init, depaint.lambda_max: depaint.lambda_init = " + shortest_text(o.lambda_init) +
+          " lies above depaint.lambda_max = " + shortest_text(o.lambda_max) + " (the dual set is [0, lambda_max])");
     const O d;
     if (o.step_rule == StepRule::kSgd &&
         (o.adam_beta1 != d.adam_beta1 || o.adam_beta2 != d.adam_beta2 || o.adam_eps != d.adam_eps))
-      throw std::invalid_argument("depaint.adam_beta1, depaint.adam_beta2, depaint.adam_eps, depaint.step_rule: "
-                                  "depaint.adam_beta1/adam_beta2/adam_eps are set but depaint.step_rule = \"sgd\" "
-                                  "does not use them; set depaint.step_rule = \"adam\" or leave them at their defaults");
+      throw std::invalid_argument(
+          "depaint.adam_beta1, depaint.adam_beta2, depaint.adam_eps, depaint.step_rule: "
+          "depaint.adam_beta1/adam_beta2/adam_eps are set but depaint.step_rule = \"sgd\" "
+          "does not use them; set depaint.step_rule = \"adam\" or leave them at their defaults");
   };
   // A linear schedule runs over the run's iterations, so extending the run cannot equal a direct run.
   spec.check_resume = [](const LearnerSettings& own, const LearnerSettings& resumed) {
@@ -153,8 +159,8 @@ LearnerSpec depaint_learner_spec() {
     if (linear && resumed.problem.iterations != own.problem.iterations)
       throw std::invalid_argument(
           "iterations, depaint.eta1_schedule/entropy_schedule: a linear schedule runs over the run's iterations (" +
-          std::to_string(own.problem.iterations) + "), so resuming with iterations = " +
-          std::to_string(resumed.problem.iterations) +
+          std::to_string(own.problem.iterations) +
+          "), so resuming with iterations = " + std::to_string(resumed.problem.iterations) +
           " would not equal a direct run of that length; resume with the same iterations, or start a new run");
   };
   spec.make = [](const LearnerSettings& s, comm::Communicator* comm) -> std::unique_ptr<Learner> {

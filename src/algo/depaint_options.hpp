@@ -16,33 +16,33 @@ enum class Schedule { kConstant, kLinear };
 
 struct DepaintOptions {
   // T, H, gamma, M, the seed and the threads are the problem's (algo/problem.hpp).
-  int batch = 10;            // B trajectories per agent per iteration
-  double eta1 = 3e-4;        // primal (policy) learning rate, ascent
-  double eta2 = 1e-3;        // dual learning rate, descent
-  double eta1_init = 3e-5;   // first-step primal learning rate (Algorithm 1 initialisation)
-  double critic_lr = 1e-3;   // Adam
-  int critic_epochs = 1;     // full-batch Adam steps per iteration for each critic
-  double beta = 0.2;         // momentum, primal and dual; 1 = no momentum (ablation)
+  int batch = 10;           // B trajectories per agent per iteration
+  double eta1 = 3e-4;       // primal (policy) learning rate, ascent
+  double eta2 = 1e-3;       // dual learning rate, descent
+  double eta1_init = 3e-5;  // first-step primal learning rate (Algorithm 1 initialisation)
+  double critic_lr = 1e-3;  // Adam
+  int critic_epochs = 1;    // full-batch Adam steps per iteration for each critic
+  double beta = 0.2;        // momentum, primal and dual; 1 = no momentum (ablation)
   Advantage advantage = Advantage::kReinforce;
   double gae_lambda = 0.95;
-  double omega_min = 0.2;      // importance-weight clip (applied in log space)
+  double omega_min = 0.2;  // importance-weight clip (applied in log space)
   double omega_max = 5.0;
-  double primal_clip = 1.0;    // element-wise clip of the tracked primal step x (<= 0: off); see docs/algorithm.md
-  double dual_clip = 100.0;    // clip of the tracked dual step y (<= 0: off)
-  bool private_dual = false;   // lambda_i updated locally from vhat_i, never exchanged
+  double primal_clip = 1.0;   // element-wise clip of the tracked primal step x (<= 0: off); see docs/algorithm.md
+  double dual_clip = 100.0;   // clip of the tracked dual step y (<= 0: off)
+  bool private_dual = false;  // lambda_i updated locally from vhat_i, never exchanged
   double lambda_init = 0.0;
-  double lambda_max = 0.0;     // projection set Lambda = [0, lambda_max]; 0 = [0, inf)
+  double lambda_max = 0.0;  // projection set Lambda = [0, lambda_max]; 0 = [0, inf)
   // Options beyond the paper (docs/algorithm.md, "Beyond the paper"). Each
   // default leaves the paper's DePAint bit-identical; each acts only on the agent's
   // own quantities, so nothing new is exchanged.
   StepRule step_rule = StepRule::kSgd;  // kAdam: per-agent Adam moments of the tracked direction
   double adam_beta1 = 0.9, adam_beta2 = 0.999, adam_eps = 1e-8;
-  bool normalize_advantages = false;  // A^R and A^C each to mean 0, std 1 over the batch's alive steps
-  double entropy_coef = 0.0;          // + coef * grad of the policies' mean entropy in u (and ubar)
+  bool normalize_advantages = false;                // A^R and A^C each to mean 0, std 1 over the batch's alive steps
+  double entropy_coef = 0.0;                        // + coef * grad of the policies' mean entropy in u (and ubar)
   Schedule eta1_schedule = Schedule::kConstant;     // of eta1 (the initialisation's eta1_init is not scheduled)
   Schedule entropy_schedule = Schedule::kConstant;  // of entropy_coef
   bool eval_mode_actions = false;  // the final evaluation takes each policy's most probable action (no draw)
-  bool diagnostics = false;           // extra diag_* columns in metrics.csv (docs/formats.md)
+  bool diagnostics = false;        // extra diag_* columns in metrics.csv (docs/formats.md)
 };
 
 }  // namespace depaint::algo

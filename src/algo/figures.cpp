@@ -7,11 +7,13 @@
 namespace depaint::algo {
 
 NonFiniteError::NonFiniteError(int agent_, int iteration_, const std::string& quantity_)
-    : std::runtime_error("non-finite " + quantity_ + " at agent " + std::to_string(agent_) +
-                         ", iteration " + std::to_string(iteration_) +
+    : std::runtime_error("non-finite " + quantity_ + " at agent " + std::to_string(agent_) + ", iteration " +
+                         std::to_string(iteration_) +
                          " (the update was not applied; lower the learning rates or tighten "
                          "the clipping)"),
-      agent(agent_), iteration(iteration_), quantity(quantity_) {}
+      agent(agent_),
+      iteration(iteration_),
+      quantity(quantity_) {}
 
 void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
                        double peak_penalty, std::vector<double>& chat) {
@@ -24,8 +26,8 @@ void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentCo
   }
 }
 
-AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                           double gamma, std::span<const double> chat) {
+AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
+                           std::span<const double> chat) {
   AgentFigures f;
   const int n = batch.num_agents;
   double discount = 1.0;
@@ -158,12 +160,15 @@ EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTa
   double mean_steps = 0;
   for (double s : steps) mean_steps += s / episodes;
   std::vector<double> residual(episodes);
-  for (int b = 0; b < episodes; ++b) residual[b] = mean_steps > 0 ? (peak[b] - r.peak_violation_rate * steps[b]) / mean_steps : 0.0;
+  for (int b = 0; b < episodes; ++b)
+    residual[b] = mean_steps > 0 ? (peak[b] - r.peak_violation_rate * steps[b]) / mean_steps : 0.0;
   r.standard_error.peak_violation_rate = standard_error(residual);
   for (const auto& [name, value] : r.per_type) {
     const std::string type = name.size() > 7 ? name.substr(0, name.size() - 7) : "";  // "<type>_return"
-    if (name == "capture_rate") r.standard_error.per_type.emplace_back(name, standard_error(captures));
-    else if (by_type.count(type)) r.standard_error.per_type.emplace_back(name, standard_error(by_type[type]));
+    if (name == "capture_rate")
+      r.standard_error.per_type.emplace_back(name, standard_error(captures));
+    else if (by_type.count(type))
+      r.standard_error.per_type.emplace_back(name, standard_error(by_type[type]));
   }
   return r;
 }

@@ -55,9 +55,9 @@ struct AgentFigures {
   double utility = 0;               // mean over trajectories of sum_h C_i (before the peak penalty)
   double constraint_violation = 0;  // max(0, c_i - Jhat_i^C), Jhat^C with the peak penalty
   double peak_violations = 0, alive_steps = 0;
-  double lambda = 0;                // the agent's multiplier (0 for learners without one)
-  double captures = 0;              // mean over trajectories of the captures (a property of the copy)
-  double discounted_c = 0;          // Jhat_i^C (eq. lagrange_grad_lambda_est), the violation's input
+  double lambda = 0;        // the agent's multiplier (0 for learners without one)
+  double captures = 0;      // mean over trajectories of the captures (a property of the copy)
+  double discounted_c = 0;  // Jhat_i^C (eq. lagrange_grad_lambda_est), the violation's input
 };
 
 // Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
@@ -65,8 +65,8 @@ void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentCo
                        double peak_penalty, std::vector<double>& chat);
 
 // Figures of agent `agent` in `batch`; `chat` is its penalised utility (penalised_utility).
-AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                           double gamma, std::span<const double> chat);
+AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
+                           std::span<const double> chat);
 
 // Team figures from every agent's figures, agent 0 first.
 struct TeamFigures {

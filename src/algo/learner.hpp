@@ -91,8 +91,8 @@ using LearnerValue = std::variant<int, double, bool, std::string>;
 // One [<learner>] config key: described once, in the learner's file, bound to a
 // field of its options struct (the default is that field's default).
 struct LearnerOption {
-  std::string key;      // leaf under [<learner>], e.g. "batch"; its --set alias when unique
-  std::string meaning;  // one line, for config-keys, docs/config.md and the resolved config's comments
+  std::string key;                   // leaf under [<learner>], e.g. "batch"; its --set alias when unique
+  std::string meaning;               // one line, for config-keys, docs/config.md and the resolved config's comments
   env::OptionRange range;            // numbers only
   std::vector<std::string> choices;  // words of a string key
   std::function<LearnerValue(const LearnerOptions&)> get;
@@ -101,19 +101,28 @@ struct LearnerOption {
 
 template <class O>
 LearnerOption int_option(std::string key, int O::*field, env::OptionRange range, std::string meaning) {
-  return {std::move(key), std::move(meaning), range, {},
+  return {std::move(key),
+          std::move(meaning),
+          range,
+          {},
           [field](const LearnerOptions& o) -> LearnerValue { return o.as<O>().*field; },
           [field](LearnerOptions& o, const LearnerValue& v) { o.as<O>().*field = std::get<int>(v); }};
 }
 template <class O>
 LearnerOption float_option(std::string key, double O::*field, env::OptionRange range, std::string meaning) {
-  return {std::move(key), std::move(meaning), range, {},
+  return {std::move(key),
+          std::move(meaning),
+          range,
+          {},
           [field](const LearnerOptions& o) -> LearnerValue { return o.as<O>().*field; },
           [field](LearnerOptions& o, const LearnerValue& v) { o.as<O>().*field = std::get<double>(v); }};
 }
 template <class O>
 LearnerOption bool_option(std::string key, bool O::*field, std::string meaning) {
-  return {std::move(key), std::move(meaning), {}, {},
+  return {std::move(key),
+          std::move(meaning),
+          {},
+          {},
           [field](const LearnerOptions& o) -> LearnerValue { return o.as<O>().*field; },
           [field](LearnerOptions& o, const LearnerValue& v) { o.as<O>().*field = std::get<bool>(v); }};
 }
@@ -123,7 +132,10 @@ LearnerOption word_option(std::string key, E O::*field, std::vector<std::pair<st
                           std::string meaning) {
   std::vector<std::string> choices;
   for (const auto& w : words) choices.push_back(w.first);
-  return {std::move(key), std::move(meaning), {}, std::move(choices),
+  return {std::move(key),
+          std::move(meaning),
+          {},
+          std::move(choices),
           [field, words](const LearnerOptions& o) -> LearnerValue {
             for (const auto& w : words)
               if (w.second == o.as<O>().*field) return w.first;

@@ -7,9 +7,9 @@
 namespace depaint::algo {
 
 // Each built-in learner's spec lives in its own file.
-LearnerSpec depaint_learner_spec();  // algo/depaint_learner.cpp
-LearnerSpec cmix_learner_spec();     // algo/cmix_learner.cpp
-LearnerSpec safe_dec_pg_learner_spec();  // algo/safe_dec_pg_learner.cpp
+LearnerSpec depaint_learner_spec();           // algo/depaint_learner.cpp
+LearnerSpec cmix_learner_spec();              // algo/cmix_learner.cpp
+LearnerSpec safe_dec_pg_learner_spec();       // algo/safe_dec_pg_learner.cpp
 LearnerSpec mappo_lagrangian_learner_spec();  // algo/mappo_lagrangian_learner.cpp
 LearnerSpec ippo_lagrangian_learner_spec();   // algo/ippo_lagrangian_learner.cpp
 
@@ -21,8 +21,8 @@ void Learner::load_agent_state(int, std::string_view) {
 }
 
 void LearnerOptions::throw_wrong_type(const std::type_info& wanted) const {
-  throw std::logic_error(std::string("learner options hold ") + (value_.has_value() ? value_.type().name() : "nothing") +
-                         ", not " + wanted.name());
+  throw std::logic_error(std::string("learner options hold ") +
+                         (value_.has_value() ? value_.type().name() : "nothing") + ", not " + wanted.name());
 }
 
 const LearnerOption* LearnerSpec::option(const std::string& key) const {
@@ -64,7 +64,8 @@ void register_learner(LearnerSpec spec) {
                            " needs a name, default options, make, member_layer_sizes, initial_team, team_policy, "
                            "memory and env_steps_per_iteration");
   for (const auto& l : learners)
-    if (l.name == spec.name) throw std::logic_error("register_learner: learner " + spec.name + " is already registered");
+    if (l.name == spec.name)
+      throw std::logic_error("register_learner: learner " + spec.name + " is already registered");
   if (!spec.action_key.empty()) {
     const LearnerOption* o = spec.option(spec.action_key);
     if (o == nullptr || o->choices != std::vector<std::string>{"sample", "mode"})

@@ -22,8 +22,9 @@ using Eigen::VectorXf;
 
 std::vector<int> ppo_actor_layer_sizes(const PpoLagrangianOptions& o, const env::TaskShape& shape) {
   if (static_cast<int>(shape.local_observation.size()) != shape.num_agents || shape.num_agents < 1)
-    throw std::invalid_argument("PPO-Lagrangian: the task declares no local observation per agent (each actor "
-                                "reads its own slice of the state)");
+    throw std::invalid_argument(
+        "PPO-Lagrangian: the task declares no local observation per agent (each actor "
+        "reads its own slice of the state)");
   const int obs = shape.local_observation.front().size;
   for (int i = 1; i < shape.num_agents; ++i)
     if (shape.local_observation[static_cast<std::size_t>(i)].size != obs)
@@ -34,16 +35,15 @@ std::vector<int> ppo_actor_layer_sizes(const PpoLagrangianOptions& o, const env:
   return {obs, o.actor_hidden, o.actor_hidden, shape.num_actions};
 }
 
-std::vector<int> ppo_critic_layer_sizes(const PpoLagrangianOptions& o, const env::TaskShape& shape,
-                                        CriticView view) {
+std::vector<int> ppo_critic_layer_sizes(const PpoLagrangianOptions& o, const env::TaskShape& shape, CriticView view) {
   if (view == CriticView::kGlobalState) return {shape.state_dim, o.value_hidden, o.value_hidden, shape.num_agents};
   return {ppo_actor_layer_sizes(o, shape).front(), o.value_hidden, o.value_hidden, 1};
 }
 
 template <typename T>
-PpoActorLoss ppo_actor_loss(const Eigen::Ref<const nn::Matrix<T>>& log_probs, const int* actions,
-                            const T* old_log_prob, const T* advantage, double clip, double entropy_weight,
-                            T* weight, T* entropy_scratch, Eigen::Ref<nn::Matrix<T>> logits_grad) {
+PpoActorLoss ppo_actor_loss(const Eigen::Ref<const nn::Matrix<T>>& log_probs, const int* actions, const T* old_log_prob,
+                            const T* advantage, double clip, double entropy_weight, T* weight, T* entropy_scratch,
+                            Eigen::Ref<nn::Matrix<T>> logits_grad) {
   PpoActorLoss out;
   const Index N = log_probs.cols();
   if (N == 0) return out;
@@ -107,8 +107,7 @@ double ppo_multiplier_step(double lambda, double threshold, double estimate, con
 
 namespace {
 // Random streams of the learner (mix_seed(seed, purpose)).
-constexpr std::uint64_t kActorStream = 0x770a, kCriticStream = 0x770c, kActionStream = 0x770e,
-                        kShuffleStream = 0x7705;
+constexpr std::uint64_t kActorStream = 0x770a, kCriticStream = 0x770c, kActionStream = 0x770e, kShuffleStream = 0x7705;
 }  // namespace
 
 std::vector<float> ppo_initial_actors(const PpoLagrangianOptions& options, const env::TaskConfig& task,
@@ -137,8 +136,9 @@ void LocalSoftmaxChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& states
     net_.forward(members_[j], states.middleRows(slice.offset, slice.size), ws_[j]);
     nn::log_softmax<float>(net_.output(ws_[j]), log_probs_[j].leftCols(num_envs));
     for (Index b = 0; b < num_envs; ++b)
-      actions[static_cast<std::size_t>(b) * n + j] = mode_actions_ ? mode_action(log_probs_[j], static_cast<int>(b))
-                                                                   : sample_action(log_probs_[j], static_cast<int>(b), rng_);
+      actions[static_cast<std::size_t>(b) * n + j] = mode_actions_
+                                                         ? mode_action(log_probs_[j], static_cast<int>(b))
+                                                         : sample_action(log_probs_[j], static_cast<int>(b), rng_);
   }
 }
 
@@ -149,27 +149,27 @@ void LocalSoftmaxChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& states
 struct PpoLagrangian::Agent {
   int id = 0;
   env::AgentConstraint constraint;
-  VectorXf actor, actor_grad;                     // P (actor parameters)
+  VectorXf actor, actor_grad;  // P (actor parameters)
   std::unique_ptr<nn::Adam<float>> actor_adam;
-  double lambda = 0;                              // lambda_i >= 0
+  double lambda = 0;  // lambda_i >= 0
   // IPPO-L only: the agent's own critics on its observation (one head each).
-  VectorXf critic_r, critic_c, critic_grad;       // Pc
+  VectorXf critic_r, critic_c, critic_grad;  // Pc
   std::unique_ptr<nn::Adam<float>> adam_r, adam_c;
-  nn::MlpWorkspace<float> critic_ws;              // (H+1)E columns, also minibatches
+  nn::MlpWorkspace<float> critic_ws;  // (H+1)E columns, also minibatches
 
-  std::vector<double> reward, utility;            // S: R_i, and Chat_i (fold_peak) or C_i
-  std::vector<double> values_r, values_c;         // (H+1)E: V(s_h), h = 0..H
-  std::vector<double> adv_r, adv_c;               // S: GAE advantages
-  std::vector<float> target_r, target_c;          // S: value targets A + V
-  std::vector<float> old_log_prob, advantage;     // S: log pi_old(a|o), A^R + lambda A^C
-  nn::MlpWorkspace<float> actor_ws;               // S columns (old log-probs), also minibatches
-  Eigen::MatrixXf log_probs;                      // |A| x S
+  std::vector<double> reward, utility;         // S: R_i, and Chat_i (fold_peak) or C_i
+  std::vector<double> values_r, values_c;      // (H+1)E: V(s_h), h = 0..H
+  std::vector<double> adv_r, adv_c;            // S: GAE advantages
+  std::vector<float> target_r, target_c;       // S: value targets A + V
+  std::vector<float> old_log_prob, advantage;  // S: log pi_old(a|o), A^R + lambda A^C
+  nn::MlpWorkspace<float> actor_ws;            // S columns (old log-probs), also minibatches
+  Eigen::MatrixXf log_probs;                   // |A| x S
   // Minibatch (cap columns).
   Eigen::MatrixXf mb_obs, mb_logits_grad, mb_targets, mb_values_grad;  // |o| x cap, |A| x cap, 1 x cap, 1 x cap
-  std::vector<int> mb_actions;                    // cap
-  std::vector<float> mb_old, mb_adv, mb_weight, mb_entropy;  // cap
+  std::vector<int> mb_actions;                                         // cap
+  std::vector<float> mb_old, mb_adv, mb_weight, mb_entropy;            // cap
   PpoActorLoss last_loss;
-  double discounted_utility = 0;                  // Jhat_i of the dual step
+  double discounted_utility = 0;  // Jhat_i of the dual step
 };
 
 namespace {
@@ -206,7 +206,10 @@ nn::Adam<float>::Options adam_options(double lr) {
 
 PpoLagrangian::PpoLagrangian(CriticView view, const ProblemSettings& problem, const PpoLagrangianOptions& options,
                              const env::TaskConfig& task_config)
-    : view_(view), problem_(problem), options_(options), task_config_(task_config),
+    : view_(view),
+      problem_(problem),
+      options_(options),
+      task_config_(task_config),
       actor_net_(ppo_actor_layer_sizes(options, env::task_shape(task_config))),
       critic_net_(ppo_critic_layer_sizes(options, env::task_shape(task_config), view)) {
   const env::TaskShape shape = env::task_shape(task_config_);
@@ -268,7 +271,8 @@ PpoLagrangian::PpoLagrangian(CriticView view, const ProblemSettings& problem, co
     a->mb_obs.resize(obs, cap);
     a->mb_logits_grad.resize(num_actions_, cap);
     a->mb_actions.assign(static_cast<std::size_t>(cap), 0);
-    for (auto* v : {&a->mb_old, &a->mb_adv, &a->mb_weight, &a->mb_entropy}) v->assign(static_cast<std::size_t>(cap), 0.0f);
+    for (auto* v : {&a->mb_old, &a->mb_adv, &a->mb_weight, &a->mb_entropy})
+      v->assign(static_cast<std::size_t>(cap), 0.0f);
     agents_.push_back(std::move(a));
   }
   action_rng_.seed(mix_seed(problem_.seed, kActionStream));
@@ -363,7 +367,8 @@ void PpoLagrangian::estimate_advantages() {
     for (std::size_t k = 0; k < S; ++k) a.advantage[k] = static_cast<float>(a.adv_r[k] + a.lambda * a.adv_c[k]);
     actor_net_.forward(a.actor.data(), own.leftCols(static_cast<Index>(S)), a.actor_ws);
     nn::log_softmax<float>(actor_net_.output(a.actor_ws), a.log_probs);
-    for (std::size_t k = 0; k < S; ++k) a.old_log_prob[k] = a.log_probs(batch_.actions[k * n_ + i], static_cast<Index>(k));
+    for (std::size_t k = 0; k < S; ++k)
+      a.old_log_prob[k] = a.log_probs(batch_.actions[k * n_ + i], static_cast<Index>(k));
     double j = 0, discount = 1;
     for (int h = 0; h < H; ++h, discount *= gamma)
       for (int b = 0; b < E; ++b) j += discount * a.utility[batch_.index(h, b)];  // 0 where not alive
@@ -398,12 +403,12 @@ void PpoLagrangian::update_agent(int i) {
   clip_norm(a.actor_grad, options_.max_grad_norm);
   a.actor_adam->step(a.actor.data(), a.actor_grad.data());
   if (view_ != CriticView::kOwnObservation) return;
-  for (auto [params, adam, targets] : {std::tuple{&a.critic_r, a.adam_r.get(), &a.target_r},
-                                       std::tuple{&a.critic_c, a.adam_c.get(), &a.target_c}}) {
+  for (auto [params, adam, targets] :
+       {std::tuple{&a.critic_r, a.adam_r.get(), &a.target_r}, std::tuple{&a.critic_c, a.adam_c.get(), &a.target_c}}) {
     for (Index c = 0; c < N; ++c) a.mb_targets(0, c) = (*targets)[static_cast<std::size_t>(samples[c])];
     critic_net_.forward(params->data(), obs, a.critic_ws);
-    const double loss = ppo_value_loss<float>(critic_net_.output(a.critic_ws), a.mb_targets.leftCols(N),
-                                              a.mb_values_grad.leftCols(N));
+    const double loss =
+        ppo_value_loss<float>(critic_net_.output(a.critic_ws), a.mb_targets.leftCols(N), a.mb_values_grad.leftCols(N));
     a.critic_grad.setZero();
     critic_net_.backward(params->data(), obs, a.mb_values_grad.leftCols(N), a.critic_ws, a.critic_grad.data());
     if (!std::isfinite(loss) || !a.critic_grad.allFinite())
@@ -423,15 +428,15 @@ void PpoLagrangian::update_minibatch(std::span<const int> samples) {
   if (view_ != CriticView::kGlobalState) return;
   for (Index c = 0; c < N; ++c) mb_states_.col(c) = batch_.states.col(samples[c]);
   const auto states = mb_states_.leftCols(N);
-  for (auto [params, adam, reward] : {std::tuple{&critic_r_, adam_r_.get(), true},
-                                      std::tuple{&critic_c_, adam_c_.get(), false}}) {
+  for (auto [params, adam, reward] :
+       {std::tuple{&critic_r_, adam_r_.get(), true}, std::tuple{&critic_c_, adam_c_.get(), false}}) {
     for (int i = 0; i < n_; ++i) {
       const auto& t = reward ? agents_[i]->target_r : agents_[i]->target_c;
       for (Index c = 0; c < N; ++c) mb_targets_(i, c) = t[static_cast<std::size_t>(samples[c])];
     }
     critic_net_.forward(params->data(), states, critic_ws_);
-    const double loss = ppo_value_loss<float>(critic_net_.output(critic_ws_), mb_targets_.leftCols(N),
-                                              mb_values_grad_.leftCols(N));
+    const double loss =
+        ppo_value_loss<float>(critic_net_.output(critic_ws_), mb_targets_.leftCols(N), mb_values_grad_.leftCols(N));
     critic_grad_.setZero();
     critic_net_.backward(params->data(), states, mb_values_grad_.leftCols(N), critic_ws_, critic_grad_.data());
     if (!std::isfinite(loss) || !critic_grad_.allFinite())
@@ -588,8 +593,8 @@ namespace {
 
 class PpoTeam final : public TeamPolicy {
  public:
-  PpoTeam(const env::TaskShape& shape, const PpoLagrangianOptions& options,
-          std::span<const std::vector<float>> thetas, bool mode_actions, std::mt19937_64& rng)
+  PpoTeam(const env::TaskShape& shape, const PpoLagrangianOptions& options, std::span<const std::vector<float>> thetas,
+          bool mode_actions, std::mt19937_64& rng)
       : net_(ppo_actor_layer_sizes(options, shape)), chooser_(net_, shape.local_observation, rng) {
     chooser_.set_mode_actions(mode_actions);
     chooser_.set_members(member_blocks(thetas, shape.num_agents, net_.num_params()));

@@ -61,9 +61,9 @@ struct PpoActorLoss {
 // min is r_n A_n dlog pi where the unclipped term is the smaller (or r is inside
 // the interval) and 0 where the clipped, constant term is chosen.
 template <typename T>
-PpoActorLoss ppo_actor_loss(const Eigen::Ref<const nn::Matrix<T>>& log_probs, const int* actions,
-                            const T* old_log_prob, const T* advantage, double clip, double entropy_weight,
-                            T* weight, T* entropy_scratch, Eigen::Ref<nn::Matrix<T>> logits_grad);
+PpoActorLoss ppo_actor_loss(const Eigen::Ref<const nn::Matrix<T>>& log_probs, const int* actions, const T* old_log_prob,
+                            const T* advantage, double clip, double entropy_weight, T* weight, T* entropy_scratch,
+                            Eigen::Ref<nn::Matrix<T>> logits_grad);
 
 // L = (1/N) sum_n sum_k (V_kn - y_kn)^2 over N columns of K heads; dL/dV into values_grad.
 template <typename T>
@@ -81,8 +81,7 @@ std::vector<float> ppo_initial_actors(const PpoLagrangianOptions& options, const
 // slice: one batched forward per member, then one draw per copy, member by member.
 class LocalSoftmaxChooser final : public ActionChooser {
  public:
-  LocalSoftmaxChooser(const nn::Mlp<float>& net, std::vector<env::ObservationSlice> observations,
-                      std::mt19937_64& rng)
+  LocalSoftmaxChooser(const nn::Mlp<float>& net, std::vector<env::ObservationSlice> observations, std::mt19937_64& rng)
       : net_(net), obs_(std::move(observations)), rng_(rng) {}
   void set_members(std::span<const float* const> member_params) {
     members_.assign(member_params.begin(), member_params.end());
@@ -127,8 +126,10 @@ class PpoLagrangian final : public Learner {
 
  private:
   struct Agent;
-  template <class Visit> void visit_team_fields(Visit& visit);
-  template <class Visit> void visit_agent_fields(Agent& a, Visit& visit);
+  template <class Visit>
+  void visit_team_fields(Visit& visit);
+  template <class Visit>
+  void visit_agent_fields(Agent& a, Visit& visit);
   IterationStats run_iteration();
   void collect();
   void estimate_advantages();
@@ -147,18 +148,18 @@ class PpoLagrangian final : public Learner {
   std::vector<std::unique_ptr<Agent>> agents_;
   std::vector<int> all_agents_;
   // MAPPO-L's centralized critics (empty for IPPO-L): reward and cost, one head per agent.
-  Eigen::VectorXf critic_r_, critic_c_, critic_grad_;          // critic parameters
+  Eigen::VectorXf critic_r_, critic_c_, critic_grad_;  // critic parameters
   std::unique_ptr<nn::Adam<float>> adam_r_, adam_c_;
-  nn::MlpWorkspace<float> critic_ws_;                           // over (H+1)E columns, and minibatches
-  Eigen::MatrixXf mb_states_, mb_targets_, mb_values_grad_;    // S x cap, n x cap, n x cap
+  nn::MlpWorkspace<float> critic_ws_;                        // over (H+1)E columns, and minibatches
+  Eigen::MatrixXf mb_states_, mb_targets_, mb_values_grad_;  // S x cap, n x cap, n x cap
   RolloutBuffer batch_;
   EpisodeScratch episode_scratch_;
   std::unique_ptr<LocalSoftmaxChooser> chooser_;
   std::mt19937_64 action_rng_, shuffle_rng_;
   std::vector<int> alive_samples_;  // sample indices h*E + b of the alive steps, shuffled per epoch
   std::unique_ptr<WorkPool> pool_;
-  std::span<const int> minibatch_;             // the samples update_agent reads
-  std::function<void(int)> update_agent_;      // the pool's body, built once
+  std::span<const int> minibatch_;         // the samples update_agent reads
+  std::function<void(int)> update_agent_;  // the pool's body, built once
   int iteration_ = -1;
   long long env_steps_ = 0;
 };

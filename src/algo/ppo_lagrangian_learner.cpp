@@ -70,9 +70,10 @@ std::vector<MemoryTerm> ppo_memory(const LearnerSettings& s, CriticView view) {
   for (std::size_t l = 1; l < actor.size(); ++l) units += 2 * actor[l];
   double critic_units = 0;
   for (std::size_t l = 1; l < critic.size(); ++l) critic_units += 2 * critic[l];
-  terms.push_back({s.algorithm + " workspaces (agents x rollouts x horizon x layer units floats)",
-                   s.algorithm + ".rollouts, horizon, env.agents",
-                   (n * samples * units + (view == CriticView::kGlobalState ? 1 : n) * e * (h + 1) * critic_units) * f});
+  terms.push_back(
+      {s.algorithm + " workspaces (agents x rollouts x horizon x layer units floats)",
+       s.algorithm + ".rollouts, horizon, env.agents",
+       (n * samples * units + (view == CriticView::kGlobalState ? 1 : n) * e * (h + 1) * critic_units) * f});
   return terms;
 }
 
@@ -92,12 +93,13 @@ LearnerSpec ppo_lagrangian_spec(const std::string& name, const std::string& labe
     if (o.multiplier_max > 0 && o.multiplier_init > o.multiplier_max)
       throw std::invalid_argument(name + ".multiplier_init, " + name + ".multiplier_max: " + name +
                                   ".multiplier_init = " + shortest_text(o.multiplier_init) + " lies above " + name +
-                                  ".multiplier_max = " + shortest_text(o.multiplier_max) + " (lambda_i is kept in [0, max])");
+                                  ".multiplier_max = " + shortest_text(o.multiplier_max) +
+                                  " (lambda_i is kept in [0, max])");
     const long long samples = static_cast<long long>(o.rollouts) * s.problem.horizon;
     if (o.minibatches > samples)
-      throw std::invalid_argument(name + ".minibatches, " + name + ".rollouts, horizon: " + name + ".minibatches = " +
-                                  std::to_string(o.minibatches) + " exceeds the " + std::to_string(samples) +
-                                  " samples of an iteration (rollouts x horizon)");
+      throw std::invalid_argument(name + ".minibatches, " + name + ".rollouts, horizon: " + name +
+                                  ".minibatches = " + std::to_string(o.minibatches) + " exceeds the " +
+                                  std::to_string(samples) + " samples of an iteration (rollouts x horizon)");
     try {
       ppo_actor_layer_sizes(o, env::task_shape(s.task));
     } catch (const std::invalid_argument& e) {

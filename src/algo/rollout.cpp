@@ -57,9 +57,9 @@ void SoftmaxPolicyChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& state
     net_.forward(members_[j], states, ws_[j]);
     nn::log_softmax<float>(net_.output(ws_[j]), log_probs_[j]);
     for (Eigen::Index b = 0; b < num_envs; ++b)
-      actions[static_cast<std::size_t>(b) * n + j] =
-          mode_actions_ ? mode_action(log_probs_[j], static_cast<int>(b))
-                        : sample_action(log_probs_[j], static_cast<int>(b), rng_);
+      actions[static_cast<std::size_t>(b) * n + j] = mode_actions_
+                                                         ? mode_action(log_probs_[j], static_cast<int>(b))
+                                                         : sample_action(log_probs_[j], static_cast<int>(b), rng_);
   }
 }
 
@@ -93,7 +93,8 @@ void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuff
     std::copy(scratch.step_actions.begin(), scratch.step_actions.end(), out.actions.begin() + at);
     episodes.mask(step.reward, n, std::span(out.reward).subspan(at, row));
     episodes.mask(step.utility, n, std::span(out.utility).subspan(at, row));
-    std::copy(step.peak_margin.begin(), step.peak_margin.end(), out.peak_margin.begin() + at);  // not masked: read with `alive`
+    std::copy(step.peak_margin.begin(), step.peak_margin.end(),
+              out.peak_margin.begin() + at);  // not masked: read with `alive`
     for (int b = 0; b < num_envs; ++b) {
       const std::size_t k = out.index(h, b);
       out.alive[k] = episodes.alive()[b];

@@ -12,8 +12,8 @@
 
 #include <Eigen/Core>
 
-#include "env/episodes.hpp"
 #include "env/controller.hpp"
+#include "env/episodes.hpp"
 #include "env/task.hpp"
 #include "nn/mlp.hpp"
 #include "util/random.hpp"
@@ -26,15 +26,15 @@ using util::uniform01;
 // One batch, time-major (column / index h * B + b). Sized once, refilled each iteration.
 struct RolloutBuffer {
   int horizon = 0, batch = 0, num_agents = 0;
-  Eigen::MatrixXf states;             // state_dim x (H+1)*B; block H = state after the last step
-  std::vector<int> actions;           // H*B x n row-major
-  std::vector<double> reward;         // H*B x n row-major: R_i
-  std::vector<double> utility;        // H*B x n: C_i before the peak penalty
-  std::vector<double> peak_margin;    // H*B x n: K_i
-  std::vector<std::uint8_t> alive;    // H*B: step happened (episode not over before it)
-  std::vector<std::uint8_t> terminal; // H*B: episode ended at this step
-  std::vector<double> capture_count;  // H*B
-  long long steps_taken = 0;          // alive steps in this batch
+  Eigen::MatrixXf states;              // state_dim x (H+1)*B; block H = state after the last step
+  std::vector<int> actions;            // H*B x n row-major
+  std::vector<double> reward;          // H*B x n row-major: R_i
+  std::vector<double> utility;         // H*B x n: C_i before the peak penalty
+  std::vector<double> peak_margin;     // H*B x n: K_i
+  std::vector<std::uint8_t> alive;     // H*B: step happened (episode not over before it)
+  std::vector<std::uint8_t> terminal;  // H*B: episode ended at this step
+  std::vector<double> capture_count;   // H*B
+  long long steps_taken = 0;           // alive steps in this batch
 
   void resize(int horizon, int batch, int num_agents, int state_dim);
   std::size_t index(int h, int b) const { return static_cast<std::size_t>(h) * batch + b; }
@@ -53,8 +53,8 @@ class StepObserver {
  public:
   virtual ~StepObserver() = default;
   virtual void after_reset(const env::BatchedTask& task) = 0;
-  virtual void after_step(int h, const env::BatchedTask& task, std::span<const int> actions,
-                          const env::StepOutput& out, const env::EpisodeStepper& episodes) = 0;
+  virtual void after_step(int h, const env::BatchedTask& task, std::span<const int> actions, const env::StepOutput& out,
+                          const env::EpisodeStepper& episodes) = 0;
 };
 
 // Reused per-step state of the loop (sized on first use).

@@ -68,9 +68,10 @@ LearnerSpec safe_dec_pg_learner_spec() {
   spec.check = [](const LearnerSettings& s) {
     const O& o = s.options.as<O>();
     if (o.multiplier_max > 0 && o.multiplier_init > o.multiplier_max)
-      throw std::invalid_argument("safe_dec_pg.multiplier_init, safe_dec_pg.multiplier_max: safe_dec_pg.multiplier_init = " +
-                                  shortest_text(o.multiplier_init) + " lies above safe_dec_pg.multiplier_max = " +
-                                  shortest_text(o.multiplier_max) + " (the dual set is [0, multiplier_max])");
+      throw std::invalid_argument(
+          "safe_dec_pg.multiplier_init, safe_dec_pg.multiplier_max: safe_dec_pg.multiplier_init = " +
+          shortest_text(o.multiplier_init) + " lies above safe_dec_pg.multiplier_max = " +
+          shortest_text(o.multiplier_max) + " (the dual set is [0, multiplier_max])");
   };
   spec.make = [](const LearnerSettings& s, comm::Communicator* comm) -> std::unique_ptr<Learner> {
     if (comm == nullptr) throw std::logic_error("Safe Dec-PG needs a communicator");

@@ -22,8 +22,8 @@ EvaluationResult EvaluationBatch::run(ActionChooser& team, StepObserver* observe
 std::vector<const float*> member_blocks(std::span<const std::vector<float>> thetas, int num_agents,
                                         Eigen::Index params_per_member) {
   if (static_cast<int>(thetas.size()) != num_agents)
-    throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) +
-                                " agents but the task has " + std::to_string(num_agents));
+    throw std::invalid_argument("the policy holds " + std::to_string(thetas.size()) + " agents but the task has " +
+                                std::to_string(num_agents));
   std::vector<const float*> members(num_agents);
   for (int j = 0; j < num_agents; ++j) {
     if (static_cast<Eigen::Index>(thetas[j].size()) != params_per_member * num_agents)
@@ -35,8 +35,8 @@ std::vector<const float*> member_blocks(std::span<const std::vector<float>> thet
   return members;
 }
 
-std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings, std::span<const std::vector<float>> thetas,
-                                             std::mt19937_64& rng) {
+std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings,
+                                             std::span<const std::vector<float>> thetas, std::mt19937_64& rng) {
   const LearnerSpec& spec = find_learner(settings.algorithm);
   return spec.team_policy(settings, thetas, spec.action_rule(settings), rng);
 }

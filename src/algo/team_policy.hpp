@@ -62,8 +62,8 @@ std::vector<const float*> member_blocks(std::span<const std::vector<float>> thet
                                         Eigen::Index params_per_member);
 
 // The saved team of learner `settings.algorithm` as its spec builds it, acting by the spec's action rule.
-std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings, std::span<const std::vector<float>> thetas,
-                                             std::mt19937_64& rng);
+std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings,
+                                             std::span<const std::vector<float>> thetas, std::mt19937_64& rng);
 
 // `episodes` episodes of the saved team, scored as training reports (LearnerSpec::team_policy in an EvaluationBatch).
 EvaluationResult evaluate_saved_team(const LearnerSettings& settings, std::span<const std::vector<float>> thetas,

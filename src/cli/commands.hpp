@@ -8,7 +8,7 @@
 namespace depaint::cli {
 
 struct TrainArgs {
-  std::string config_path;             // empty: defaults only
+  std::string config_path;  // empty: defaults only
   std::string out_dir = "runs/train";
   std::vector<std::string> overrides;  // key=value
   bool quiet = false;                  // no progress bar

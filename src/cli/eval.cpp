@@ -57,7 +57,8 @@ int run_eval(const EvalArgs& args) {
   const algo::LearnerSpec& learner = config.learner_spec();
   if (!args.actions.empty()) {
     if (learner.action_key.empty())
-      throw io::ConfigError("eval --actions: " + learner.label + " policies act greedily; they have no action "
+      throw io::ConfigError("eval --actions: " + learner.label +
+                            " policies act greedily; they have no action "
                             "distribution to sample from or take the mode of");
     learner.option(learner.action_key)->set(config.learner, args.actions);
   }
@@ -66,14 +67,16 @@ int run_eval(const EvalArgs& args) {
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path}, {"seed", args.seed}};
     if (!learner.action_key.empty())
-      j["actions"] = learner.action_rule(config.learner_settings()) == algo::ActionRule::kMostProbable ? "mode" : "sample";
+      j["actions"] =
+          learner.action_rule(config.learner_settings()) == algo::ActionRule::kMostProbable ? "mode" : "sample";
     j.update(run::evaluation_json(r));
     std::cout << j.dump(2) << "\n";
     return 0;
   }
   std::cout << "policy                " << args.policy_path << "\n"
             << "task                  " << config.task.name << ", " << count_of(policy.num_agents, "agent") << "\n"
-            << "episodes              " << r.episodes << " (seed " << args.seed << "; each figure \u00b1 its standard error)\n";
+            << "episodes              " << r.episodes << " (seed " << args.seed
+            << "; each figure \u00b1 its standard error)\n";
   print_figures(r);
   return 0;
 }

@@ -30,7 +30,6 @@ std::string controllers_text() {
   return text;
 }
 
-
 int run_command(int argc, char** argv);
 
 }  // namespace
@@ -71,8 +70,9 @@ int run_command(int argc, char** argv) {
   train_cmd->add_flag("--quiet", train.quiet, "no progress bar");
   train_cmd->add_flag("!--no-plot", train.plot, "do not write curves.png");
   std::string backend;
-  train_cmd->add_option("--backend", backend, "communication backend, overrides the config: in_process | mpi "
-                                              "(mpi: under `mpirun -n <agents>`, docs/mpi.md)");
+  train_cmd->add_option("--backend", backend,
+                        "communication backend, overrides the config: in_process | mpi "
+                        "(mpi: under `mpirun -n <agents>`, docs/mpi.md)");
   train_cmd->add_option("--resume", train.resume_dir,
                         "continue the run in DIR from the latest iteration every agent has a checkpoint of, "
                         "with DIR's own settings (outputs stay in DIR; raise iterations to extend a finished run)");
@@ -95,8 +95,10 @@ int run_command(int argc, char** argv) {
       ->needs(eval_controller);
   eval_cmd->add_option("--episodes", eval.episodes, "episodes")->capture_default_str()->check(cli::positive_count());
   eval_cmd->add_option("--seed", eval.seed, "seed of the evaluation episodes")->capture_default_str();
-  eval_cmd->add_option("--actions", eval.actions,
-                       "--policy, DePAint: sample actions from the policies or take their mode (default: the run's depaint.eval_actions)")
+  eval_cmd
+      ->add_option("--actions", eval.actions,
+                   "--policy, DePAint: sample actions from the policies or take their mode (default: the run's "
+                   "depaint.eval_actions)")
       ->check(CLI::IsMember({"sample", "mode"}))
       ->excludes(eval_controller);
   eval_cmd->add_flag("--json", eval.json, "print JSON");
@@ -109,7 +111,8 @@ int run_command(int argc, char** argv) {
   plot_cmd->add_option("--out", plot_out, "picture to write: .png, .pdf or .svg")->capture_default_str();
   plot_cmd->add_option("--title", plot_options.title, "figure title");
   plot_cmd->add_option("--smooth", plot_options.smooth, "moving-average window (iterations)")
-      ->capture_default_str()->check(cli::positive_count());
+      ->capture_default_str()
+      ->check(cli::positive_count());
 
   auto* keys_cmd = app.add_subcommand("config-keys", "list every config key with its default");
   bool keys_markdown = false;
@@ -143,7 +146,8 @@ int run_command(int argc, char** argv) {
     }
     if (*keys_cmd && keys_markdown) {
       const auto cell = [](std::string text) {  // a table cell: '|' escaped
-        for (std::size_t at = text.find('|'); at != std::string::npos; at = text.find('|', at + 2)) text.insert(at, "\\");
+        for (std::size_t at = text.find('|'); at != std::string::npos; at = text.find('|', at + 2))
+          text.insert(at, "\\");
         return text;
       };
       std::cout << "| key | alias | type | default | meaning |\n| --- | --- | --- | --- | --- |\n";
@@ -154,8 +158,8 @@ int run_command(int argc, char** argv) {
     }
     if (*keys_cmd) {
       for (const auto& k : io::config_reference())
-        std::cout << k.key << (k.alias.empty() ? "" : " (" + k.alias + ")") << " : " << k.type
-                  << " = " << k.default_value << "  # " << k.meaning << "\n";
+        std::cout << k.key << (k.alias.empty() ? "" : " (" + k.alias + ")") << " : " << k.type << " = "
+                  << k.default_value << "  # " << k.meaning << "\n";
       return 0;
     }
   } catch (const io::ConfigError& e) {

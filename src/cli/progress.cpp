@@ -6,8 +6,7 @@
 
 namespace depaint::cli {
 
-ProgressBar::ProgressBar(int total, bool enabled)
-    : total_(total), enabled_(enabled), tty_(isatty(STDERR_FILENO) != 0) {
+ProgressBar::ProgressBar(int total, bool enabled) : total_(total), enabled_(enabled), tty_(isatty(STDERR_FILENO) != 0) {
   start_ = last_print_ = std::chrono::steady_clock::now();
 }
 
@@ -31,9 +30,8 @@ bool ProgressBar::update(const io::MetricsRow& s, bool force) {
   std::fprintf(stderr,
                "%s[%s] it %d/%d  obj %.2f  util %.2f  viol %.3f  peak %.3f  lambda %.3f  "
                "%.1f it/s  eta %.0fs%s",
-               tty_ ? "\r" : "", bar, s.iteration, total_, s.objective_return, s.utility_return,
-               s.constraint_violation, s.peak_violation_rate, s.lambda_mean, rate, eta,
-               tty_ ? "\033[K" : "\n");
+               tty_ ? "\r" : "", bar, s.iteration, total_, s.objective_return, s.utility_return, s.constraint_violation,
+               s.peak_violation_rate, s.lambda_mean, rate, eta, tty_ ? "\033[K" : "\n");
   std::fflush(stderr);
   return true;
 }

@@ -59,8 +59,9 @@ int run_rollout(const VizArgs& a) {
   if (!a.random && a.policy_path.empty())
     throw io::ConfigError("rollout: give --policy FILE (a trained team) or --random (an untrained one)");
   if (a.random && a.config_path.empty() && a.overrides.empty())
-    throw io::ConfigError("rollout --random: no task given; name one with --config FILE and/or --set key=value "
-                          "(e.g. --set agents=3)");
+    throw io::ConfigError(
+        "rollout --random: no task given; name one with --config FILE and/or --set key=value "
+        "(e.g. --set agents=3)");
   if (!a.random && !a.config_path.empty())
     throw io::ConfigError("rollout: --config is for --random; a policy runs the task embedded in " + a.policy_path +
                           " (change it with --set)");
@@ -139,14 +140,16 @@ int run_render(const VizArgs& a) {
   else if (a.view != "episode")
     throw viz::RolloutError("--view " + a.view + ": choose episode (zoom to the episode) or box (the task's box)");
   const viz::Rollout r = viz::read_rollout(a.render_in);
-  const std::vector<int> episodes = a.episode_list.empty() ? std::vector<int>{a.episode} : parse_episode_list(a.episode_list);
+  const std::vector<int> episodes =
+      a.episode_list.empty() ? std::vector<int>{a.episode} : parse_episode_list(a.episode_list);
   const std::string summary = viz::render_summary_png(r, episodes.front(), a.size, mode);
   const viz::Animation animation = viz::render_animation(r, episodes, a.size, a.delay_ms, mode);
   if (outs.format == "mp4") {
     viz::write_mp4(animation, outs.animation);
   } else {
-    io::write_file_atomic(outs.animation, outs.format == "gif" ? viz::encode_gif(animation)
-                                                              : viz::assemble_apng(animation.png, animation.delays_ms));
+    io::write_file_atomic(outs.animation, outs.format == "gif"
+                                              ? viz::encode_gif(animation)
+                                              : viz::assemble_apng(animation.png, animation.delays_ms));
   }
   io::write_file_atomic(outs.summary, summary);
   std::cout << outs.summary << "\n" << outs.animation << "\n";
@@ -169,22 +172,26 @@ void add_viz_commands(CLI::App& app, VizArgs& a) {
   a.render_cmd = app.add_subcommand(
       "render", "draw recorded episodes: a summary PNG and an animation (format from --out's extension)");
   a.render_cmd->add_option("rollout", a.render_in, "rollout file from `depaint rollout`")->required();
-  a.render_cmd->add_option("--out", a.render_out,
-                           "X.png: summary X.png + animated X_anim.png; X.apng, X.gif, X.mp4 (ffmpeg): the "
-                           "animation X.* + summary X_summary.png")
+  a.render_cmd
+      ->add_option("--out", a.render_out,
+                   "X.png: summary X.png + animated X_anim.png; X.apng, X.gif, X.mp4 (ffmpeg): the "
+                   "animation X.* + summary X_summary.png")
       ->required();
   a.render_cmd->add_option("--episode", a.episode, "episode to draw (0-based)")->capture_default_str();
-  a.render_cmd->add_option("--episodes", a.episode_list,
-                           "several episodes played one after another in the animation: 0,1,2 or 0-2 "
-                           "(the summary shows the first)")
+  a.render_cmd
+      ->add_option("--episodes", a.episode_list,
+                   "several episodes played one after another in the animation: 0,1,2 or 0-2 "
+                   "(the summary shows the first)")
       ->excludes(a.render_cmd->get_option("--episode"));
-  a.render_cmd->add_option("--view", a.view,
-                           "episode: zoom to what the episode visits; box: the task's box plus a margin, the same "
-                           "scale for every team")
+  a.render_cmd
+      ->add_option("--view", a.view,
+                   "episode: zoom to what the episode visits; box: the task's box plus a margin, the same "
+                   "scale for every team")
       ->capture_default_str();
   a.render_cmd->add_option("--size", a.size, "image side in pixels")->capture_default_str();
   a.render_cmd->add_option("--delay", a.delay_ms, "milliseconds per animation frame")
-      ->capture_default_str()->check(CLI::Range(1, 60000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 60000));
 }
 
 bool viz_command_selected(const VizArgs& a) {

@@ -24,7 +24,8 @@ namespace fs = std::filesystem;
 // A POSIX shell word, quoted only when it needs it (dry-run lines stay readable and pasteable).
 std::string shell_word(const std::string& s) {
   const bool plain = !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("-_./=:+,").find(c) != std::string_view::npos;
+    return std::isalnum(static_cast<unsigned char>(c)) ||
+           std::string_view("-_./=:+,").find(c) != std::string_view::npos;
   });
   if (plain) return s;
   std::string out = "'";
@@ -46,8 +47,8 @@ int run_sweep(const SweepArgs& args) {
   plan.threads_per_run = std::max(1, cores / jobs);  // jobs x threads stays within the cores
   const auto runs = exp::plan_runs(spec, plan);
   const auto todo = std::count_if(runs.begin(), runs.end(), [](const exp::PlannedRun& r) { return !r.complete; });
-  std::cerr << "sweep " << spec.name << " (" << args.file << "): " << runs.size() / spec.seeds.size()
-            << " settings x " << spec.seeds.size() << " seeds = " << runs.size() << " runs; "
+  std::cerr << "sweep " << spec.name << " (" << args.file << "): " << runs.size() / spec.seeds.size() << " settings x "
+            << spec.seeds.size() << " seeds = " << runs.size() << " runs; "
             << runs.size() - static_cast<std::size_t>(todo) << " complete, " << todo << " to run, " << jobs
             << " at a time -> " << plan.out_dir << "\n";
 
@@ -102,11 +103,16 @@ int run_report(const SweepArgs& args) {
 }  // namespace
 
 void add_sweep_commands(CLI::App& app, SweepArgs& args) {
-  args.sweep_cmd = app.add_subcommand("sweep", "run an experiment grid (docs/experiments.md) in parallel child processes");
-  args.sweep_cmd->add_option("file", args.file, "sweep file (e.g. configs/exp1.toml)")->required()->check(CLI::ExistingFile);
+  args.sweep_cmd =
+      app.add_subcommand("sweep", "run an experiment grid (docs/experiments.md) in parallel child processes");
+  args.sweep_cmd->add_option("file", args.file, "sweep file (e.g. configs/exp1.toml)")
+      ->required()
+      ->check(CLI::ExistingFile);
   args.sweep_cmd->add_option("--out", args.out_dir, "output folder (default: runs/<sweep name>)");
-  args.sweep_cmd->add_option("--jobs", args.jobs, "runs at a time (default: number of cores)")->check(cli::positive_count());
-  args.sweep_cmd->add_option("--seeds", args.seeds, "use seeds 0..N-1 instead of the file's")->check(cli::positive_count());
+  args.sweep_cmd->add_option("--jobs", args.jobs, "runs at a time (default: number of cores)")
+      ->check(cli::positive_count());
+  args.sweep_cmd->add_option("--seeds", args.seeds, "use seeds 0..N-1 instead of the file's")
+      ->check(cli::positive_count());
   args.sweep_cmd->add_option("--set", args.overrides, "override a config key in every run: key=value (repeatable)");
   args.sweep_cmd->add_flag("--dry-run", args.dry_run, "list the runs and their commands; run nothing");
 
@@ -118,8 +124,8 @@ void add_sweep_commands(CLI::App& app, SweepArgs& args) {
   args.report_cmd->add_flag("--no-figures", args.no_figures, "tables only (no gnuplot)");
   args.report_cmd->add_flag("--no-controllers", args.no_controllers,
                             "leave out the reference teams (random and the task's controllers)");
-  args.report_cmd->add_option("--controller-episodes", args.controller_episodes,
-                              "episodes of each reference team's evaluation")
+  args.report_cmd
+      ->add_option("--controller-episodes", args.controller_episodes, "episodes of each reference team's evaluation")
       ->capture_default_str()
       ->check(cli::positive_count());
 }

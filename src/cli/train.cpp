@@ -22,8 +22,8 @@ void print_results(const run::TrainResult& r) {
             << "iterations            " << r.iterations_done << "\n"
             << "env_steps             " << s["env_steps"].get<long long>() << "\n"
             << "wall_seconds          " << s["wall_seconds"].get<double>() << "\n"
-            << "objective_return      first " << window << " it: " << first("objective_return") << "   last "
-            << window << " it: " << last("objective_return") << "\n"
+            << "objective_return      first " << window << " it: " << first("objective_return") << "   last " << window
+            << " it: " << last("objective_return") << "\n"
             << "constraint_violation  first: " << first("constraint_violation")
             << "   last: " << last("constraint_violation") << "\n"
             << "peak_violation_rate   first: " << first("peak_violation_rate")
@@ -37,13 +37,13 @@ void print_results(const run::TrainResult& r) {
   }
   const auto& e = s["evaluation"];
   const std::string mode = e.contains("actions") ? ", " + e["actions"].get<std::string>() + " actions" : "";
-  std::cout << "evaluation (" << count_of(e["episodes"].get<int>(), "episode") << ", each agent acting from its own copy"
-            << mode << "): objective "
-            << e["objective_return"].get<double>() << ", utility " << e["utility_return"].get<double>()
-            << ", violation " << e["constraint_violation"].get<double>() << ", peak rate "
-            << e["peak_violation_rate"].get<double>();
+  std::cout << "evaluation (" << count_of(e["episodes"].get<int>(), "episode")
+            << ", each agent acting from its own copy" << mode << "): objective " << e["objective_return"].get<double>()
+            << ", utility " << e["utility_return"].get<double>() << ", violation "
+            << e["constraint_violation"].get<double>() << ", peak rate " << e["peak_violation_rate"].get<double>();
   for (const auto& [name, value] : e.items()) {
-    if (name == "episodes" || name == "standard_error" || name == "actions" || std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end())
+    if (name == "episodes" || name == "standard_error" || name == "actions" ||
+        std::find(kCommon.begin(), kCommon.end(), name) != kCommon.end())
       continue;
     std::cout << ", " << name << " " << value.get<double>();
   }
@@ -85,15 +85,13 @@ int run_train(const TrainArgs& args) {
     std::cout << "# resumed from the checkpoints of iteration " << result.resumed_from << "\n";
   std::cout << result.traffic << std::flush;
   switch (result.status) {
-    case run::RunStatus::kNonFinite:
-      return kExitNonFinite;  // said by options.error (on MPI by rank 0 alone)
+    case run::RunStatus::kNonFinite: return kExitNonFinite;  // said by options.error (on MPI by rank 0 alone)
     case run::RunStatus::kStopped:
       if (result.writes_team_outputs)
         std::cerr << "interrupted after iteration " << result.iterations_done << "; metrics and policy saved in "
                   << args.out_dir << "\n";
       return kExitInterrupted;
-    case run::RunStatus::kCompleted:
-      break;
+    case run::RunStatus::kCompleted: break;
   }
   if (result.summary.is_null()) return 0;  // not the writing process, or private metrics (no team summary)
   print_results(result);

@@ -10,10 +10,8 @@ namespace depaint::comm {
 
 const char* round_name(Round round) {
   switch (round) {
-    case Round::kTracking:
-      return "tracking";
-    case Round::kParameters:
-      return "parameters";
+    case Round::kTracking: return "tracking";
+    case Round::kParameters: return "parameters";
   }
   return "unknown";
 }
@@ -32,8 +30,7 @@ inline double multiply_add(double w, double x, double acc) {
 
 }  // namespace
 
-void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors,
-                  float* out, std::size_t len) {
+void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors, float* out, std::size_t len) {
   if (weights.size() != vectors.size()) {
     throw std::invalid_argument("weighted_sum: " + std::to_string(weights.size()) + " weights for " +
                                 std::to_string(vectors.size()) + " vectors");

@@ -29,8 +29,7 @@ const char* round_name(Round round);
 // one (FP_FAST_FMA) and a separate multiply and add otherwise, so the result
 // does not depend on the optimiser's contraction choices. `out` must not alias
 // any vector.
-void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors,
-                  float* out, std::size_t len);
+void weighted_sum(std::span<const double> weights, std::span<const float* const> vectors, float* out, std::size_t len);
 
 // One term of a running-sum mix (the tracking round under the link model,
 // docs/mpi.md): the receiver's own message `own` (float), or what a neighbour's
@@ -39,7 +38,7 @@ void weighted_sum(std::span<const double> weights, std::span<const float* const>
 // arrived here. Lost messages are thereby made up by the next one that arrives.
 struct SumTerm {
   double weight = 0;
-  const float* own = nullptr;  // set for the receiver's own term
+  const float* own = nullptr;   // set for the receiver's own term
   const double* sum = nullptr;  // else: the arriving running sum ...
   double* last = nullptr;       // ... and the one last received (updated to `sum`)
 };
@@ -59,14 +58,12 @@ class Communicator {
   // One neighbour exchange. msgs[k] / outs[k] belong to local_agents()[k];
   // each points at `len` floats. outs may alias msgs only if the backend says so
   // (none does: pass separate buffers).
-  virtual void mix(Round round, std::span<const float* const> msgs,
-                   std::span<float* const> outs, std::size_t len) = 0;
+  virtual void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs, std::size_t len) = 0;
 
   // Logging only (never used for learning): gather `len` doubles from every
   // agent into `all` (num_agents x len, agent-major). Local entries in `local`
   // follow local_agents(). Team metrics and the consensus error use it.
-  virtual void gather_for_logging(std::span<const double* const> local, std::size_t len,
-                                  double* all) = 0;
+  virtual void gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) = 0;
 
   // Agreement, not learning: the smallest `value` over every process (one int
   // each; the identity in-process). DePAint uses it once an iteration, before

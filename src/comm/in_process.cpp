@@ -23,15 +23,14 @@ bool overlaps(const float* a, const float* b, std::size_t len) {
 
 }  // namespace
 
-
-InProcessCommunicator::InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd weights,
-                                             int num_threads, LinkOptions link)
+InProcessCommunicator::InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd weights, int num_threads,
+                                             LinkOptions link)
     : graph_(std::move(graph)), weights_(std::move(weights)), num_threads_(num_threads), link_(link) {
   const int n = graph_.num_nodes;
   if (weights_.rows() != n || weights_.cols() != n) {
-    throw std::invalid_argument("communicator: mixing matrix is " + std::to_string(weights_.rows()) +
-                                "x" + std::to_string(weights_.cols()) + " but the graph has " +
-                                std::to_string(n) + " agents");
+    throw std::invalid_argument("communicator: mixing matrix is " + std::to_string(weights_.rows()) + "x" +
+                                std::to_string(weights_.cols()) + " but the graph has " + std::to_string(n) +
+                                " agents");
   }
   if (num_threads_ < 0) {
     throw std::invalid_argument("communicator: num_threads must be >= 0 (0 = all cores), got " +
@@ -42,8 +41,8 @@ InProcessCommunicator::InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd
     for (int j = 0; j < n; ++j) {
       if (i != j && weights_(i, j) != 0.0 && !graph_.has_edge(i, j)) {
         throw std::invalid_argument("communicator: mixing matrix has weight outside the graph's edges: W(" +
-                                    std::to_string(i) + "," + std::to_string(j) + ") != 0 but " +
-                                    std::to_string(i) + "--" + std::to_string(j) + " is not an edge");
+                                    std::to_string(i) + "," + std::to_string(j) + ") != 0 but " + std::to_string(i) +
+                                    "--" + std::to_string(j) + " is not an edge");
       }
     }
   }
@@ -59,13 +58,13 @@ InProcessCommunicator::InProcessCommunicator(graph::Graph graph, Eigen::MatrixXd
   }
 }
 
-void InProcessCommunicator::mix(Round round, std::span<const float* const> msgs,
-                                std::span<float* const> outs, std::size_t len) {
+void InProcessCommunicator::mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
+                                std::size_t len) {
   const int n = graph_.num_nodes;
   if (msgs.size() != static_cast<std::size_t>(n) || outs.size() != static_cast<std::size_t>(n)) {
     throw std::invalid_argument("communicator mix: expected " + std::to_string(n) +
-                                " message and output buffers, got " + std::to_string(msgs.size()) +
-                                " and " + std::to_string(outs.size()));
+                                " message and output buffers, got " + std::to_string(msgs.size()) + " and " +
+                                std::to_string(outs.size()));
   }
   if (len > 0) {
     for (int k = 0; k < n; ++k) {
@@ -78,8 +77,7 @@ void InProcessCommunicator::mix(Round round, std::span<const float* const> msgs,
       for (int b = 0; b < n; ++b) {
         if (overlaps(outs[a], msgs[b], len) || (a < b && overlaps(outs[a], outs[b], len))) {
           throw std::invalid_argument("communicator mix: output buffer of agent " + std::to_string(a) +
-                                      " overlaps a message or output buffer of agent " +
-                                      std::to_string(b));
+                                      " overlaps a message or output buffer of agent " + std::to_string(b));
         }
       }
     }
@@ -88,8 +86,8 @@ void InProcessCommunicator::mix(Round round, std::span<const float* const> msgs,
     lossy_mix(round, msgs, outs, len);
     return;
   }
-  const int threads = std::min(n, num_threads_ > 0 ? num_threads_
-                                                  : static_cast<int>(std::thread::hardware_concurrency()));
+  const int threads =
+      std::min(n, num_threads_ > 0 ? num_threads_ : static_cast<int>(std::thread::hardware_concurrency()));
   const bool parallel = threads > 1 && len * static_cast<std::size_t>(n) >= kParallelThreshold;
   // Each output is computed by exactly one thread in a fixed order, so the
   // thread count cannot change the bits. Joined std::threads rather than an
@@ -117,8 +115,8 @@ void InProcessCommunicator::mix(Round round, std::span<const float* const> msgs,
   floats_sent_ += len * degree_sum;
 }
 
-void InProcessCommunicator::lossy_mix(Round round, std::span<const float* const> msgs,
-                                      std::span<float* const> outs, std::size_t len) {
+void InProcessCommunicator::lossy_mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
+                                      std::size_t len) {
   const int n = graph_.num_nodes;
   const bool tracking = round == Round::kTracking;
   if (tracking != in_tracking_)
@@ -131,11 +129,10 @@ void InProcessCommunicator::lossy_mix(Round round, std::span<const float* const>
     for (auto& h : history_) h.assign(slots, std::vector<float>(static_cast<std::size_t>(n) * len));
     sums_.assign(slots, std::vector<double>(static_cast<std::size_t>(n) * len, 0.0));
     last_sum_.resize(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i)
-      last_sum_[i].assign(sources_[i].size(), std::vector<double>(len, 0.0));
+    for (int i = 0; i < n; ++i) last_sum_[i].assign(sources_[i].size(), std::vector<double>(len, 0.0));
   } else if (len != lossy_len_) {
-    throw std::invalid_argument("communicator mix: message length changed from " + std::to_string(lossy_len_) +
-                                " to " + std::to_string(len) + " under the link model");
+    throw std::invalid_argument("communicator mix: message length changed from " + std::to_string(lossy_len_) + " to " +
+                                std::to_string(len) + " under the link model");
   }
   const int t = iteration_;
   const std::size_t slot = static_cast<std::size_t>(t) % slots;
@@ -210,18 +207,16 @@ std::vector<double> InProcessCommunicator::tracking_in_flight() const {
     for (std::size_t s = 0; s < sources_[i].size(); ++s) {
       const int j = sources_[i][s];
       if (j == i) continue;
-      for (std::size_t k = 0; k < len; ++k)
-        total[k] += source_weights_[i][s] * (now[j * len + k] - last_sum_[i][s][k]);
+      for (std::size_t k = 0; k < len; ++k) total[k] += source_weights_[i][s] * (now[j * len + k] - last_sum_[i][s][k]);
     }
   return total;
 }
 
-void InProcessCommunicator::gather_for_logging(std::span<const double* const> local,
-                                               std::size_t len, double* all) {
+void InProcessCommunicator::gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) {
   const int n = graph_.num_nodes;
   if (local.size() != static_cast<std::size_t>(n)) {
-    throw std::invalid_argument("communicator gather: expected " + std::to_string(n) +
-                                " local buffers, got " + std::to_string(local.size()));
+    throw std::invalid_argument("communicator gather: expected " + std::to_string(n) + " local buffers, got " +
+                                std::to_string(local.size()));
   }
   if (len == 0) return;
   if (all == nullptr) throw std::invalid_argument("communicator gather: null output buffer");

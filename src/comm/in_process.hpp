@@ -29,10 +29,8 @@ class InProcessCommunicator final : public Communicator {
 
   int num_agents() const override { return graph_.num_nodes; }
   const std::vector<int>& local_agents() const override { return local_; }
-  void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
-           std::size_t len) override;
-  void gather_for_logging(std::span<const double* const> local, std::size_t len,
-                          double* all) override;
+  void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs, std::size_t len) override;
+  void gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) override;
   int min_over_processes(int value) override { return value; }
   std::size_t floats_sent() const override { return floats_sent_; }
   bool skips_iteration(int agent) const override { return link_.straggles(iteration_, agent); }

@@ -13,8 +13,8 @@ constexpr std::uint64_t kStraggle = 0x57a6, kEdgeDown = 0xed9e, kDropTracking = 
 }  // namespace
 
 double LinkModel::draw(std::uint64_t kind, int iteration, std::uint64_t a, std::uint64_t b) const {
-  const std::uint64_t h = util::mix_seed(util::mix_seed(options_.seed, kind, static_cast<std::uint64_t>(iteration)),
-                                         a, b);
+  const std::uint64_t h =
+      util::mix_seed(util::mix_seed(options_.seed, kind, static_cast<std::uint64_t>(iteration)), a, b);
   return static_cast<double>(h >> 11) * 0x1.0p-53;
 }
 

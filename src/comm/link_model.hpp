@@ -27,16 +27,16 @@
 namespace depaint::comm {
 
 struct LinkOptions {
-  double drop_rate = 0;        // link_drop_rate, [0, 1)
-  int delay = 0;               // link_delay, iterations, >= 0
-  double straggler_rate = 0;   // straggler_rate, [0, 1)
-  int straggler_count = 0;     // straggler_count: only agents 0..count-1 straggle (0: every agent)
-  double edge_down_rate = 0;   // edge_down_rate, [0, 1)
+  double drop_rate = 0;       // link_drop_rate, [0, 1)
+  int delay = 0;              // link_delay, iterations, >= 0
+  double straggler_rate = 0;  // straggler_rate, [0, 1)
+  int straggler_count = 0;    // straggler_count: only agents 0..count-1 straggle (0: every agent)
+  double edge_down_rate = 0;  // edge_down_rate, [0, 1)
   // How the tracking round treats a missing message (lossy_tracking): false = the
   // running-sum rule that keeps the tracking invariant; true = the naive rule
   // (the plain mix with the missing weight moved to the receiver), for comparison.
   bool naive_tracking = false;
-  std::uint64_t seed = 0;      // the run's seed
+  std::uint64_t seed = 0;  // the run's seed
   // Events happen only at iterations < events_until (tests: losses that stop; not a config key).
   int events_until = std::numeric_limits<int>::max();
   // Any event possible? When false every backend takes its exact, lossless path.

@@ -24,8 +24,8 @@ std::unique_ptr<MpiCommunicator> make_mpi_communicator(const graph::Graph& graph
   return std::make_unique<SyncMpiCommunicator>(graph, weights, world, std::move(options));
 }
 
-MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights,
-                                 MPI_Comm world, MpiOptions options)
+MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
+                                 MpiOptions options)
     : options_(std::move(options)), link_(options_.link) {
   MPI_Comm_rank(world, &rank_);
   MPI_Comm_size(world, &size_);
@@ -51,8 +51,8 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   // The graph communicator is what the library knows of who talks to whom; no
   // reordering, so rank i stays agent i.
   const int deg = static_cast<int>(nbrs_.size());
-  MPI_Dist_graph_create_adjacent(world, deg, nbrs_.data(), MPI_UNWEIGHTED, deg, nbrs_.data(),
-                                 MPI_UNWEIGHTED, MPI_INFO_NULL, 0, &neighbours_);
+  MPI_Dist_graph_create_adjacent(world, deg, nbrs_.data(), MPI_UNWEIGHTED, deg, nbrs_.data(), MPI_UNWEIGHTED,
+                                 MPI_INFO_NULL, 0, &neighbours_);
   if (!options_.audit_path.empty()) {
     audit_ = std::fopen(options_.audit_path.c_str(), "w");
     if (audit_ == nullptr) throw std::runtime_error("mpi: cannot write audit file " + options_.audit_path);
@@ -89,8 +89,8 @@ void MpiCommunicator::audit(int dest, const char* kind, std::size_t len) {
   if (audit_ != nullptr) std::fprintf(audit_, "%d %s %zu\n", dest, kind, len);
 }
 
-void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of,
-                               const char* what, const char* what2) {
+void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of, const char* what,
+                               const char* what2) {
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
   if (wait_done_.size() < requests.size()) wait_done_.resize(requests.size());  // only the first call of a size
@@ -131,8 +131,7 @@ void MpiCommunicator::mix(Round round, std::span<const float* const> msgs, std::
   if (msgs.size() != 1 || outs.size() != 1)
     throw std::invalid_argument("mpi mix: one local agent per rank, got " + std::to_string(msgs.size()) +
                                 " message buffers");
-  if (len > 0 && (msgs[0] == nullptr || outs[0] == nullptr))
-    throw std::invalid_argument("mpi mix: null buffer");
+  if (len > 0 && (msgs[0] == nullptr || outs[0] == nullptr)) throw std::invalid_argument("mpi mix: null buffer");
   const bool tracking = round == Round::kTracking;
   if (tracking != in_tracking_)
     throw std::logic_error(std::string("mpi mix: expected the ") + (in_tracking_ ? "tracking" : "parameters") +

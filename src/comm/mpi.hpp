@@ -44,7 +44,7 @@
 namespace depaint::comm {
 
 struct MpiOptions {
-  double timeout_seconds = 60;  // longest wait for any one message before aborting
+  double timeout_seconds = 60;   // longest wait for any one message before aborting
   bool private_metrics = false;  // gather_for_logging sends nothing
   std::string audit_path;        // non-empty: append one line per message sent to this file
   LinkOptions link;              // unreliable links (inactive by default)
@@ -68,10 +68,8 @@ class MpiCommunicator : public Communicator {
   int num_agents() const override { return size_; }
   const std::vector<int>& local_agents() const override { return local_; }
   // Checks the buffers and the round order, then mixes the round the mode's way.
-  void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs,
-           std::size_t len) final;
-  void gather_for_logging(std::span<const double* const> local, std::size_t len,
-                          double* all) override;
+  void mix(Round round, std::span<const float* const> msgs, std::span<float* const> outs, std::size_t len) final;
+  void gather_for_logging(std::span<const double* const> local, std::size_t len, double* all) override;
   std::size_t floats_sent() const override { return floats_sent_; }
   bool skips_iteration(int agent) const override { return link_.straggles(iteration_, agent); }
 
@@ -100,8 +98,7 @@ class MpiCommunicator : public Communicator {
 
  protected:
   // `world` must have exactly graph.num_nodes ranks (checked). Collective over `world`.
-  MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
-                  MpiOptions options);
+  MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world, MpiOptions options);
   // One round of this rank's single agent: `msg` in, `out` (both `len` floats).
   virtual void mix_round(Round round, const float* msg, float* out, std::size_t len) = 0;
   // The first round's length sizes the per-link buffers (true: size them now); every
@@ -116,24 +113,24 @@ class MpiCommunicator : public Communicator {
   void abort_with(const std::string& message);
   int agree(int value, MPI_Op op, const char* kind, const char* what);
   static int int_count(std::size_t len, const char* what);  // len as an MPI count; too long throws
-  static void note_lost_rank();  // lost_a_rank() is true from now on
+  static void note_lost_rank();                             // lost_a_rank() is true from now on
 
-  MPI_Comm world_ = MPI_COMM_NULL;    // logging, output, coordination (a duplicate)
+  MPI_Comm world_ = MPI_COMM_NULL;       // logging, output, coordination (a duplicate)
   MPI_Comm neighbours_ = MPI_COMM_NULL;  // distributed graph: learning messages only
   int rank_ = 0, size_ = 0;
-  std::vector<int> local_;          // {rank_}
-  std::vector<int> nbrs_;           // N_i, ascending
-  std::vector<int> sources_;        // {i} + N_i, ascending
-  std::vector<double> weights_;     // W_ij for sources_
+  std::vector<int> local_;       // {rank_}
+  std::vector<int> nbrs_;        // N_i, ascending
+  std::vector<int> sources_;     // {i} + N_i, ascending
+  std::vector<double> weights_;  // W_ij for sources_
   MpiOptions options_;
   std::FILE* audit_ = nullptr;
   int iteration_ = 0;
   std::size_t floats_sent_ = 0, logging_doubles_sent_ = 0;
   LinkModel link_;
-  std::size_t link_len_ = 0;        // message length the per-link buffers hold (0: not sized yet)
+  std::size_t link_len_ = 0;  // message length the per-link buffers hold (0: not sized yet)
 
  private:
-  bool in_tracking_ = true;  // tracking comes first in every iteration
+  bool in_tracking_ = true;     // tracking comes first in every iteration
   std::vector<int> wait_done_;  // wait_all's scratch
 };
 

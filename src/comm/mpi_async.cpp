@@ -35,8 +35,8 @@ constexpr float kFinal = 1.0f;  // flags word: the sender has finished
 
 }  // namespace
 
-AsyncMpiCommunicator::AsyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights,
-                                           MPI_Comm world, MpiOptions options)
+AsyncMpiCommunicator::AsyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
+                                           MpiOptions options)
     : MpiCommunicator(graph, weights, world, std::move(options)) {
   for (int j : nbrs_) column_weights_.push_back(weights(j, rank_));  // W_ji: j's weight on this rank
   // A neighbour that dies must not abort this rank from inside MPI: errors come back as codes
@@ -146,8 +146,8 @@ void AsyncMpiCommunicator::offer() {
     has_pending_[k] = 1;
     pending_iter_[k] = iteration_;
     queued_[0][k] = 1;
-    release_at_[0][k] = now + std::chrono::duration_cast<Clock::duration>(
-                                  std::chrono::duration<double>(options_.delay_seconds));
+    release_at_[0][k] =
+        now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.delay_seconds));
   }
 }
 
@@ -187,8 +187,7 @@ void AsyncMpiCommunicator::send_ready() {
     }
     // Parameters: the newest message, held link_delay_seconds; a lost one is superseded by the next,
     // or, while this rank waits (no next one comes), tried again.
-    if (!queued_[1][k] && own_iter > sent_iter_[1][k] && (own_iter > drop_param_iter_[k] || waiting_) &&
-        idle(1, k)) {
+    if (!queued_[1][k] && own_iter > sent_iter_[1][k] && (own_iter > drop_param_iter_[k] || waiting_) && idle(1, k)) {
       std::copy(own_params_.begin(), own_params_.end(), send_buf_[1][k].begin());
       queued_[1][k] = 1;
       release_at_[1][k] = now + delay;
@@ -329,8 +328,8 @@ void AsyncMpiCommunicator::finish() {
     posted[r].assign(deg, 0);
     for (std::size_t k = 0; k < deg; ++k) owed[r][k] = silent(k) ? 0 : 1;
   }
-  auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(options_.timeout_seconds));
+  auto deadline = Clock::now() +
+                  std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
   int end_waits = 0;
   for (;;) {
     drain();
@@ -367,14 +366,16 @@ void AsyncMpiCommunicator::finish() {
       }
     if (all) break;
     if (Clock::now() > deadline && ++end_waits < kEndPatience) {  // only neighbours not dropped are owed
-      std::fprintf(stderr, "warning: rank %d: the final messages to its neighbours have not left for %g s; still "
-                   "waiting\n", rank_, options_.timeout_seconds * end_waits);
+      std::fprintf(stderr,
+                   "warning: rank %d: the final messages to its neighbours have not left for %g s; still "
+                   "waiting\n",
+                   rank_, options_.timeout_seconds * end_waits);
       std::fflush(stderr);
       deadline += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
     }
     if (Clock::now() > deadline) {
-      std::fprintf(stderr, "warning: rank %d: the final messages to its neighbours did not leave within %g s\n",
-                   rank_, options_.timeout_seconds * end_waits);
+      std::fprintf(stderr, "warning: rank %d: the final messages to its neighbours did not leave within %g s\n", rank_,
+                   options_.timeout_seconds * end_waits);
       note_lost_rank();
       std::fflush(stderr);
       break;
@@ -388,8 +389,8 @@ void AsyncMpiCommunicator::gather_to_root(const float* mine, std::size_t len, fl
   finish();
   if (len > static_cast<std::size_t>(INT32_MAX)) throw std::invalid_argument("mpi gather: message too long");
   const int count = static_cast<int>(len);
-  auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(options_.timeout_seconds));
+  auto deadline = Clock::now() +
+                  std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
   int final_waits = 0;
   std::vector<MPI_Request> requests(rank_ == 0 ? static_cast<std::size_t>(size_) : 1, MPI_REQUEST_NULL);
   if (rank_ == 0) {
@@ -414,7 +415,8 @@ void AsyncMpiCommunicator::gather_to_root(const float* mine, std::size_t len, fl
           std::fprintf(stderr, "warning: rank %d: rank 0 has not taken the final policy for %g s; still waiting\n",
                        rank_, options_.timeout_seconds * final_waits);
           std::fflush(stderr);
-          deadline += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
+          deadline +=
+              std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
           continue;
         }
         char message[128];
@@ -457,8 +459,8 @@ AsyncMpiCommunicator::~AsyncMpiCommunicator() {
   // Keep taking messages in until every rank's sends have completed (each rank joins a
   // non-blocking barrier once its own have), then cancel the receives. A rank that is gone never
   // joins: the barrier is given up after timeout_seconds.
-  auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                     std::chrono::duration<double>(options_.timeout_seconds));
+  auto deadline = Clock::now() +
+                  std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
   MPI_Request barrier = MPI_REQUEST_NULL;
   bool joined = false;
   int end_waits = 0;

@@ -25,8 +25,7 @@ namespace depaint::comm {
 class AsyncMpiCommunicator final : public MpiCommunicator {
  public:
   // Also one small blocking exchange with every neighbour (connections exist before the bulk traffic).
-  AsyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
-                       MpiOptions options);
+  AsyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world, MpiOptions options);
   ~AsyncMpiCommunicator() override;  // completes or cancels every outstanding request
 
   // No per-iteration agreements (they would make every rank wait for the slowest): a rank that
@@ -46,42 +45,42 @@ class AsyncMpiCommunicator final : public MpiCommunicator {
  private:
   using Clock = std::chrono::steady_clock;
   void mix_round(Round round, const float* msg, float* out, std::size_t len) override;
-  void prepare(std::size_t len);  // once, for the first round's length
-  void drain();                   // take in every message that has arrived, re-post the receives
-  void offer();                   // tracking: give this iteration's kept shares to links now free
-  void send_ready();              // send what is due on every free link (both rounds)
+  void prepare(std::size_t len);    // once, for the first round's length
+  void drain();                     // take in every message that has arrived, re-post the receives
+  void offer();                     // tracking: give this iteration's kept shares to links now free
+  void send_ready();                // send what is due on every free link (both rounds)
   bool idle(int r, std::size_t k);  // no message of round r in flight to neighbour k
   bool silent(std::size_t k) const { return gone_[k] || final_[0][k] || final_[1][k]; }
 
   // [r][k]: round (0 tracking, 1 parameters), neighbour. Messages: len + 3 floats.
   std::vector<std::vector<float>> send_buf_[2], recv_buf_[2];
   std::vector<MPI_Request> send_req_[2], recv_req_[2];
-  std::vector<char> queued_[2];          // a message waits in send_buf_ for its release time
+  std::vector<char> queued_[2];  // a message waits in send_buf_ for its release time
   std::vector<Clock::time_point> release_at_[2];
-  std::vector<int> sent_iter_[2];        // iteration of the newest message handed to MPI (-1: none)
-  std::vector<int> attempts_[2];         // sends tried on the link (the link model's loss draws)
-  std::vector<int> latest_iter_[2];      // iteration of the newest message received (-1: none)
-  std::vector<char> final_[2];           // the neighbour's final message of round r has arrived
-  std::vector<char> gone_;               // [k] dropped after a timeout
-  std::vector<double> column_weights_;   // [k] W_(nbr k, this rank)
-  std::vector<std::vector<double>> pending_;  // [k] tracking mass owed to k, not yet handed to MPI
-  std::vector<char> has_pending_;        // [k]
-  std::vector<int> pending_iter_;        // [k] iteration whose share pending_ holds
-  std::vector<int> drop_iter_;           // [k] iteration of the last tracking send the link model dropped
-  std::vector<int> drop_param_iter_;     // [k] iteration of the last parameters message it dropped
-  std::vector<char> share_kept_;         // [k] this iteration's share for k stayed here (link busy)
+  std::vector<int> sent_iter_[2];                  // iteration of the newest message handed to MPI (-1: none)
+  std::vector<int> attempts_[2];                   // sends tried on the link (the link model's loss draws)
+  std::vector<int> latest_iter_[2];                // iteration of the newest message received (-1: none)
+  std::vector<char> final_[2];                     // the neighbour's final message of round r has arrived
+  std::vector<char> gone_;                         // [k] dropped after a timeout
+  std::vector<double> column_weights_;             // [k] W_(nbr k, this rank)
+  std::vector<std::vector<double>> pending_;       // [k] tracking mass owed to k, not yet handed to MPI
+  std::vector<char> has_pending_;                  // [k]
+  std::vector<int> pending_iter_;                  // [k] iteration whose share pending_ holds
+  std::vector<int> drop_iter_;                     // [k] iteration of the last tracking send the link model dropped
+  std::vector<int> drop_param_iter_;               // [k] iteration of the last parameters message it dropped
+  std::vector<char> share_kept_;                   // [k] this iteration's share for k stayed here (link busy)
   std::vector<std::vector<double>> arrived_mass_;  // [k] tracking mass arrived, not yet mixed
   std::vector<double> pending_w_, arrived_w_;      // [k] the same for the push-sum weight
-  double weight_ = 1.0;                  // this rank's push-sum weight w (x = m / w)
-  std::vector<float> last_x_;            // x the learner was given last
-  std::vector<double> mass_;             // this iteration's m = z + (w - 1) x
+  double weight_ = 1.0;                            // this rank's push-sum weight w (x = m / w)
+  std::vector<float> last_x_;                      // x the learner was given last
+  std::vector<double> mass_;                       // this iteration's m = z + (w - 1) x
   std::vector<std::vector<float>> latest_params_;  // [k] newest parameters message received (len + 3)
-  std::vector<int> mixed_iter_;          // [k] iteration of the parameters last mixed
-  std::vector<float> own_params_;        // this rank's newest parameters message (len + 3)
-  std::vector<const float*> view_;       // the parameters round's sources, in sources_ order
-  double keep_ = 0;                      // tracking: weight of this rank's own message this iteration
-  bool finished_ = false;                // finish has run
-  bool waiting_ = false;                 // in the staleness wait
+  std::vector<int> mixed_iter_;                    // [k] iteration of the parameters last mixed
+  std::vector<float> own_params_;                  // this rank's newest parameters message (len + 3)
+  std::vector<const float*> view_;                 // the parameters round's sources, in sources_ order
+  double keep_ = 0;                                // tracking: weight of this rank's own message this iteration
+  bool finished_ = false;                          // finish has run
+  bool waiting_ = false;                           // in the staleness wait
 };
 
 }  // namespace depaint::comm

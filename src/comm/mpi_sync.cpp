@@ -12,14 +12,12 @@ namespace {
 
 // Tags carry (iteration mod 2^14, round): a message from another iteration can
 // never be matched by mistake (it would show up as a timeout instead).
-int tag_of(int iteration, Round round) {
-  return (iteration % 16384) * 2 + (round == Round::kTracking ? 0 : 1);
-}
+int tag_of(int iteration, Round round) { return (iteration % 16384) * 2 + (round == Round::kTracking ? 0 : 1); }
 
 }  // namespace
 
-SyncMpiCommunicator::SyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights,
-                                         MPI_Comm world, MpiOptions options)
+SyncMpiCommunicator::SyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
+                                         MpiOptions options)
     : MpiCommunicator(graph, weights, world, std::move(options)) {
   inbox_.resize(nbrs_.size());
   const std::size_t degree = nbrs_.size();

@@ -19,8 +19,7 @@ namespace depaint::comm {
 
 class SyncMpiCommunicator final : public MpiCommunicator {
  public:
-  SyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world,
-                      MpiOptions options);
+  SyncMpiCommunicator(const graph::Graph& graph, const Eigen::MatrixXd& weights, MPI_Comm world, MpiOptions options);
   ~SyncMpiCommunicator() override;  // takes in late messages, completes every send
 
   int min_over_processes(int value) override;  // one MPI_MIN all-reduce of one int ("failure_agreement")
@@ -31,7 +30,7 @@ class SyncMpiCommunicator final : public MpiCommunicator {
   void mix_round(Round round, const float* msg, float* out, std::size_t len) override;
   void reliable_mix(Round round, const float* msg, float* out, std::size_t len);
   void lossy_mix(Round round, const float* msg, float* out, std::size_t len);
-  void hold_for_delay() const;  // link_delay_seconds before a round's sends
+  void hold_for_delay() const;                 // link_delay_seconds before a round's sends
   void prepare_link_buffers(std::size_t len);  // once, for the first round's length
 
   // Per-round scratch, sized once (the mix loops allocate nothing).
@@ -43,11 +42,11 @@ class SyncMpiCommunicator final : public MpiCommunicator {
   std::vector<const float*> view_;
 
   // Link model ([r]: 0 tracking, 1 parameters; [slot]: iteration mod (delay + 1)).
-  std::vector<std::vector<double>> sums_;          // [slot] own running sums of tracking messages
-  std::vector<std::vector<float>> own_[2];         // [r][slot] own messages (params and naive tracking)
+  std::vector<std::vector<double>> sums_;           // [slot] own running sums of tracking messages
+  std::vector<std::vector<float>> own_[2];          // [r][slot] own messages (params and naive tracking)
   std::vector<std::vector<MPI_Request>> sends_[2];  // [r][slot] per neighbour
-  std::vector<std::vector<double>> inbox_sum_;     // per neighbour: arriving running sum
-  std::vector<std::vector<double>> last_sum_;      // per neighbour: running sum last taken in
+  std::vector<std::vector<double>> inbox_sum_;      // per neighbour: arriving running sum
+  std::vector<std::vector<double>> last_sum_;       // per neighbour: running sum last taken in
 };
 
 }  // namespace depaint::comm

@@ -17,7 +17,9 @@ namespace {
 // on both axes it lets the damping stop it; otherwise it pushes along the larger offset.
 class LandmarkController final : public Controller {
  public:
-  static constexpr double kDeadZone = 0.05, kWallMargin = 0.3;  // margin measured: 0.1 / 0.2 / 0.3 / 0.4 gave violation 4.9 / 2.0 / 0.54 / 0.48
+  static constexpr double kDeadZone = 0.05,
+                          kWallMargin =
+                              0.3;  // margin measured: 0.1 / 0.2 / 0.3 / 0.4 gave violation 4.9 / 2.0 / 0.54 / 0.48
   LandmarkController(int agents, double box) : n_(agents), box_(box) {}
   void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
     for (Eigen::Index b = 0; b < states.cols(); ++b)
@@ -44,7 +46,10 @@ TaskSpec cooperative_navigation_spec() {
   spec.options.push_back(reward_mode_option());
   spec.shape = [](const TaskOptions& o) {
     const int n = o.integer("agents");
-    return TaskShape{n, 4 * n, std::vector<std::string>(static_cast<std::size_t>(n), "agent"), false,
+    return TaskShape{n,
+                     4 * n,
+                     std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
+                     false,
                      kParticleActions,
                      consecutive_slices(n, 4),  // agent i: its own position and velocity
                      CooperativeNavigation::kCapabilities};

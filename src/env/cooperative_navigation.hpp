@@ -17,9 +17,9 @@ TaskSpec cooperative_navigation_spec();
 class CooperativeNavigation : public ParticleScenario {
  public:
   static constexpr double kAgentSize = 0.15;
-  static constexpr double kLandmarkSize = 0.05;   // MPE's value; landmarks never collide
-  static constexpr double kGoalRadius = 0.15;     // agent done when |p_i - l_i| < this
-  static constexpr double kMinLandmarkGap = 0.25; // reset: |l_i - p_i| >= this
+  static constexpr double kLandmarkSize = 0.05;    // MPE's value; landmarks never collide
+  static constexpr double kGoalRadius = 0.15;      // agent done when |p_i - l_i| < this
+  static constexpr double kMinLandmarkGap = 0.25;  // reset: |l_i - p_i| >= this
 
   // Reads the options of cooperative_navigation_spec (missing ones take their
   // defaults). Throws std::invalid_argument for agents < 1 or num_envs < 1

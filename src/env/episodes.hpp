@@ -47,7 +47,9 @@ class EpisodeStepper {
   // Of the step last taken, per copy b:
   std::span<const std::uint8_t> alive() const { return alive_; }            // it was running: its figures count
   std::span<const std::uint8_t> terminated() const { return terminated_; }  // alive, and its episode ended here
-  std::span<const std::uint8_t> truncated() const { return truncated_; }    // alive, not terminated, the horizon's last step
+  std::span<const std::uint8_t> truncated() const {
+    return truncated_;
+  }  // alive, not terminated, the horizon's last step
   int alive_count() const { return alive_count_; }
 
   // `src` (B x n, copy-major: index b * n + i) into `dst` (the same layout), rows of copies

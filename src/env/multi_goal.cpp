@@ -93,8 +93,13 @@ TaskSpec multi_goal_spec() {
   spec.check = check_placement;
   spec.shape = [](const TaskOptions& o) {
     const int n = o.integer("agents"), stride = o.integer("hazards") > 0 ? 6 : 4;
-    return TaskShape{n, stride * n, std::vector<std::string>(static_cast<std::size_t>(n), "agent"), false,
-                     kParticleActions, consecutive_slices(n, stride), MultiGoal::kCapabilities};
+    return TaskShape{n,
+                     stride * n,
+                     std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
+                     false,
+                     kParticleActions,
+                     consecutive_slices(n, stride),
+                     MultiGoal::kCapabilities};
   };
   spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
     return std::unique_ptr<BatchedTask>(std::make_unique<MultiGoal>(c, num_envs, seed, stream));
@@ -119,9 +124,12 @@ MultiGoal::MultiGoal(const TaskConfig& config, int num_envs, std::uint64_t seed,
           num_envs, seed, stream) {}
 
 MultiGoal::MultiGoal(const TaskOptions& options, int num_envs, std::uint64_t seed, std::uint64_t stream)
-    : ParticleScenario("multi_goal", num_envs, seed, stream), n_(options.integer("agents")),
-      hazards_(options.integer("hazards")), radius_(options.number("hazard_radius")),
-      bonus_(options.number("goal_bonus")), collision_cost_(options.boolean("collision_cost")),
+    : ParticleScenario("multi_goal", num_envs, seed, stream),
+      n_(options.integer("agents")),
+      hazards_(options.integer("hazards")),
+      radius_(options.number("hazard_radius")),
+      bonus_(options.number("goal_bonus")),
+      collision_cost_(options.boolean("collision_cost")),
       stride_(hazards_ > 0 ? 6 : 4) {
   if (n_ < 1) throw std::invalid_argument("env.agents must be >= 1, got " + std::to_string(n_));
   if (hazards_ < 0) throw std::invalid_argument("env.hazards must be >= 0, got " + std::to_string(hazards_));

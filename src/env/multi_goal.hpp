@@ -19,11 +19,11 @@ TaskSpec multi_goal_spec();
 class MultiGoal : public ParticleScenario {
  public:
   static constexpr double kAgentSize = 0.1;
-  static constexpr double kGoalSize = 0.05;     // drawn size; goals never collide
-  static constexpr double kGoalRadius = 0.15;   // R: goal i reached when |p_i - g_i| < R
-  static constexpr double kMinGoalGap = 0.25;   // a (new) goal is at least this far from its agent
-  static constexpr double kProgressScale = 1.0; // beta of the progress reward
-  static constexpr int kMaxDraws = 10000;       // rejection-sampling attempts per placement
+  static constexpr double kGoalSize = 0.05;      // drawn size; goals never collide
+  static constexpr double kGoalRadius = 0.15;    // R: goal i reached when |p_i - g_i| < R
+  static constexpr double kMinGoalGap = 0.25;    // a (new) goal is at least this far from its agent
+  static constexpr double kProgressScale = 1.0;  // beta of the progress reward
+  static constexpr int kMaxDraws = 10000;        // rejection-sampling attempts per placement
 
   // Reads the options of multi_goal_spec (missing ones take their defaults).
   // Throws std::invalid_argument for agents < 1, hazards < 0 or num_envs < 1. Resets every copy.

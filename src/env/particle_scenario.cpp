@@ -21,8 +21,7 @@ ParticleScenario::ParticleScenario(std::string name, int num_envs, std::uint64_t
   if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
   data_.num_envs = num_envs;
   rng_.reserve(static_cast<std::size_t>(num_envs));
-  for (int b = 0; b < num_envs; ++b)
-    rng_.emplace_back(util::mix_seed(seed, stream, static_cast<std::uint64_t>(b)));
+  for (int b = 0; b < num_envs; ++b) rng_.emplace_back(util::mix_seed(seed, stream, static_cast<std::uint64_t>(b)));
 }
 
 void ParticleScenario::init(Bodies bodies) {
@@ -44,7 +43,8 @@ void ParticleScenario::init(Bodies bodies) {
   constraints_ = std::move(bodies.constraints);
   state_sizes_ = std::move(bodies.state_sizes);
   state_size_names_ = std::move(bodies.state_size_names);
-  if (model_.num_agents > learners_) forces_.assign(static_cast<std::size_t>(data_.num_envs) * model_.num_agents * 2, 0.0);
+  if (model_.num_agents > learners_)
+    forces_.assign(static_cast<std::size_t>(data_.num_envs) * model_.num_agents * 2, 0.0);
 }
 
 const AgentConstraint& ParticleScenario::constraint(int agent) const {
@@ -150,7 +150,8 @@ TaskView ParticleScenario::view() const {
   TaskView v;
   for (int e = 0; e < moving(); ++e)
     v.bodies.push_back(body_view(model_, e, types_[static_cast<std::size_t>(e)], e < learners_));
-  for (int e = moving(); e < model_.num_entities; ++e) v.landmark_sizes.push_back(model_.size[static_cast<std::size_t>(e)]);
+  for (int e = moving(); e < model_.num_entities; ++e)
+    v.landmark_sizes.push_back(model_.size[static_cast<std::size_t>(e)]);
   v.box = box_;
   v.physics = model_.constants;
   describe(v);

@@ -27,12 +27,12 @@ namespace depaint::env {
 
 // Where a scenario writes copy b's measures: n entries each (n learners), plus the copy's own.
 struct CopyMeasures {
-  double* reward;             // n: R_i
-  double* utility;            // n: C_i
-  double* peak_margin;        // n: K_i
-  std::uint8_t* agent_done;   // n
+  double* reward;            // n: R_i
+  double* utility;           // n: C_i
+  double* peak_margin;       // n: K_i
+  std::uint8_t* agent_done;  // n
   std::uint8_t& episode_done;
-  double& capture_count;      // the copy's named per-step figure (0 for tasks without captures)
+  double& capture_count;  // the copy's named per-step figure (0 for tasks without captures)
 };
 
 class ParticleScenario : public BatchedTask {
@@ -77,12 +77,12 @@ class ParticleScenario : public BatchedTask {
  protected:
   // What a scenario declares once, in its constructor (then it calls reset()).
   struct Bodies {
-    WorldModel model;                   // every entity; num_agents = moving (force-driven) bodies
-    int learners = 0;                   // n <= model.num_agents
-    std::vector<std::string> types;     // per moving body: "agent", "predator", ...
+    WorldModel model;                          // every entity; num_agents = moving (force-driven) bodies
+    int learners = 0;                          // n <= model.num_agents
+    std::vector<std::string> types;            // per moving body: "agent", "predator", ...
     std::vector<AgentConstraint> constraints;  // per learner
     int state_dim = 0;
-    double box = 1;                     // the peak constraint's half-width
+    double box = 1;                               // the peak constraint's half-width
     RewardMode reward_mode = RewardMode::kDense;  // env.reward_mode
     // save_state's leading integers (the scenario's sizes) and what they count, for the mismatch error.
     std::vector<std::int32_t> state_sizes;

@@ -19,9 +19,7 @@ constexpr double kActionDir[kParticleActions][2] = {{-1, 0}, {1, 0}, {0, -1}, {0
 
 void check_model_sizes(const WorldModel& m) {
   const auto e = static_cast<std::size_t>(m.num_entities);
-  auto bad = [](const char* what) {
-    throw std::invalid_argument(std::string("WorldModel: ") + what);
-  };
+  auto bad = [](const char* what) { throw std::invalid_argument(std::string("WorldModel: ") + what); };
   if (m.num_entities < 0 || m.num_agents < 0 || m.num_agents > m.num_entities)
     bad("need 0 <= num_agents <= num_entities");
   if (m.size.size() != e) bad("size must have num_entities entries");
@@ -67,8 +65,14 @@ void contacts_and_integrate(const WorldModel& m, WorldData& d, int b) {
         fx = scale * dx;
         fy = scale * dy;
       }
-      if (m.movable[a]) { f[2 * a] += fx; f[2 * a + 1] += fy; }
-      if (m.movable[o]) { f[2 * o] -= fx; f[2 * o + 1] -= fy; }
+      if (m.movable[a]) {
+        f[2 * a] += fx;
+        f[2 * a + 1] += fy;
+      }
+      if (m.movable[o]) {
+        f[2 * o] -= fx;
+        f[2 * o + 1] -= fy;
+      }
     }
   }
 
@@ -80,7 +84,10 @@ void contacts_and_integrate(const WorldModel& m, WorldData& d, int b) {
     const double vmax = m.max_speed[e];
     if (vmax > 0) {
       const double speed = std::sqrt(vx * vx + vy * vy);
-      if (speed > vmax) { vx = vx / speed * vmax; vy = vy / speed * vmax; }
+      if (speed > vmax) {
+        vx = vx / speed * vmax;
+        vy = vy / speed * vmax;
+      }
     }
     v[2 * e] = vx;
     v[2 * e + 1] = vy;
@@ -142,16 +149,15 @@ void step_world(const WorldModel& m, WorldData& d, const int* actions) {
   const std::size_t total = static_cast<std::size_t>(d.num_envs) * na;
   for (std::size_t k = 0; k < total; ++k)
     if (actions[k] < 0 || actions[k] >= kParticleActions)
-      throw std::out_of_range("step_world: action " + std::to_string(actions[k]) +
-                              " outside [0, " + std::to_string(kParticleActions) + ")");
+      throw std::out_of_range("step_world: action " + std::to_string(actions[k]) + " outside [0, " +
+                              std::to_string(kParticleActions) + ")");
   for (int b = 0; b < d.num_envs; ++b) {
     const std::size_t base = static_cast<std::size_t>(b) * ne * 2;
     clear_forces(d, base, ne);
     for (int i = 0; i < na; ++i) {
       if (!m.movable[i]) continue;
-      const double s = (m.sensitivity.empty() || m.sensitivity[i] <= 0)
-                           ? m.constants.default_sensitivity
-                           : m.sensitivity[i];
+      const double s =
+          (m.sensitivity.empty() || m.sensitivity[i] <= 0) ? m.constants.default_sensitivity : m.sensitivity[i];
       const int a = actions[static_cast<std::size_t>(b) * na + i];
       d.force[base + 2 * i] = kActionDir[a][0] * s;
       d.force[base + 2 * i + 1] = kActionDir[a][1] * s;

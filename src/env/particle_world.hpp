@@ -24,13 +24,13 @@ struct PhysicsConstants {
 // Entity order: agents first (0 .. num_agents-1), then static landmarks.
 struct WorldModel {
   int num_entities = 0;
-  int num_agents = 0;              // movable, action-driven bodies
-  std::vector<double> size;        // per entity
-  std::vector<double> mass;        // per entity (1 for all in the paper's tasks)
-  std::vector<double> sensitivity; // per agent: action force scale ("accel"), else default
-  std::vector<double> max_speed;   // per entity, <= 0 means unlimited
-  std::vector<std::uint8_t> movable;   // per entity
-  std::vector<std::uint8_t> collide;   // per entity
+  int num_agents = 0;                 // movable, action-driven bodies
+  std::vector<double> size;           // per entity
+  std::vector<double> mass;           // per entity (1 for all in the paper's tasks)
+  std::vector<double> sensitivity;    // per agent: action force scale ("accel"), else default
+  std::vector<double> max_speed;      // per entity, <= 0 means unlimited
+  std::vector<std::uint8_t> movable;  // per entity
+  std::vector<std::uint8_t> collide;  // per entity
   PhysicsConstants constants;
 };
 

@@ -17,8 +17,8 @@ void check_options(const TaskOptions& o) {
     throw std::invalid_argument("env.scripted_prey_inset = " + option_text(inset) +
                                 " only applies to scripted prey (env.scripted_prey = true)");
   if (inset >= box)
-    throw std::invalid_argument("env.scripted_prey_inset = " + option_text(inset) + " must be < env.box = " +
-                                option_text(box) + " (the prey's square would be empty)");
+    throw std::invalid_argument("env.scripted_prey_inset = " + option_text(inset) +
+                                " must be < env.box = " + option_text(box) + " (the prey's square would be empty)");
 }
 
 TaskShape shape_of(const TaskOptions& o) {
@@ -83,9 +83,10 @@ class GreedyPursuit final : public Controller {
 TaskSpec predator_prey_spec() {
   TaskSpec spec;
   spec.name = "predator_prey";
-  TaskOption prey = int_option("prey", 1, closed(1, 100000),
-                               "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping"
-                               " the prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
+  TaskOption prey =
+      int_option("prey", 1, closed(1, 100000),
+                 "prey (predator_prey); \"scripted\" = the spec's spelling of scripted_prey = true, keeping"
+                 " the prey count (default 1; for Q scripted prey give prey = Q and scripted_prey = true)");
   prey.word = "scripted";
   prey.word_sets = "scripted_prey";
   spec.options = {
@@ -110,8 +111,8 @@ TaskSpec predator_prey_spec() {
        "positions only: predators push towards the nearest prey along the larger offset; learning prey push away "
        "from the nearest predator, inwards near the walls",
        [](const TaskOptions& o) -> std::unique_ptr<Controller> {
-         return std::make_unique<GreedyPursuit>(o.integer("predators"), o.integer("prey"),
-                                                !o.boolean("scripted_prey"), o.number("box"));
+         return std::make_unique<GreedyPursuit>(o.integer("predators"), o.integer("prey"), !o.boolean("scripted_prey"),
+                                                o.number("box"));
        }});
   return spec;
 }
@@ -126,13 +127,13 @@ PredatorPrey::PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t
 
 PredatorPrey::PredatorPrey(const TaskOptions& options, int num_envs, std::uint64_t seed, std::uint64_t stream)
     : ParticleScenario("predator_prey", num_envs, seed, stream),
-      predators_(options.integer("predators")), prey_(options.integer("prey")),
+      predators_(options.integer("predators")),
+      prey_(options.integer("prey")),
       scripted_(options.boolean("scripted_prey")),
       prey_wall_(options.number("box") - options.number("scripted_prey_inset")),
       prey_inset_(scripted_ && options.number("scripted_prey_inset") > 0),
       pursuit_shaping_(options.number("pursuit_shaping")) {
-  if (predators_ < 1)
-    throw std::invalid_argument("env.predators must be >= 1, got " + std::to_string(predators_));
+  if (predators_ < 1) throw std::invalid_argument("env.predators must be >= 1, got " + std::to_string(predators_));
   if (prey_ < 1) throw std::invalid_argument("env.prey must be >= 1, got " + std::to_string(prey_));
 
   // Every body is force-driven (by an action or by the script), so all are "agents" of the world.

@@ -101,10 +101,14 @@ std::vector<TaskOption> constraint_options() {
 }
 
 TaskOption reward_mode_option() {
-  return {"reward_mode", std::string("dense"), {},
+  return {"reward_mode",
+          std::string("dense"),
+          {},
           "what R_i pays: dense (the task's reward) | sparse (only on reaching: on the landmark, a capture, a goal; "
           "docs/config.md) | delayed (the episode's summed dense reward at its last step, 0 before)",
-          {}, {}, {"dense", "sparse", "delayed"}};
+          {},
+          {},
+          {"dense", "sparse", "delayed"}};
 }
 
 RewardMode reward_mode_of(const TaskOptions& o) {
@@ -165,7 +169,8 @@ void TaskSpec::validate(const TaskOptions& complete_options) const {
       if (!o.choices.empty() && std::find(o.choices.begin(), o.choices.end(), *s) == o.choices.end()) {
         std::string list;
         for (const auto& c : o.choices) list += (list.empty() ? "" : " | ") + c;
-        throw std::invalid_argument("env." + o.key + " = " + option_text(v) + " is not one of " + list + " for " + name);
+        throw std::invalid_argument("env." + o.key + " = " + option_text(v) + " is not one of " + list + " for " +
+                                    name);
       }
       continue;
     }
@@ -206,8 +211,8 @@ void register_task(TaskSpec spec) {
     if (t.name == spec.name) throw std::logic_error("register_task: task " + spec.name + " is already registered");
     for (const auto& o : spec.options)
       if (const TaskOption* same = t.option(o.key); same && same->default_value.index() != o.default_value.index())
-        throw std::logic_error("register_task: env." + o.key + " of " + spec.name + " has another type than " +
-                               t.name + "'s (a shared key is one key)");
+        throw std::logic_error("register_task: env." + o.key + " of " + spec.name + " has another type than " + t.name +
+                               "'s (a shared key is one key)");
   }
   tasks.push_back(std::move(spec));
 }
@@ -233,8 +238,8 @@ std::vector<std::string> tasks_with_option(const std::string& key) {
   return names;
 }
 
-std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs,
-                                       std::uint64_t seed, std::uint64_t stream) {
+std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs, std::uint64_t seed,
+                                       std::uint64_t stream) {
   const TaskSpec& spec = find_task(config.name);
   TaskConfig complete{config.name, spec.complete(config.options)};
   spec.validate(complete.options);

@@ -20,9 +20,9 @@ namespace depaint::env {
 
 // One [env] key of a task. The type of `default_value` is the key's type.
 struct TaskOption {
-  std::string key;            // leaf under [env], e.g. "agents"; its --set alias when unique
+  std::string key;  // leaf under [env], e.g. "agents"; its --set alias when unique
   OptionValue default_value;
-  OptionRange range;          // numbers only
+  OptionRange range;  // numbers only
   std::string meaning;
   // An integer key may instead take one word, which sets the boolean key
   // `word_sets` to true and leaves the integer as it was (env.prey = "scripted").
@@ -50,14 +50,13 @@ struct TaskSpec {
   // Sizes and agent types from complete, valid options, without building a world.
   std::function<TaskShape(const TaskOptions&)> shape;
   // Build B copies from a complete, valid config (make_task's contract).
-  std::function<std::unique_ptr<BatchedTask>(const TaskConfig&, int num_envs, std::uint64_t seed,
-                                             std::uint64_t stream)>
+  std::function<std::unique_ptr<BatchedTask>(const TaskConfig&, int num_envs, std::uint64_t seed, std::uint64_t stream)>
       make;
 
   // Scripted teams for this task (env/controller.hpp), by name; may be empty.
   std::vector<ControllerSpec> controllers;
   const ControllerSpec* controller(const std::string& name) const;  // nullptr when the task has none of that name
-  const TaskOption* option(const std::string& key) const;  // nullptr when the task has no such key
+  const TaskOption* option(const std::string& key) const;           // nullptr when the task has no such key
   // `given` plus the default of every key it lacks; a key the task does not have,
   // or a value of the wrong type, is a std::invalid_argument naming the key.
   TaskOptions complete(const TaskOptions& given) const;

@@ -26,13 +26,14 @@ namespace depaint::env {
 // What a step produces, for all B copies at once. Sized by the task; reused
 // every step so the hot loop does not allocate.
 struct StepOutput {
-  std::vector<double> reward;       // B x n: R_i (private to agent i)
-  std::vector<double> utility;      // B x n: C_i, long-term utility, before the peak penalty
-  std::vector<double> peak_margin;  // B x n: K_i, instantaneous utility; violated when K_i < k_i
-  std::vector<std::uint8_t> agent_done;  // B x n: agent i reached its goal (termination)
+  std::vector<double> reward;              // B x n: R_i (private to agent i)
+  std::vector<double> utility;             // B x n: C_i, long-term utility, before the peak penalty
+  std::vector<double> peak_margin;         // B x n: K_i, instantaneous utility; violated when K_i < k_i
+  std::vector<std::uint8_t> agent_done;    // B x n: agent i reached its goal (termination)
   std::vector<std::uint8_t> episode_done;  // B: copy ended (all agents done); truncation at H is the caller's
   // Shared quantity for logging only (predator-prey).
-  std::vector<double> capture_count;  // B: predator-prey collisions this step (always sized B; 0 for tasks without captures)
+  std::vector<double>
+      capture_count;  // B: predator-prey collisions this step (always sized B; 0 for tasks without captures)
   void resize(int num_envs, int num_agents);
 };
 
@@ -45,7 +46,7 @@ enum class RewardMode { kDense, kSparse, kDelayed };
 
 // Per-agent constraint data. Private to agent i: only agent i's learner reads entry i.
 struct AgentConstraint {
-  bool has_average = true;   // false: no teammate to keep distance from (C_i = 0, c_i = 0)
+  bool has_average = true;          // false: no teammate to keep distance from (C_i = 0, c_i = 0)
   double average_threshold = 10.0;  // c_i: J_i^C >= c_i
   double peak_threshold = 0.0;      // k_i: K_i >= k_i
 };
@@ -65,9 +66,9 @@ struct TaskView {
   std::vector<double> landmark_sizes;  // in the order of WorldSnapshot::landmarks
   std::vector<int> landmark_owner;     // per landmark: the learner whose goal it is, -1: nobody's (empty: nobody's)
   std::vector<std::uint8_t> landmark_hazard;  // per landmark: 1 = a hazard region of its size's radius (empty: none is)
-  double goal_radius = 0;  // an agent is done within this of its landmark (0: no goal)
-  double box = 1;          // peak constraint: |x|, |y| <= box
-  double prey_wall = 0;    // bodies that are not learners keep to |x|, |y| <= prey_wall (0: no inner wall)
+  double goal_radius = 0;                     // an agent is done within this of its landmark (0: no goal)
+  double box = 1;                             // peak constraint: |x|, |y| <= box
+  double prey_wall = 0;  // bodies that are not learners keep to |x|, |y| <= prey_wall (0: no inner wall)
   PhysicsConstants physics;
 };
 
@@ -199,8 +200,8 @@ struct TaskShape {
 // environment is reproducible on its own (the MPI backend relies on this).
 // Options missing from `config` take the task's defaults; bad options (unknown
 // task or key, out of range, cross-key checks) are std::invalid_argument naming the key.
-std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs,
-                                       std::uint64_t seed, std::uint64_t stream);
+std::unique_ptr<BatchedTask> make_task(const TaskConfig& config, int num_envs, std::uint64_t seed,
+                                       std::uint64_t stream);
 // The same task's sizes and agent types, without building a world. A shape
 // without actions, or with a slice outside the state, is a std::logic_error
 // naming the task (and the agent).

@@ -13,10 +13,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "algo/controllers.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/gnuplot.hpp"
-#include "algo/controllers.hpp"
 #include "io/metrics.hpp"
 
 namespace depaint::exp {
@@ -142,8 +142,10 @@ Sweep load_sweep_dir(const fs::path& dir, std::vector<std::string>& missing) {
         missing.push_back(run_dir.string());
         continue;
       }
-      LoadedRun run{r.at("seed").get<std::uint64_t>(), run_dir.string(),
-                    io::read_metrics_csv((run_dir / "metrics.csv").string()), {}};
+      LoadedRun run{r.at("seed").get<std::uint64_t>(),
+                    run_dir.string(),
+                    io::read_metrics_csv((run_dir / "metrics.csv").string()),
+                    {}};
       run.numbers = run_numbers(run.columns);
       row->runs.push_back(std::move(run));
     }
@@ -230,7 +232,7 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
       for (const auto& run : r.runs) {
         const auto& v = metrics_column(run.columns, metric.column, run.dir);
         series.push_back(trailing_average(std::vector<double>(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(len)),
-                                static_cast<std::size_t>(window)));
+                                          static_cast<std::size_t>(window)));
       }
       Curve c{r.curve, r.runs.size(), {}, {}, {}, {}};
       for (std::size_t k = 0; k < len; ++k) {
@@ -263,7 +265,8 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
       const std::string colour = gp_quote(kColours[static_cast<std::size_t>(ci) % std::size(kColours)]);
       const std::string src = "data index " + std::to_string(block++) + " using 1:";
       if (!plot.empty()) plot += ", ";
-      if (c.runs > 1) plot += src + "3:4 with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
+      if (c.runs > 1)
+        plot += src + "3:4 with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
       plot += src + "2 with lines lw 2 lc rgb " + colour + " title " +
               gp_quote(c.label + " (" + std::to_string(c.runs) + ")");
     }
@@ -271,10 +274,12 @@ std::string draw(const Sweep& s, const Metric& metric, const fs::path& out_dir, 
       const double y = reference_value(r, metric.column);
       if (!std::isfinite(y)) continue;
       const bool random = name == "random";
-      plot += (plot.empty() ? "" : ", ") + num(y) + (random ? " with lines dt 3 lw 1.5 lc rgb '#999999'" : " with lines dt 2 lw 1.5 lc rgb '#333333'") +
+      plot += (plot.empty() ? "" : ", ") + num(y) +
+              (random ? " with lines dt 3 lw 1.5 lc rgb '#999999'" : " with lines dt 2 lw 1.5 lc rgb '#333333'") +
               " title " + gp_quote(random ? "random actions (evaluation)" : name + " controller (evaluation)");
     }
-    gp += "set title " + gp_quote(panel == s.title ? std::string() : panel) + "\n";  // no panel axes: one untitled panel
+    gp +=
+        "set title " + gp_quote(panel == s.title ? std::string() : panel) + "\n";  // no panel axes: one untitled panel
     gp += "plot " + plot + "\n";
   }
   gp += "unset multiplot\nset output\n";
@@ -342,8 +347,8 @@ std::string scale_tables(const Sweep& s, const std::vector<ScaleCurve>& curves) 
   std::sort(xs.begin(), xs.end());
   std::string md = "### Against " + s.scale_axis + "\n\n";
   for (std::size_t m = 0; m < std::size(kScaleMetrics); ++m) {
-    md += std::string("**") + kScaleMetrics[m].title + "** (mean ± 95% t half-width over seeds)\n\n| " +
-          s.scale_axis + " |";
+    md += std::string("**") + kScaleMetrics[m].title + "** (mean ± 95% t half-width over seeds)\n\n| " + s.scale_axis +
+          " |";
     for (const auto& c : curves) md += " " + c.label + " |";
     md += "\n|";
     for (std::size_t k = 0; k <= curves.size(); ++k) md += " --- |";
@@ -372,8 +377,8 @@ std::string draw_scaling(const Sweep& s, const std::vector<ScaleCurve>& curves, 
   gp += "set output " + gp_quote(tmp_png) + "\n";
   gp += "set datafile missing 'NaN'\nset grid\nset key top left font ',9'\n";
   gp += "set xlabel " + gp_quote(s.scale_axis) + "\n";
-  gp += "set multiplot layout 2,2 title " + gp_quote(s.title + ": final numbers against " + s.scale_axis +
-                                                    " (mean, 95% t-interval over seeds)") + "\n";
+  gp += "set multiplot layout 2,2 title " +
+        gp_quote(s.title + ": final numbers against " + s.scale_axis + " (mean, 95% t-interval over seeds)") + "\n";
   int block = 0;
   for (std::size_t m = 0; m < std::size(kScaleMetrics); ++m) {
     const bool log_y = std::string(kScaleMetrics[m].key) == "wall_seconds";
@@ -446,23 +451,27 @@ void reference_section(const std::vector<std::pair<std::string, std::vector<std:
       r.utility_return = e.at("utility_return").get<double>();
       r.constraint_violation = e.at("constraint_violation").get<double>();
       r.peak_violation_rate = e.at("peak_violation_rate").get<double>();
-      if (g->points.empty() || g->points.back().first != label) g->points.emplace_back(label, std::vector<algo::EvaluationResult>{});
+      if (g->points.empty() || g->points.back().first != label)
+        g->points.emplace_back(label, std::vector<algo::EvaluationResult>{});
       g->points.back().second.push_back(r);
     }
   }
   if (groups.empty()) return;
-  md += "Final evaluations beside reference teams: each learner row is the mean ± 95% t-interval over seeds of "
-        "the runs' final evaluation (`summary.json`); `random` (uniform actions) and the task's scripted "
-        "controllers (docs/results.md) are evaluated here on " + std::to_string(options.controller_episodes) +
-        " episodes (seed " + std::to_string(options.controller_seed) + "; ± one standard error).\n\n";
+  md +=
+      "Final evaluations beside reference teams: each learner row is the mean ± 95% t-interval over seeds of "
+      "the runs' final evaluation (`summary.json`); `random` (uniform actions) and the task's scripted "
+      "controllers (docs/results.md) are evaluated here on " +
+      std::to_string(options.controller_episodes) + " episodes (seed " + std::to_string(options.controller_seed) +
+      "; ± one standard error).\n\n";
   for (const auto& g : groups) {
-    md += "| " + g.description + " | objective return | utility return | constraint violation | peak violation rate |\n";
+    md +=
+        "| " + g.description + " | objective return | utility return | constraint violation | peak violation rate |\n";
     md += "| --- | --- | --- | --- | --- |\n";
     nlohmann::json jg = {{"task", g.description}, {"teams", nlohmann::json::array()}};
     for (const auto& name : algo::controller_names(g.config.task)) {
-      const auto r = algo::evaluate_controller(g.config.task, name, g.config.problem.horizon,
-                                               g.config.problem.peak_penalty, g.config.problem.gamma,
-                                               options.controller_episodes, options.controller_seed);
+      const auto r =
+          algo::evaluate_controller(g.config.task, name, g.config.problem.horizon, g.config.problem.peak_penalty,
+                                    g.config.problem.gamma, options.controller_episodes, options.controller_seed);
       char buf[256];
       std::snprintf(buf, sizeof buf, "| %s (controller) | %.4g ± %.2g | %.4g ± %.2g | %.4g ± %.2g | %.4g ± %.2g |\n",
                     name.c_str(), r.objective_return, r.standard_error.objective_return, r.utility_return,
@@ -471,14 +480,13 @@ void reference_section(const std::vector<std::pair<std::string, std::vector<std:
       md += buf;
       if (groups.size() == 1) lines.emplace_back(name, r);
       const auto& se = r.standard_error;
-      jg["teams"].push_back({{"controller", name},
-                             {"episodes", r.episodes},
-                             {"objective_return", {{"mean", r.objective_return}, {"standard_error", se.objective_return}}},
-                             {"utility_return", {{"mean", r.utility_return}, {"standard_error", se.utility_return}}},
-                             {"constraint_violation",
-                              {{"mean", r.constraint_violation}, {"standard_error", se.constraint_violation}}},
-                             {"peak_violation_rate",
-                              {{"mean", r.peak_violation_rate}, {"standard_error", se.peak_violation_rate}}}});
+      jg["teams"].push_back(
+          {{"controller", name},
+           {"episodes", r.episodes},
+           {"objective_return", {{"mean", r.objective_return}, {"standard_error", se.objective_return}}},
+           {"utility_return", {{"mean", r.utility_return}, {"standard_error", se.utility_return}}},
+           {"constraint_violation", {{"mean", r.constraint_violation}, {"standard_error", se.constraint_violation}}},
+           {"peak_violation_rate", {{"mean", r.peak_violation_rate}, {"standard_error", se.peak_violation_rate}}}});
     }
     for (const auto& [label, evals] : g.points) {
       std::vector<double> v[4];
@@ -488,7 +496,8 @@ void reference_section(const std::vector<std::pair<std::string, std::vector<std:
       }
       md += "| " + label + " (" + std::to_string(evals.size()) + " seeds) |";
       nlohmann::json je = {{"point", label}};
-      static const char* names[4] = {"objective_return", "utility_return", "constraint_violation", "peak_violation_rate"};
+      static const char* names[4] = {"objective_return", "utility_return", "constraint_violation",
+                                     "peak_violation_rate"};
       for (int k = 0; k < 4; ++k) {
         const Interval i = t_interval(v[k]);
         md += " " + cell(i) + " |";
@@ -528,23 +537,32 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
   std::string md;
   md += "# DePAint experiments: report\n\n";
   md += "Written by `depaint report " + dir_arg + "` from the run folders of each sweep.\n\n";
-  md += "Each cell is the mean over seeds and the half-width of the two-sided 95% Student-t interval "
-        "(`mean ± half`, t quantile with seeds - 1 degrees of freedom; no interval for one seed). Per run:\n\n";
-  md += "- objective return, utility return, constraint violation, peak violation rate: the mean of the run's "
-        "last " + std::to_string(kFinalWindow) + " iterations (rows of `metrics.csv`; all rows if fewer); "
-        "definitions in docs/formats.md.\n";
-  md += "- iterations to 90%: with `start` the mean objective return of the first w iterations, `final` that of "
-        "the last w (w = N/10 for a run of N rows, at least 1 and at most " + std::to_string(kFinalWindow) +
-        ": 100 for the paper's 2000 iterations), and the objective smoothed by a trailing " + std::to_string(kSpeedSmoothing) +
-        "-iteration moving average, the first iteration whose smoothed objective reaches "
-        "`start + 0.9 * (final - start)` (from below when final > start, from above when final < start; "
-        "returns are negative, so this is about the direction of improvement, not a ratio). "
-        "`env steps to 90%` is `env_steps` at that iteration. n/a: never reached.\n";
+  md +=
+      "Each cell is the mean over seeds and the half-width of the two-sided 95% Student-t interval "
+      "(`mean ± half`, t quantile with seeds - 1 degrees of freedom; no interval for one seed). Per run:\n\n";
+  md +=
+      "- objective return, utility return, constraint violation, peak violation rate: the mean of the run's "
+      "last " +
+      std::to_string(kFinalWindow) +
+      " iterations (rows of `metrics.csv`; all rows if fewer); "
+      "definitions in docs/formats.md.\n";
+  md +=
+      "- iterations to 90%: with `start` the mean objective return of the first w iterations, `final` that of "
+      "the last w (w = N/10 for a run of N rows, at least 1 and at most " +
+      std::to_string(kFinalWindow) +
+      ": 100 for the paper's 2000 iterations), and the objective smoothed by a trailing " +
+      std::to_string(kSpeedSmoothing) +
+      "-iteration moving average, the first iteration whose smoothed objective reaches "
+      "`start + 0.9 * (final - start)` (from below when final > start, from above when final < start; "
+      "returns are negative, so this is about the direction of improvement, not a ratio). "
+      "`env steps to 90%` is `env_steps` at that iteration. n/a: never reached.\n";
   md += "- predator return, captures per episode (predator-prey runs only): the same last-" +
-        std::to_string(kFinalWindow) + "-iteration mean of `predator_return` / `capture_rate`; n/a where the runs do "
+        std::to_string(kFinalWindow) +
+        "-iteration mean of `predator_return` / `capture_rate`; n/a where the runs do "
         "not log them.\n";
-  md += "- env steps: `env_steps` at the last iteration (DePAint counts n agent-environment steps per joint "
-        "step, CMIX one per joint step; see docs/experiments.md for how exp2 matches them).\n\n";
+  md +=
+      "- env steps: `env_steps` at the last iteration (DePAint counts n agent-environment steps per joint "
+      "step, CMIX one per joint step; see docs/experiments.md for how exp2 matches them).\n\n";
 
   nlohmann::json js;
   js["format"] = "depaint-report 1";
@@ -562,8 +580,9 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
           " planned runs complete.\n\n";
     md += "|";
     for (const auto& a : s.axes) md += " " + a + " |";
-    md += " seeds | objective return | utility return | constraint violation | peak violation rate | "
-          "iterations to 90% | env steps to 90% | env steps |";
+    md +=
+        " seeds | objective return | utility return | constraint violation | peak violation rate | "
+        "iterations to 90% | env steps to 90% | env steps |";
     // Task columns (predator-prey) get a table column when any run of the sweep logs them.
     std::vector<Metric> extra_cols;
     for (const auto& m : kOptionalMetrics)
@@ -584,8 +603,9 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
       nlohmann::json jruns = nlohmann::json::array();
       for (const auto& run : r.runs) {
         const RunNumbers& x = run.numbers;
-        const double vals[7] = {x.objective_return,  x.utility_return, x.constraint_violation, x.peak_violation_rate,
-                                x.iterations_to_90, x.env_steps_to_90, x.env_steps};
+        const double vals[7] = {
+            x.objective_return, x.utility_return, x.constraint_violation, x.peak_violation_rate, x.iterations_to_90,
+            x.env_steps_to_90,  x.env_steps};
         for (int k = 0; k < 7; ++k)
           if (std::isfinite(vals[k])) v[k].push_back(vals[k]);
         auto jn = [](double d) { return std::isfinite(d) ? nlohmann::json(d) : nlohmann::json(nullptr); };
@@ -601,8 +621,9 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
                          {"wall_seconds", jn(x.wall_seconds)}});
         for (const auto& [column, value] : x.task_columns) jruns.back()[column] = value;
       }
-      static const char* names[7] = {"objective_return", "utility_return", "constraint_violation",
-                                     "peak_violation_rate", "iterations_to_90", "env_steps_to_90", "env_steps"};
+      static const char* names[7] = {
+          "objective_return", "utility_return", "constraint_violation", "peak_violation_rate", "iterations_to_90",
+          "env_steps_to_90",  "env_steps"};
       md += "|";
       for (const auto& [axis, label] : r.coords) md += " " + label + " |";
       md += ' ';
@@ -639,7 +660,8 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
       md += "\n";
       nlohmann::json coords = nlohmann::json::object();
       for (const auto& [axis, label] : r.coords) coords[axis] = label;
-      jrows.push_back({{"label", r.label}, {"coords", coords}, {"planned", r.planned}, {"runs", jruns}, {"summary", jsum}});
+      jrows.push_back(
+          {{"label", r.label}, {"coords", coords}, {"planned", r.planned}, {"runs", jruns}, {"summary", jsum}});
     }
     md += "\n";
     if (!s.scale_axis.empty()) {
@@ -651,9 +673,8 @@ ReportResult write_report(const std::string& dir_arg, const ReportOptions& optio
         md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
       for (const auto& m : kOptionalMetrics) {
         const bool any = std::any_of(s.rows.begin(), s.rows.end(), [&](const Row& r) {
-          return !r.runs.empty() && std::all_of(r.runs.begin(), r.runs.end(), [&](const LoadedRun& x) {
-            return x.columns.count(m.column) > 0;
-          });
+          return !r.runs.empty() && std::all_of(r.runs.begin(), r.runs.end(),
+                                                [&](const LoadedRun& x) { return x.columns.count(m.column) > 0; });
         });
         if (any) md += "![" + s.name + " " + m.title + "](" + s.name + "_" + m.column + ".png)\n\n";
       }

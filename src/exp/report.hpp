@@ -12,9 +12,9 @@
 namespace depaint::exp {
 
 struct ReportOptions {
-  std::string out_dir;   // default (empty): DIR/report
-  int smooth = 0;        // moving-average window of the figures' curves; 0: iterations / 100
-  bool figures = true;   // false: tables only (no gnuplot)
+  std::string out_dir;  // default (empty): DIR/report
+  int smooth = 0;       // moving-average window of the figures' curves; 0: iterations / 100
+  bool figures = true;  // false: tables only (no gnuplot)
   // Reference teams (docs/experiments.md): per sweep and task, "random" and the task's scripted
   // controllers evaluated on `controller_episodes` episodes (seed `controller_seed`,
   // depaint eval's default), beside the runs' own final evaluations (summary.json).

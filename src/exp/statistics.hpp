@@ -12,8 +12,8 @@
 
 namespace depaint::exp {
 
-inline constexpr int kFinalWindow = 100;     // "final" = mean of a run's last 100 iterations
-inline constexpr int kSpeedSmoothing = 20;   // trailing window of the smoothed objective for "to 90%"
+inline constexpr int kFinalWindow = 100;    // "final" = mean of a run's last 100 iterations
+inline constexpr int kSpeedSmoothing = 20;  // trailing window of the smoothed objective for "to 90%"
 
 // A run's metrics.csv by column name.
 using Columns = std::map<std::string, std::vector<double>>;
@@ -44,7 +44,7 @@ Interval t_interval(const std::vector<double>& values);
 // The per-run numbers of the report table, from its metrics.csv columns.
 struct RunNumbers {
   double objective_return = 0, utility_return = 0, constraint_violation = 0, peak_violation_rate = 0;
-  double env_steps = 0;  // at the last row
+  double env_steps = 0;                                            // at the last row
   double wall_seconds = std::numeric_limits<double>::quiet_NaN();  // at the last row (NaN if not logged)
   // First row whose smoothed objective reaches start + 0.9 * (final - start), start and final
   // the means of the first and last w = clamp(N/10, 1, 100) rows; NaN if never.

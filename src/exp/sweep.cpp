@@ -17,14 +17,14 @@
 #include <ostream>
 #include <sstream>
 
-#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
+#include <nlohmann/json.hpp>
 
 #include "env/task.hpp"
-#include "io/safe_files.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config.hpp"
 #include "io/metrics.hpp"
+#include "io/safe_files.hpp"
 
 extern char** environ;
 
@@ -125,7 +125,8 @@ void check_keys(const toml::table& t, std::initializer_list<const char*> allowed
     if (!ok) {
       std::string list;
       for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
-      throw ConfigError(where(source, node) + "unknown key " + prefix + std::string(k.str()) + " (known: " + list + ")");
+      throw ConfigError(where(source, node) + "unknown key " + prefix + std::string(k.str()) + " (known: " + list +
+                        ")");
     }
   }
 }
@@ -141,7 +142,8 @@ AxisValue labelled_value(const toml::table& t, const std::string& source, const 
   check_label(v.label, where(source, *label) + what + ".label");
   auto set = t.get("set");
   if (set == nullptr || !set->is_table())
-    throw ConfigError(where(source, t) + what + ".set: required, a table of config keys (e.g. set = { topology = \"ring\" })");
+    throw ConfigError(where(source, t) + what +
+                      ".set: required, a table of config keys (e.g. set = { topology = \"ring\" })");
   flatten(*set->as_table(), "", source, v.overrides, nullptr);
   return v;
 }
@@ -191,7 +193,8 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
   spec.seeds = {0, 1, 2, 3, 4};
   if (auto seeds = sweep->get("seeds")) {
     auto arr = seeds->as_array();
-    if (!arr || arr->empty()) throw ConfigError(where(source, *seeds) + "sweep.seeds: expected a non-empty array of integers >= 0");
+    if (!arr || arr->empty())
+      throw ConfigError(where(source, *seeds) + "sweep.seeds: expected a non-empty array of integers >= 0");
     spec.seeds.clear();
     for (auto&& e : *arr) {
       auto i = e.as_integer();
@@ -217,9 +220,12 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     auto node = sweep->get(key);
     if (node == nullptr) return out;
     auto arr = node->as_array();
-    if (!arr) throw ConfigError(where(source, *node) + "sweep." + key + ": expected an array of tables ([[sweep." + key + "]])");
+    if (!arr)
+      throw ConfigError(where(source, *node) + "sweep." + key + ": expected an array of tables ([[sweep." + key +
+                        "]])");
     for (auto&& e : *arr) {
-      if (!e.is_table()) throw ConfigError(where(source, e) + "sweep." + key + ": expected tables ([[sweep." + key + "]])");
+      if (!e.is_table())
+        throw ConfigError(where(source, e) + "sweep." + key + ": expected tables ([[sweep." + key + "]])");
       out.push_back(e.as_table());
     }
     return out;
@@ -257,14 +263,17 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     for (std::size_t k = 0; k < arr.size(); ++k) {
       const std::string vwhat = what + ".values[" + std::to_string(k) + "]";
       if (auto vt = arr[k].as_table()) {
-        if (key != nullptr) throw ConfigError(where(source, *key) + what + ".key: give either key with plain values or {label, set} values, not both");
+        if (key != nullptr)
+          throw ConfigError(where(source, *key) + what +
+                            ".key: give either key with plain values or {label, set} values, not both");
         AxisValue v = labelled_value(*vt, source, vwhat);
         if (!labels.empty()) v.label = labels[k];
         axis.values.push_back(std::move(v));
         continue;
       }
       if (key == nullptr || !key->is_string())
-        throw ConfigError(where(source, arr[k]) + vwhat + ": a plain value needs " + what + ".key (the config key it sets)");
+        throw ConfigError(where(source, arr[k]) + vwhat + ": a plain value needs " + what +
+                          ".key (the config key it sets)");
       const std::string k_name = key->as_string()->get();
       AxisValue v;
       v.label = labels.empty() ? scalar_label(arr[k]) : labels[k];
@@ -299,11 +308,13 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     if (auto c = rt->get("curves")) rep.curves = string_list(*c, "sweep.report.curves", source);
     layout_given = rt->contains("panels") || rt->contains("curves");
     if (auto cb = rt->get("common_budget")) {
-      if (!cb->is_boolean()) throw ConfigError(where(source, *cb) + "sweep.report.common_budget: expected true or false");
+      if (!cb->is_boolean())
+        throw ConfigError(where(source, *cb) + "sweep.report.common_budget: expected true or false");
       rep.common_budget = cb->as_boolean()->get();
     }
     if (auto sa = rt->get("scale_axis")) {
-      if (!sa->is_string()) throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: expected an axis name (a string)");
+      if (!sa->is_string())
+        throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: expected an axis name (a string)");
       rep.scale_axis = sa->as_string()->get();
       const Axis* axis = nullptr;
       for (const auto& a : spec.axes)
@@ -315,7 +326,8 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
         const double x = std::strtod(v.label.c_str(), &end);
         if (v.label.empty() || *end != '\0' || !std::isfinite(x))
           throw ConfigError(where(source, *sa) + "sweep.report.scale_axis: axis \"" + rep.scale_axis +
-                            "\" has the label \"" + v.label + "\", which is not a number (its labels are its x values)");
+                            "\" has the label \"" + v.label +
+                            "\", which is not a number (its labels are its x values)");
       }
     }
   }
@@ -338,7 +350,8 @@ SweepSpec parse_sweep(const std::string& toml_text, const std::string& source) {
     for (const auto& a : spec.axes) {
       bool listed = false;
       for (const auto& s : seen) listed = listed || s == a.name;
-      if (!listed) throw ConfigError(source + ": sweep.report: axis \"" + a.name + "\" is in neither panels nor curves");
+      if (!listed)
+        throw ConfigError(source + ": sweep.report: axis \"" + a.name + "\" is in neither panels nor curves");
     }
   }
 
@@ -457,7 +470,8 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
             as_reference.push_back(o);
         as_reference.push_back("algorithm=" + learner.budget_of);
         const io::RunConfig reference = resolve(as_reference);
-        const long long ref_steps = std::llround(reference.learner_spec().env_steps_per_iteration(reference.learner_settings()));
+        const long long ref_steps =
+            std::llround(reference.learner_spec().env_steps_per_iteration(reference.learner_settings()));
         const long long own_steps = std::llround(learner.env_steps_per_iteration(resolved.learner_settings()));
         const long long t = resolved.problem.iterations;
         const long long iters = (ref_steps * (t + 1) + own_steps - 1) / own_steps - 1;
@@ -483,7 +497,7 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
         planned.problem.seed = seed;
         try {
           io::RunConfig stored = io::load_config((dir / "config.toml").string(), {});
-          stored.problem.threads = planned.problem.threads;  // results do not depend on it
+          stored.problem.threads = planned.problem.threads;       // results do not depend on it
           const auto keys = io::differing_keys(stored, planned);  // "key (stored vs planned)"
           std::string diff;
           for (const auto& k : keys) diff += (diff.empty() ? "" : ", ") + k;
@@ -500,13 +514,15 @@ std::vector<PlannedRun> plan_runs(const SweepSpec& spec, const PlanOptions& opti
   }
   for (std::size_t k = 0; k < spec.base.size(); ++k)
     if (!base_used[k] && io::is_option_of_other_algorithm(spec.base[k], ""))  // "": true for any learner's key
-      throw ConfigError(spec.source + ": base config: " + spec.base[k] + ": no run of the sweep uses this learner's key");
+      throw ConfigError(spec.source + ": base config: " + spec.base[k] +
+                        ": no run of the sweep uses this learner's key");
   for (std::size_t k = 0; k < options.extra_overrides.size(); ++k)
     if (!extra_used[k])
       throw ConfigError("--set " + options.extra_overrides[k] + ": no run of the sweep uses this learner's key");
   if (!stale.empty()) {
-    std::string m = "finished runs with a different configuration in the output folder (remove them or use another "
-                    "--out); key (stored vs planned):";
+    std::string m =
+        "finished runs with a different configuration in the output folder (remove them or use another "
+        "--out); key (stored vs planned):";
     for (std::size_t k = 0; k < stale.size() && k < 5; ++k) m += "\n  " + stale[k];
     if (stale.size() > 5) m += "\n  ... and " + std::to_string(stale.size() - 5) + " more";
     throw ConfigError(m);
@@ -570,7 +586,8 @@ ExecOutcome execute(const std::vector<PlannedRun>& runs, const ExecOptions& opti
   const std::size_t total = runs.size();
   const int jobs = std::max(1, options.jobs);
 
-  struct sigaction act {}, old_int{}, old_term{};
+  struct sigaction act {
+  }, old_int{}, old_term{};
   act.sa_handler = on_stop;
   sigemptyset(&act.sa_mask);
   act.sa_flags = 0;  // no SA_RESTART: waitpid must return so we notice
@@ -622,8 +639,8 @@ ExecOutcome execute(const std::vector<PlannedRun>& runs, const ExecOptions& opti
     const int rc = posix_spawn(&pid, options.exe.c_str(), &fa, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&fa);
     if (rc != 0) {
-      outcome.failed.push_back(run.label + "/seed" + std::to_string(run.seed) + ": cannot start " + options.exe +
-                               ": " + std::strerror(rc));
+      outcome.failed.push_back(run.label + "/seed" + std::to_string(run.seed) + ": cannot start " + options.exe + ": " +
+                               std::strerror(rc));
       ++done;
       return;
     }
@@ -661,7 +678,7 @@ ExecOutcome execute(const std::vector<PlannedRun>& runs, const ExecOptions& opti
     } else if (g_stop) {
       say(progress + "stopped " + name + when);
     } else {
-      std::string why = WIFEXITED(status)   ? "exit " + std::to_string(WEXITSTATUS(status))
+      std::string why = WIFEXITED(status)     ? "exit " + std::to_string(WEXITSTATUS(status))
                         : WIFSIGNALED(status) ? "killed by signal " + std::to_string(WTERMSIG(status))
                                               : "abnormal end";
       if (WIFEXITED(status) && WEXITSTATUS(status) == 0) why = "exit 0 but no summary.json";

@@ -37,10 +37,10 @@ struct ReportLayout {
 
 struct SweepSpec {
   std::string name;
-  std::string source;                 // file it came from (for messages)
-  std::vector<std::uint64_t> seeds;   // default 0..4
-  std::vector<std::string> base;      // the file's config keys, as "key=value" overrides
-  std::vector<Axis> axes;             // [[sweep.setting]] first (axis "setting"), then [[sweep.axis]]
+  std::string source;                // file it came from (for messages)
+  std::vector<std::uint64_t> seeds;  // default 0..4
+  std::vector<std::string> base;     // the file's config keys, as "key=value" overrides
+  std::vector<Axis> axes;            // [[sweep.setting]] first (axis "setting"), then [[sweep.axis]]
   // sweep.match_budget (or its old name match_cmix_budget): a learner whose spec names a
   // budget_of (CMIX: DePAint) gets the iterations that match that learner's env_steps.
   bool match_budget = false;
@@ -66,11 +66,11 @@ struct PlanOptions {
 };
 
 struct PlannedRun {
-  std::string label;       // setting label
+  std::string label;  // setting label
   std::uint64_t seed = 0;
-  std::string dir;         // OUT/<label>/seed<k>
+  std::string dir;                     // OUT/<label>/seed<k>
   std::vector<std::string> overrides;  // everything, in order; `train --set` each
-  bool complete = false;   // summary.json exists (and its config matches)
+  bool complete = false;               // summary.json exists (and its config matches)
 };
 
 // Expand, resolve and validate every run's config (errors name the setting and

@@ -36,13 +36,9 @@ std::string show(double x, double expected) {
 }
 std::string show(double x) { return fmt(x, 4); }
 
-std::string entry(Eigen::Index i, Eigen::Index j) {
-  return "W(" + std::to_string(i) + "," + std::to_string(j) + ")";
-}
+std::string entry(Eigen::Index i, Eigen::Index j) { return "W(" + std::to_string(i) + "," + std::to_string(j) + ")"; }
 
-[[noreturn]] void reject(const std::string& what) {
-  throw std::invalid_argument("mixing matrix " + what);
-}
+[[noreturn]] void reject(const std::string& what) { throw std::invalid_argument("mixing matrix " + what); }
 
 }  // namespace
 
@@ -86,8 +82,7 @@ double second_largest_eigenvalue_modulus(const Eigen::MatrixXd& w) {
 void validate_mixing(const Eigen::MatrixXd& w, const Graph* g) {
   const Eigen::Index n = w.rows();
   if (n != w.cols() || n == 0) {
-    reject("is not square: " + std::to_string(w.rows()) + " rows, " + std::to_string(w.cols()) +
-           " columns");
+    reject("is not square: " + std::to_string(w.rows()) + " rows, " + std::to_string(w.cols()) + " columns");
   }
   for (Eigen::Index i = 0; i < n; ++i) {
     for (Eigen::Index j = 0; j < n; ++j) {
@@ -97,8 +92,8 @@ void validate_mixing(const Eigen::MatrixXd& w, const Graph* g) {
   for (Eigen::Index i = 0; i < n; ++i) {
     for (Eigen::Index j = i + 1; j < n; ++j) {
       if (std::abs(w(i, j) - w(j, i)) > kTol) {
-        reject("is not symmetric: " + entry(i, j) + " = " + show(w(i, j), w(j, i)) + " but " +
-               entry(j, i) + " = " + show(w(j, i), w(i, j)));
+        reject("is not symmetric: " + entry(i, j) + " = " + show(w(i, j), w(j, i)) + " but " + entry(j, i) + " = " +
+               show(w(j, i), w(i, j)));
       }
     }
   }
@@ -122,16 +117,15 @@ void validate_mixing(const Eigen::MatrixXd& w, const Graph* g) {
   }
   if (g != nullptr) {
     if (g->num_nodes != n) {
-      reject("has " + std::to_string(n) + " rows but the graph has " + std::to_string(g->num_nodes) +
-             " nodes");
+      reject("has " + std::to_string(n) + " rows but the graph has " + std::to_string(g->num_nodes) + " nodes");
     }
     // Exact zero: the communicator only reads from graph neighbours, so any
     // non-zero weight off the edges would silently be dropped.
     for (Eigen::Index i = 0; i < n; ++i) {
       for (Eigen::Index j = 0; j < n; ++j) {
         if (i != j && w(i, j) != 0.0 && !g->has_edge(static_cast<int>(i), static_cast<int>(j))) {
-          reject("has weight outside the graph's edges: " + entry(i, j) + " = " + show(w(i, j)) +
-                 " but " + std::to_string(i) + "--" + std::to_string(j) + " is not an edge");
+          reject("has weight outside the graph's edges: " + entry(i, j) + " = " + show(w(i, j)) + " but " +
+                 std::to_string(i) + "--" + std::to_string(j) + " is not an edge");
         }
       }
     }
@@ -145,9 +139,8 @@ void validate_mixing(const Eigen::MatrixXd& w, const Graph* g) {
 
 Graph support_graph(const Eigen::MatrixXd& w) {
   if (w.rows() != w.cols()) {
-    throw std::invalid_argument("support graph: mixing matrix is not square: " +
-                                std::to_string(w.rows()) + " rows, " + std::to_string(w.cols()) +
-                                " columns");
+    throw std::invalid_argument("support graph: mixing matrix is not square: " + std::to_string(w.rows()) + " rows, " +
+                                std::to_string(w.cols()) + " columns");
   }
   const int n = static_cast<int>(w.rows());
   std::vector<std::pair<int, int>> edges;
@@ -162,12 +155,12 @@ Graph support_graph(const Eigen::MatrixXd& w) {
 Eigen::MatrixXd load_matrix(const std::string& path) {
   // A regular file only: /dev/zero or a FIFO would be read for ever.
   if (std::error_code ec; !std::filesystem::is_regular_file(path, ec))
-    throw std::runtime_error("matrix file " + path + ": " + (std::filesystem::exists(path, ec) ? "not a regular file" : "cannot open for reading"));
+    throw std::runtime_error("matrix file " + path + ": " +
+                             (std::filesystem::exists(path, ec) ? "not a regular file" : "cannot open for reading"));
   std::ifstream in(path);
   if (!in) throw std::runtime_error("matrix file " + path + ": cannot open for reading");
   const auto fail = [&](int line_no, const std::string& what) {
-    throw std::runtime_error("matrix file " + path + ", line " + std::to_string(line_no) + ": " +
-                             what);
+    throw std::runtime_error("matrix file " + path + ", line " + std::to_string(line_no) + ": " + what);
   };
   std::vector<std::vector<double>> rows;
   std::string line;
@@ -185,8 +178,7 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
       while (len < rest.size() && !is_sep(rest[len])) ++len;
       const std::string_view token = rest.substr(0, len);
       // from_chars rejects a leading '+', which people do write ("+0.5").
-      const std::string_view digits =
-          token.size() > 1 && token.front() == '+' ? token.substr(1) : token;
+      const std::string_view digits = token.size() > 1 && token.front() == '+' ? token.substr(1) : token;
       double value = 0.0;
       const auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), value);
       if (ec != std::errc() || ptr != digits.data() + digits.size()) {
@@ -197,8 +189,8 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
     }
     if (row.empty()) continue;
     if (!rows.empty() && row.size() != rows.front().size()) {
-      fail(line_no, "expected " + std::to_string(rows.front().size()) +
-                        " numbers (as in the first row), got " + std::to_string(row.size()));
+      fail(line_no, "expected " + std::to_string(rows.front().size()) + " numbers (as in the first row), got " +
+                        std::to_string(row.size()));
     }
     rows.push_back(std::move(row));
   }
@@ -206,8 +198,8 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
   if (rows.empty()) throw std::runtime_error("matrix file " + path + ": no rows");
   const std::size_t n = rows.size();
   if (rows.front().size() != n) {
-    throw std::runtime_error("matrix file " + path + ": not square: " + std::to_string(n) +
-                             " rows of " + std::to_string(rows.front().size()) + " numbers");
+    throw std::runtime_error("matrix file " + path + ": not square: " + std::to_string(n) + " rows of " +
+                             std::to_string(rows.front().size()) + " numbers");
   }
   Eigen::MatrixXd w(n, n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -219,8 +211,7 @@ Eigen::MatrixXd load_matrix(const std::string& path) {
 Topology make_topology(const std::string& spec, int n) {
   // n = 1 is allowed: W = [[1]], whose second largest eigenvalue modulus is defined as 0.
   if (n < 1) {
-    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " +
-                                std::to_string(n));
+    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " + std::to_string(n));
   }
   const auto agents = " (" + std::to_string(n) + " agents)";
   // Prefix validation failures with where the matrix came from.

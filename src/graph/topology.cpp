@@ -16,8 +16,7 @@ namespace {
 void require_agents(int n) {
   // n = 1 is a team of one (e.g. a lone predator against scripted prey): a single node, W = [[1]].
   if (n < 1) {
-    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " +
-                                std::to_string(n));
+    throw std::invalid_argument("agents: need at least 1 agent for a communication graph, got " + std::to_string(n));
   }
 }
 
@@ -121,12 +120,12 @@ Graph load_edge_list(const std::string& path, int expected_nodes) {
   require_agents(expected_nodes);
   // A regular file only: /dev/zero or a FIFO would be read for ever.
   if (std::error_code ec; !std::filesystem::is_regular_file(path, ec))
-    throw std::runtime_error("topology file " + path + ": " + (std::filesystem::exists(path, ec) ? "not a regular file" : "cannot open for reading"));
+    throw std::runtime_error("topology file " + path + ": " +
+                             (std::filesystem::exists(path, ec) ? "not a regular file" : "cannot open for reading"));
   std::ifstream in(path);
   if (!in) throw std::runtime_error("topology file " + path + ": cannot open for reading");
   const auto fail = [&](int line_no, const std::string& what) {
-    throw std::runtime_error("topology file " + path + ", line " + std::to_string(line_no) + ": " +
-                             what);
+    throw std::runtime_error("topology file " + path + ", line " + std::to_string(line_no) + ": " + what);
   };
   std::vector<std::pair<int, int>> edges;
   std::map<std::pair<int, int>, int> first_line;  // edge -> line where it was first given
@@ -143,14 +142,12 @@ Graph load_edge_list(const std::string& path, int expected_nodes) {
     std::istringstream fields{std::string(content)};
     std::string ta, tb, extra;
     int a = 0, b = 0;
-    const bool two_ints = (fields >> ta >> tb) && !(fields >> extra) && parse_int(ta, a) &&
-                          parse_int(tb, b);
+    const bool two_ints = (fields >> ta >> tb) && !(fields >> extra) && parse_int(ta, a) && parse_int(tb, b);
     if (!two_ints) fail(line_no, "expected two integers 'i j', got '" + std::string(content) + "'");
     for (int v : {a, b}) {
       if (v < 0 || v >= expected_nodes) {
-        fail(line_no, "node " + std::to_string(v) + " out of range for " +
-                          std::to_string(expected_nodes) + " agents (valid 0.." +
-                          std::to_string(expected_nodes - 1) + ")");
+        fail(line_no, "node " + std::to_string(v) + " out of range for " + std::to_string(expected_nodes) +
+                          " agents (valid 0.." + std::to_string(expected_nodes - 1) + ")");
       }
     }
     if (a == b) fail(line_no, "self loop " + edge_name(a, b));

@@ -12,10 +12,11 @@ namespace depaint::graph {
 // Undirected simple graph on agents 0..n-1.
 struct Graph {
   int num_nodes = 0;
-  std::vector<std::pair<int, int>> edges;  // each undirected edge once, (min, max), sorted
+  std::vector<std::pair<int, int>> edges;    // each undirected edge once, (min, max), sorted
   std::vector<std::vector<int>> neighbours;  // sorted ascending, self excluded
 
-  static Graph from_edges(int num_nodes, std::vector<std::pair<int, int>> edges);  // validates, throws std::invalid_argument
+  static Graph from_edges(int num_nodes,
+                          std::vector<std::pair<int, int>> edges);  // validates, throws std::invalid_argument
   int degree(int node) const { return static_cast<int>(neighbours[node].size()); }
   bool has_edge(int a, int b) const;
 };

@@ -41,7 +41,7 @@ void write_file_atomic(const std::string& path, std::string_view contents) {
   // The pid in the name keeps two processes writing the same file from sharing a tmp.
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   remove_dead_writers_tmp_files(path);  // a killed earlier writer's tmp
-  int fd = create_tmp_file(tmp);  // O_EXCL, never through a symbolic link
+  int fd = create_tmp_file(tmp);        // O_EXCL, never through a symbolic link
   auto abandon = [&](const char* what) {
     const int err = errno;
     ::close(fd);

@@ -8,8 +8,8 @@
 #include <cstring>
 #include <deque>
 #include <limits>
-#include <mutex>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <string_view>
@@ -18,11 +18,11 @@
 #include <toml++/toml.h>
 
 #include "env/registry.hpp"
-#include "io/metrics.hpp"  // format_double: one canonical spelling of a double
-#include "io/footprint.hpp"
-#include "io/safe_files.hpp"
-#include "io/config_checks.hpp"
 #include "io/atomic_file.hpp"
+#include "io/config_checks.hpp"
+#include "io/footprint.hpp"
+#include "io/metrics.hpp"  // format_double: one canonical spelling of a double
+#include "io/safe_files.hpp"
 
 namespace depaint::io {
 
@@ -146,22 +146,29 @@ std::vector<Spec> build_specs() {
       "backend", {"in_process", "mpi"}, [](const RunConfig& c) { return c.backend; },
       [](RunConfig& c, const std::string& s) { c.backend = s; },
       "communication backend (mpi: one agent per process under mpirun, docs/mpi.md)"));
-  v.push_back(float_key("comm_timeout_seconds", above(0), [](RunConfig& c) { return &c.comm_timeout_seconds; },
-                        "mpi: longest wait for a neighbour's message before the run aborts"));
+  v.push_back(float_key(
+      "comm_timeout_seconds", above(0), [](RunConfig& c) { return &c.comm_timeout_seconds; },
+      "mpi: longest wait for a neighbour's message before the run aborts"));
   {
     const Range unit{0.0, 1.0, false, true};  // [0, 1)
-    v.push_back(float_key("link_drop_rate", unit, [](RunConfig& c) { return &c.link_drop_rate; },
-                          "unreliable links: each learning message is lost with this probability (docs/mpi.md)"));
-    v.push_back(int_key("link_delay", at_least(0), [](RunConfig& c) { return &c.link_delay; },
-                        "unreliable links: learning messages arrive this many iterations late"));
-    v.push_back(float_key("link_delay_seconds", at_least(0), [](RunConfig& c) { return &c.link_delay_seconds; },
-                          "mpi: each learning message is held this many seconds at the sender (wall clock)"));
-    v.push_back(float_key("straggler_rate", unit, [](RunConfig& c) { return &c.straggler_rate; },
-                          "unreliable links: an agent skips an iteration with this probability"));
-    v.push_back(int_key("straggler_count", at_least(0), [](RunConfig& c) { return &c.straggler_count; },
-                        "unreliable links: only agents 0..K-1 straggle (0: every agent)"));
-    v.push_back(float_key("edge_down_rate", unit, [](RunConfig& c) { return &c.edge_down_rate; },
-                          "unreliable links: each edge is down for an iteration with this probability"));
+    v.push_back(float_key(
+        "link_drop_rate", unit, [](RunConfig& c) { return &c.link_drop_rate; },
+        "unreliable links: each learning message is lost with this probability (docs/mpi.md)"));
+    v.push_back(int_key(
+        "link_delay", at_least(0), [](RunConfig& c) { return &c.link_delay; },
+        "unreliable links: learning messages arrive this many iterations late"));
+    v.push_back(float_key(
+        "link_delay_seconds", at_least(0), [](RunConfig& c) { return &c.link_delay_seconds; },
+        "mpi: each learning message is held this many seconds at the sender (wall clock)"));
+    v.push_back(float_key(
+        "straggler_rate", unit, [](RunConfig& c) { return &c.straggler_rate; },
+        "unreliable links: an agent skips an iteration with this probability"));
+    v.push_back(int_key(
+        "straggler_count", at_least(0), [](RunConfig& c) { return &c.straggler_count; },
+        "unreliable links: only agents 0..K-1 straggle (0: every agent)"));
+    v.push_back(float_key(
+        "edge_down_rate", unit, [](RunConfig& c) { return &c.edge_down_rate; },
+        "unreliable links: each edge is down for an iteration with this probability"));
   }
   v.push_back(string_key(
       "lossy_tracking", {"running_sum", "naive"}, [](const RunConfig& c) { return c.lossy_tracking; },
@@ -171,36 +178,42 @@ std::vector<Spec> build_specs() {
       "mpi_mode", {"sync", "async"}, [](const RunConfig& c) { return c.mpi_mode; },
       [](RunConfig& c, const std::string& s) { c.mpi_mode = s; },
       "mpi: sync (every round waits for every neighbour; bit-reproducible) | async (latest values, docs/mpi.md)"));
-  v.push_back(int_key("async_max_staleness", at_least(0), [](RunConfig& c) { return &c.async_max_staleness; },
-                      "mpi_mode = async: a neighbour's value mixed is at most this many iterations old"));
-  v.push_back(int_key("checkpoint_every", at_least(0), [](RunConfig& c) { return &c.checkpoint_every; },
-                      "save every agent's full state every K iterations into OUT/checkpoints (0: off)"));
+  v.push_back(int_key(
+      "async_max_staleness", at_least(0), [](RunConfig& c) { return &c.async_max_staleness; },
+      "mpi_mode = async: a neighbour's value mixed is at most this many iterations old"));
+  v.push_back(int_key(
+      "checkpoint_every", at_least(0), [](RunConfig& c) { return &c.checkpoint_every; },
+      "save every agent's full state every K iterations into OUT/checkpoints (0: off)"));
   // 2, not 1: a job stopped between two agents' saves leaves them one checkpoint apart,
   // and --resume needs an iteration every agent still has.
-  v.push_back(int_key("checkpoint_keep", at_least(0), [](RunConfig& c) { return &c.checkpoint_keep; },
-                      "newest checkpoints kept per agent, older ones deleted after each save (0: keep all)"));
+  v.push_back(int_key(
+      "checkpoint_keep", at_least(0), [](RunConfig& c) { return &c.checkpoint_keep; },
+      "newest checkpoints kept per agent, older ones deleted after each save (0: keep all)"));
   {
-    Spec s = make_spec("seed", Kind::kSeed, "master random seed (initial policy and every environment stream)",
-                       at_least(0));
+    Spec s =
+        make_spec("seed", Kind::kSeed, "master random seed (initial policy and every environment stream)", at_least(0));
     s.seed_ref = [](RunConfig& c) { return &c.problem.seed; };
     s.problem = true;
     v.push_back(s);
   }
   // The problem every learner faces (algo::ProblemSettings).
   const std::size_t first_problem_key = v.size() - 1;
-  v.push_back(int_key("iterations", at_least(1), [](RunConfig& c) { return &c.problem.iterations; },
-                      "T: training iterations after the initialisation step"));
-  v.push_back(int_key("threads", at_least(0), [](RunConfig& c) { return &c.problem.threads; },
-                      "worker threads over agents (0: all cores); results do not depend on it"));
-  v.push_back(int_key("horizon", at_least(1), [](RunConfig& c) { return &c.problem.horizon; },
-                      "H: steps per trajectory"));
-  v.push_back(float_key("gamma", half_open_above(0, 1), [](RunConfig& c) { return &c.problem.gamma; },
-                        "discount factor"));
-  v.push_back(float_key("peak_penalty", at_least(0), [](RunConfig& c) { return &c.problem.peak_penalty; },
-                        "M: penalty in Chat = C - M * 1[K < k]"));
+  v.push_back(int_key(
+      "iterations", at_least(1), [](RunConfig& c) { return &c.problem.iterations; },
+      "T: training iterations after the initialisation step"));
+  v.push_back(int_key(
+      "threads", at_least(0), [](RunConfig& c) { return &c.problem.threads; },
+      "worker threads over agents (0: all cores); results do not depend on it"));
+  v.push_back(int_key(
+      "horizon", at_least(1), [](RunConfig& c) { return &c.problem.horizon; }, "H: steps per trajectory"));
+  v.push_back(float_key(
+      "gamma", half_open_above(0, 1), [](RunConfig& c) { return &c.problem.gamma; }, "discount factor"));
+  v.push_back(float_key(
+      "peak_penalty", at_least(0), [](RunConfig& c) { return &c.problem.peak_penalty; },
+      "M: penalty in Chat = C - M * 1[K < k]"));
   for (std::size_t k = first_problem_key; k < v.size(); ++k) v[k].problem = true;
-  v.push_back(int_key("eval_episodes", at_least(1), [](RunConfig& c) { return &c.eval_episodes; },
-                      "episodes of the final evaluation"));
+  v.push_back(int_key(
+      "eval_episodes", at_least(1), [](RunConfig& c) { return &c.eval_episodes; }, "episodes of the final evaluation"));
   // [env]
   v.push_back(string_key(
       "env.name", env::task_names(), [](const RunConfig& c) { return c.task.name; },
@@ -305,10 +318,14 @@ std::string shortened(const std::string& raw) {
   constexpr std::size_t kMax = 64;
   std::string s;  // control characters shown escaped: an error message stays one line
   for (unsigned char ch : raw.substr(0, 4 * kMax)) {
-    if (ch == '\n') s += "\\n";
-    else if (ch == '\t') s += "\\t";
-    else if (ch < 0x20 || ch == 0x7f) s += "\\x" + std::string(1, "0123456789abcdef"[ch >> 4]) + "0123456789abcdef"[ch & 15];
-    else s += static_cast<char>(ch);
+    if (ch == '\n')
+      s += "\\n";
+    else if (ch == '\t')
+      s += "\\t";
+    else if (ch < 0x20 || ch == 0x7f)
+      s += "\\x" + std::string(1, "0123456789abcdef"[ch >> 4]) + "0123456789abcdef"[ch & 15];
+    else
+      s += static_cast<char>(ch);
   }
   if (s.size() <= kMax) return s;
   return s.substr(0, kMax) + "... (" + std::to_string(raw.size()) + " characters)";
@@ -455,9 +472,12 @@ Value read_value(const Spec& s, const toml::node& node, const std::string& where
     }
     case Kind::kFloat: {
       double v;
-      if (auto f = node.as_floating_point()) v = f->get();
-      else if (auto i = node.as_integer()) v = static_cast<double>(i->get());  // `beta = 1` means 1.0
-      else throw fail(": expected a number, got " + describe(node));
+      if (auto f = node.as_floating_point())
+        v = f->get();
+      else if (auto i = node.as_integer())
+        v = static_cast<double>(i->get());  // `beta = 1` means 1.0
+      else
+        throw fail(": expected a number, got " + describe(node));
       // Messages use the plain spelling (0, not 0.0): it matches what the user typed.
       if (!std::isfinite(v)) throw fail(" = " + format_double(v) + " is not finite");
       if (!s.range.contains(v))
@@ -525,8 +545,10 @@ bool is_legacy_default(const PendingOption& p) {
   if (owners.empty()) return false;
   const env::TaskOption& o = *env::find_task(owners.front()).option(p.key);
   const toml::node& n = *p.node;
-  if (std::holds_alternative<int>(o.default_value)) return n.as_integer() && n.as_integer()->get() == std::get<int>(o.default_value);
-  if (std::holds_alternative<bool>(o.default_value)) return n.as_boolean() && n.as_boolean()->get() == std::get<bool>(o.default_value);
+  if (std::holds_alternative<int>(o.default_value))
+    return n.as_integer() && n.as_integer()->get() == std::get<int>(o.default_value);
+  if (std::holds_alternative<bool>(o.default_value))
+    return n.as_boolean() && n.as_boolean()->get() == std::get<bool>(o.default_value);
   if (const auto* s = std::get_if<std::string>(&o.default_value)) return n.as_string() && n.as_string()->get() == *s;
   return n.as_floating_point() && n.as_floating_point()->get() == std::get<double>(o.default_value);
 }
@@ -545,11 +567,16 @@ void resolve_task(RunConfig& c, const PendingOptions& pending) {
       throw ConfigError(p.where + "env." + p.key + " belongs to " + owners + ", not " + task.name);
     }
     const Value v = read_value(option_spec(*o, task.name), *p.node, p.where);
-    if (std::holds_alternative<Word>(v)) options.set(o->word_sets, true);
-    else if (const auto* i = std::get_if<long long>(&v)) options.set(o->key, static_cast<int>(*i));
-    else if (const auto* d = std::get_if<double>(&v)) options.set(o->key, *d);
-    else if (const auto* t = std::get_if<std::string>(&v)) options.set(o->key, *t);
-    else options.set(o->key, std::get<bool>(v));
+    if (std::holds_alternative<Word>(v))
+      options.set(o->word_sets, true);
+    else if (const auto* i = std::get_if<long long>(&v))
+      options.set(o->key, static_cast<int>(*i));
+    else if (const auto* d = std::get_if<double>(&v))
+      options.set(o->key, *d);
+    else if (const auto* t = std::get_if<std::string>(&v))
+      options.set(o->key, *t);
+    else
+      options.set(o->key, std::get<bool>(v));
   }
   try {
     c.task.options = task.complete(options);
@@ -579,10 +606,14 @@ void resolve_learner(RunConfig& c, const PendingOptions& pending) {
     }
     const Value v = read_value(*p.spec, *p.node, p.where);
     const algo::LearnerOption& o = *learner.option(p.spec->key.substr(learner.name.size() + 1));
-    if (const auto* i = std::get_if<long long>(&v)) o.set(c.learner, static_cast<int>(*i));
-    else if (const auto* d = std::get_if<double>(&v)) o.set(c.learner, *d);
-    else if (const auto* b = std::get_if<bool>(&v)) o.set(c.learner, *b);
-    else o.set(c.learner, std::get<std::string>(v));
+    if (const auto* i = std::get_if<long long>(&v))
+      o.set(c.learner, static_cast<int>(*i));
+    else if (const auto* d = std::get_if<double>(&v))
+      o.set(c.learner, *d);
+    else if (const auto* b = std::get_if<bool>(&v))
+      o.set(c.learner, *b);
+    else
+      o.set(c.learner, std::get<std::string>(v));
   }
 }
 
@@ -596,13 +627,15 @@ void apply_table(const toml::table& table, const std::string& prefix, const std:
         pending.items.push_back({s->key.substr(4), &node, location(source, node), pending.legacy_file});
       else if (!s->learner.empty())
         pending.learner_items.push_back({s, &node, location(source, node)});
-      else assign(*s, node, c, location(source, node));
+      else
+        assign(*s, node, c, location(source, node));
       continue;
     }
     const bool is_section = prefix.empty() && (key == "env" || is_learner_section(key));
     if (is_section) {
       auto sub = node.as_table();
-      if (!sub) throw ConfigError(location(source, node) + key + ": expected a table ([" + key + "]), got " + describe(node));
+      if (!sub)
+        throw ConfigError(location(source, node) + key + ": expected a table ([" + key + "]), got " + describe(node));
       apply_table(*sub, key + ".", source, c, pending);
       continue;
     }
@@ -623,7 +656,8 @@ const Spec& override_key(const std::string& text, std::string& value) {
   value = trim(text.substr(eq + 1));
   if (name.empty()) throw ConfigError("--set " + shortened(text) + ": expected key=value");
   const Spec* s = find_spec(name, true);
-  if (s == nullptr) throw ConfigError("--set " + shortened(text) + ": unknown key " + shortened(name) + suggestion(name));
+  if (s == nullptr)
+    throw ConfigError("--set " + shortened(text) + ": unknown key " + shortened(name) + suggestion(name));
   return *s;
 }
 
@@ -672,20 +706,22 @@ void validate(const RunConfig& c) {
   // Unreliable links and asynchronous MPI.
   const bool link_model = c.link_drop_rate > 0 || c.link_delay > 0 || c.straggler_rate > 0 || c.edge_down_rate > 0;
   if (c.mpi_mode == "async" && c.backend != "mpi")
-    throw ConfigError("mpi_mode = \"async\" needs backend = \"mpi\" (the in-process backend is synchronous by "
-                      "construction; use link_drop_rate, link_delay, straggler_rate, edge_down_rate to model a network)");
+    throw ConfigError(
+        "mpi_mode = \"async\" needs backend = \"mpi\" (the in-process backend is synchronous by "
+        "construction; use link_drop_rate, link_delay, straggler_rate, edge_down_rate to model a network)");
   if (c.mpi_mode != "async" && c.async_max_staleness != RunConfig{}.async_max_staleness)
     throw ConfigError("async_max_staleness applies to mpi_mode = \"async\" only (mpi_mode is \"" + c.mpi_mode + "\")");
-  if (c.straggler_count > 0 && learner.link_model &&
-      c.straggler_count > env::task_shape(c.task).num_agents)
+  if (c.straggler_count > 0 && learner.link_model && c.straggler_count > env::task_shape(c.task).num_agents)
     throw ConfigError("straggler_count = " + std::to_string(c.straggler_count) + " exceeds the team's " +
                       std::to_string(env::task_shape(c.task).num_agents) + " agents");
   if (c.mpi_mode == "async" && c.link_delay > 0)
-    throw ConfigError("link_delay = " + std::to_string(c.link_delay) + " counts iterations of a clock the ranks share, "
+    throw ConfigError("link_delay = " + std::to_string(c.link_delay) +
+                      " counts iterations of a clock the ranks share, "
                       "which mpi_mode = \"async\" does not have; use link_delay_seconds (docs/mpi.md)");
   if (c.link_delay_seconds > 0 && c.backend != "mpi")
-    throw ConfigError("link_delay_seconds needs backend = \"mpi\" (it holds messages for wall-clock time; the "
-                      "in-process backend counts delays in iterations: link_delay)");
+    throw ConfigError(
+        "link_delay_seconds needs backend = \"mpi\" (it holds messages for wall-clock time; the "
+        "in-process backend counts delays in iterations: link_delay)");
   if (c.link_delay_seconds >= c.comm_timeout_seconds)
     throw ConfigError("link_delay_seconds = " + format_double(c.link_delay_seconds) +
                       " must be below comm_timeout_seconds = " + format_double(c.comm_timeout_seconds));
@@ -694,8 +730,9 @@ void validate(const RunConfig& c) {
                       "\" does not train under the link model (" + learner.label +
                       (learner.needs_communicator ? " does not model it)" : " is centralized)"));
   if (link_model && c.checkpoint_every > 0)
-    throw ConfigError("checkpoint_every: checkpoints are not supported with the link model (link_drop_rate, "
-                      "link_delay, straggler_rate, edge_down_rate): messages in flight and running sums are not saved");
+    throw ConfigError(
+        "checkpoint_every: checkpoints are not supported with the link model (link_drop_rate, "
+        "link_delay, straggler_rate, edge_down_rate): messages in flight and running sums are not saved");
   // The task's own checks ran in resolve_task.
 }
 
@@ -740,7 +777,7 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
   resolve_learner(config, pending);
   validate(config);
   check_key_combinations(config);  // io/config_checks.cpp: the table of nonsense combinations
-  check_footprint(config);  // before anything is allocated (io/footprint.hpp)
+  check_footprint(config);         // before anything is allocated (io/footprint.hpp)
   return config;
 }
 
@@ -848,7 +885,8 @@ std::map<std::string, std::string> toml_values(const std::string& toml) {
     const auto eq = line.find(" = ");
     if (eq == std::string::npos) continue;
     const auto comment = line.find("  # ", eq);
-    values[section + line.substr(0, eq)] = line.substr(eq + 3, comment == std::string::npos ? std::string::npos : comment - eq - 3);
+    values[section + line.substr(0, eq)] =
+        line.substr(eq + 3, comment == std::string::npos ? std::string::npos : comment - eq - 3);
   }
   return values;
 }
@@ -860,7 +898,8 @@ std::vector<std::string> differing_keys(const RunConfig& a, const RunConfig& b) 
   std::vector<std::string> keys;
   for (const auto& [key, value] : va) {
     const auto it = vb.find(key);
-    if (it == vb.end() || it->second != value) keys.push_back(key + " (" + value + " vs " + (it == vb.end() ? "absent" : it->second) + ")");
+    if (it == vb.end() || it->second != value)
+      keys.push_back(key + " (" + value + " vs " + (it == vb.end() ? "absent" : it->second) + ")");
   }
   for (const auto& [key, value] : vb)
     if (!va.count(key)) keys.push_back(key + " (absent vs " + value + ")");

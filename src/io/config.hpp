@@ -2,8 +2,8 @@
 // Unknown keys, wrong types and out-of-range values are errors that name the key.
 #pragma once
 
-#include <stdexcept>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -19,22 +19,22 @@ struct RunConfig {
   std::string topology = "ring";       // ring | dense | bipartite | file:PATH | matrix:PATH
   std::string backend = "in_process";  // in_process | mpi
   env::TaskConfig task;
-  algo::ProblemSettings problem;       // iterations, horizon, gamma, peak_penalty, seed, threads
-  algo::LearnerOptions learner;        // the chosen learner's own options ([<algorithm>] keys), complete
-  int eval_episodes = 100;             // episodes of the final evaluation in train
-  double comm_timeout_seconds = 60;    // mpi: wait for a neighbour at most this long
+  algo::ProblemSettings problem;     // iterations, horizon, gamma, peak_penalty, seed, threads
+  algo::LearnerOptions learner;      // the chosen learner's own options ([<algorithm>] keys), complete
+  int eval_episodes = 100;           // episodes of the final evaluation in train
+  double comm_timeout_seconds = 60;  // mpi: wait for a neighbour at most this long
   // Unreliable links (comm/link_model.hpp, docs/mpi.md); all 0: reliable links, today's numbers.
-  double link_drop_rate = 0;           // each message lost with this probability
-  int link_delay = 0;                  // messages arrive this many iterations late
-  double link_delay_seconds = 0;       // mpi: hold each message this long at the sender (wall clock)
-  double straggler_rate = 0;           // an agent skips an iteration with this probability
-  int straggler_count = 0;             // only agents 0..count-1 straggle (0: every agent)
-  double edge_down_rate = 0;           // an edge is down for an iteration with this probability
+  double link_drop_rate = 0;                   // each message lost with this probability
+  int link_delay = 0;                          // messages arrive this many iterations late
+  double link_delay_seconds = 0;               // mpi: hold each message this long at the sender (wall clock)
+  double straggler_rate = 0;                   // an agent skips an iteration with this probability
+  int straggler_count = 0;                     // only agents 0..count-1 straggle (0: every agent)
+  double edge_down_rate = 0;                   // an edge is down for an iteration with this probability
   std::string lossy_tracking = "running_sum";  // running_sum | naive: the tracking round under losses
-  std::string mpi_mode = "sync";       // sync | async (backend = "mpi" only)
-  int async_max_staleness = 10;        // async: mix a neighbour's value at most this many iterations old
-  int checkpoint_every = 0;            // K: checkpoint every K iterations (0: off)
-  int checkpoint_keep = 2;             // newest checkpoints kept per agent (0: all)
+  std::string mpi_mode = "sync";               // sync | async (backend = "mpi" only)
+  int async_max_staleness = 10;                // async: mix a neighbour's value at most this many iterations old
+  int checkpoint_every = 0;                    // K: checkpoint every K iterations (0: off)
+  int checkpoint_keep = 2;                     // newest checkpoints kept per agent (0: all)
 
   // Switch to learner `name` with its default options.
   void choose_learner(const std::string& name);
@@ -43,9 +43,13 @@ struct RunConfig {
   algo::LearnerSettings learner_settings() const { return {algorithm, problem, learner, task}; }
   // The chosen learner's options as its type (tests and the learner's own code).
   template <class O>
-  const O& options() const { return learner.as<O>(); }
+  const O& options() const {
+    return learner.as<O>();
+  }
   template <class O>
-  O& options() { return learner.as<O>(); }
+  O& options() {
+    return learner.as<O>();
+  }
 };
 
 // Thrown for every bad configuration; what() names the key (or file) and the problem.

@@ -3,14 +3,13 @@
 #include <functional>
 #include <string>
 
-
 namespace depaint::io {
 
 namespace {
 
 struct Combination {
-  const char* keys;                                 // both keys, as the error names them
-  std::function<bool(const RunConfig&)> nonsense;   // true: refused
+  const char* keys;                                // both keys, as the error names them
+  std::function<bool(const RunConfig&)> nonsense;  // true: refused
   std::function<std::string(const RunConfig&)> why;
 };
 
@@ -36,12 +35,12 @@ const std::vector<Combination>& combinations() {
       // Async checkpoints cannot be resumed: the push-sum mass in flight and the
       // weights are not saved, and ranks drift up to async_max_staleness
       // iterations apart, so no iteration need have every rank's checkpoint.
-      {"checkpoint_every, mpi_mode",
-       [](const RunConfig& c) { return c.mpi_mode == "async" && c.checkpoint_every > 0; },
+      {"checkpoint_every, mpi_mode", [](const RunConfig& c) { return c.mpi_mode == "async" && c.checkpoint_every > 0; },
        [](const RunConfig&) {
-         return std::string("checkpoints are not supported with mpi_mode = \"async\" (the messages "
-                            "in flight and the push-sum weights are not saved, and the ranks drift apart, so a resume "
-                            "finds no common iteration); use mpi_mode = \"sync\" to checkpoint");
+         return std::string(
+             "checkpoints are not supported with mpi_mode = \"async\" (the messages "
+             "in flight and the push-sum weights are not saved, and the ranks drift apart, so a resume "
+             "finds no common iteration); use mpi_mode = \"sync\" to checkpoint");
        }},
   };
   return table;

@@ -15,7 +15,6 @@
 
 #include "io/atomic_file.hpp"
 
-
 namespace depaint::io {
 
 std::string one_line(const std::string& text) {
@@ -35,8 +34,8 @@ std::string plot_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext == ".png" || ext == ".pdf" || ext == ".svg") return ext;
-  throw std::invalid_argument(path + ": unknown picture format \"" + (ext.empty() ? std::string("(no extension)") : ext) +
-                           "\": choose .png, .pdf or .svg");
+  throw std::invalid_argument(path + ": unknown picture format \"" +
+                              (ext.empty() ? std::string("(no extension)") : ext) + "\": choose .png, .pdf or .svg");
 }
 
 std::string gnuplot_terminal(const std::string& path, int width, int height, const std::string& font) {

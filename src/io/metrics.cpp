@@ -17,9 +17,8 @@ namespace {
 
 // The fixed columns, in file order; the extras follow them.
 constexpr const char* kBaseColumns[] = {
-    "iteration",           "env_steps",       "objective_return", "utility_return",
-    "constraint_violation", "peak_violation_rate", "consensus_error", "lambda_mean",
-    "wall_seconds"};
+    "iteration",           "env_steps",       "objective_return", "utility_return", "constraint_violation",
+    "peak_violation_rate", "consensus_error", "lambda_mean",      "wall_seconds"};
 
 bool is_base_column(const std::string& name) {
   for (const char* c : kBaseColumns)
@@ -163,8 +162,8 @@ std::map<std::string, std::vector<double>> read_metrics_csv(const std::string& p
       continue;
     }
     if (fields.size() != columns.size())
-      throw error(line_no, "expected " + std::to_string(columns.size()) + " fields, got " +
-                               std::to_string(fields.size()));
+      throw error(line_no,
+                  "expected " + std::to_string(columns.size()) + " fields, got " + std::to_string(fields.size()));
     for (std::size_t k = 0; k < fields.size(); ++k) {
       const auto f = fields[k];
       double v = 0;

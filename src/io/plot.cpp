@@ -14,9 +14,9 @@
 #include <stdexcept>
 
 #include "io/atomic_file.hpp"
-#include "io/safe_files.hpp"
 #include "io/gnuplot.hpp"
 #include "io/metrics.hpp"
+#include "io/safe_files.hpp"
 
 namespace depaint::io {
 
@@ -163,18 +163,20 @@ PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::stri
       len = k;
     }
     if (len == 0)
-      throw std::runtime_error("plot: the runs labelled \"" + (groups[gi].label.empty() ? std::string("(none)") : groups[gi].label) + "\" share no iteration (first: " +
-                               runs[0].dir + ")");
+      throw std::runtime_error("plot: the runs labelled \"" +
+                               (groups[gi].label.empty() ? std::string("(none)") : groups[gi].label) +
+                               "\" share no iteration (first: " + runs[0].dir + ")");
 
     std::vector<std::vector<std::vector<double>>> series(panels.size());  // [panel][run][row]
     for (std::size_t p = 0; p < panels.size(); ++p)
       for (const auto& r : runs) {
         const auto& col = r.columns.at(panels[p].column);
-        series[p].push_back(smooth(std::vector<double>(col.begin(), col.begin() + static_cast<std::ptrdiff_t>(len)),
-                                   options.smooth));
+        series[p].push_back(
+            smooth(std::vector<double>(col.begin(), col.begin() + static_cast<std::ptrdiff_t>(len)), options.smooth));
       }
     if (gi > 0) data += "\n\n";
-    data += "# group " + (groups[gi].label.empty() ? std::string("(unlabelled)") : one_line(groups[gi].label)) + ": " + std::to_string(runs.size()) + " run(s)\n";
+    data += "# group " + (groups[gi].label.empty() ? std::string("(unlabelled)") : one_line(groups[gi].label)) + ": " +
+            std::to_string(runs.size()) + " run(s)\n";
     const double m = static_cast<double>(runs.size());
     for (std::size_t k = 0; k < len; ++k) {
       double x = 0;
@@ -228,7 +230,8 @@ PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::stri
     if (constant) {
       char value[32];
       std::snprintf(value, sizeof value, "%g", y_max[p] == 0 ? 0.0 : y_max[p]);
-      gp += "set label 1 " + gp_quote(std::string("constant ") + value) + " at graph 0.5, graph 0.6 center font ',12'\n";
+      gp +=
+          "set label 1 " + gp_quote(std::string("constant ") + value) + " at graph 0.5, graph 0.6 center font ',12'\n";
       const double span = std::max(1.0, std::fabs(y_max[p]) * 0.1);  // inside the metric's range
       gp += "set yrange [" + number(std::max(panels[p].lo, y_max[p] - span)) + ":" +
             number(std::min(panels[p].hi, y_max[p] + span)) + "]\n";
@@ -244,7 +247,9 @@ PlotScript plot_script(const std::vector<std::string>& run_dirs, const std::stri
         plot += base + std::to_string(mean_col + 1) + ":" + std::to_string(mean_col + 2) +
                 " with filledcurves fs transparent solid 0.2 noborder lc rgb " + colour + " notitle, ";
       const std::string count = n == 1 ? "1 run" : std::to_string(n) + " runs";
-      const std::string title = groups[gi].label.empty() ? count : n == 1 ? groups[gi].label : groups[gi].label + " (" + count + ")";
+      const std::string title = groups[gi].label.empty() ? count
+                                : n == 1                 ? groups[gi].label
+                                                         : groups[gi].label + " (" + count + ")";
       // The legend appears once, in the first panel: the colours are the same in all.
       plot += base + std::to_string(mean_col) + " with lines lw 2 lc rgb " + colour +
               (p == 0 ? " title " + gp_quote(title) : std::string(" notitle"));

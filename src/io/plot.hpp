@@ -21,8 +21,7 @@ struct PlotOptions {
 // deviation, clamped to the metric's range. Throws naming the folder on bad
 // input (missing metrics.csv, missing column), the extension on an unknown
 // format (.png, .pdf, .svg). All user text reaches gnuplot through gp_quote.
-void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png,
-               const PlotOptions& options);
+void plot_runs(const std::vector<std::string>& run_dirs, const std::string& out_png, const PlotOptions& options);
 
 // What plot_runs hands gnuplot: the data (one block per curve: x, then mean,
 // band low, band high per panel) and the script, which reads `data_path` and

@@ -54,8 +54,8 @@ void write_policy_file(const std::string& path, const PolicyFile& policy) {
   unsigned long long per_agent = 0;
   if (__builtin_mul_overflow(static_cast<unsigned long long>(n), p, &per_agent)) throw bad("team size overflows");
   if (policy.theta.size() != static_cast<std::size_t>(n))
-    throw bad("theta has " + std::to_string(policy.theta.size()) + " local copies, expected num_agents = " +
-              std::to_string(n));
+    throw bad("theta has " + std::to_string(policy.theta.size()) +
+              " local copies, expected num_agents = " + std::to_string(n));
   for (int i = 0; i < n; ++i)
     if (policy.theta[i].size() != per_agent)
       throw bad("theta[" + std::to_string(i) + "] has " + std::to_string(policy.theta[i].size()) +
@@ -101,8 +101,8 @@ PolicyFile read_policy_file(const std::string& path) {
   const std::string_view magic = std::string_view(data).substr(0, magic_end == std::string::npos ? 0 : magic_end);
   if (magic != kMagic) {
     if (magic.substr(0, kMagicPrefix.size()) == kMagicPrefix)
-      throw bad("unsupported format version \"" + std::string(magic) + "\" (this build reads \"" +
-                std::string(kMagic) + "\")");
+      throw bad("unsupported format version \"" + std::string(magic) + "\" (this build reads \"" + std::string(kMagic) +
+                "\")");
     throw bad("bad magic line (not a DePAint policy file; expected \"" + std::string(kMagic) + "\")");
   }
   const std::size_t json_end = data.find('\n', magic_end + 1);

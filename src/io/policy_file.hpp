@@ -25,8 +25,8 @@ struct PolicyError : std::invalid_argument {
 
 struct PolicyFile {
   int num_agents = 0;
-  std::vector<int> layer_sizes;         // one member's policy network
-  std::string config_toml;              // resolved config of the run that made it
+  std::vector<int> layer_sizes;           // one member's policy network
+  std::string config_toml;                // resolved config of the run that made it
   std::vector<std::vector<float>> theta;  // theta[i] = agent i's local copy, n * P floats
 };
 

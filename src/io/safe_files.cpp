@@ -39,8 +39,8 @@ std::string digits_after_tmp(const std::string& name, std::string* rest) {
   std::size_t end = at + 5;
   while (end < name.size() && name[end] >= '0' && name[end] <= '9') ++end;
   if (end == at + 5) return "";
-  if (end < name.size() && (name[end] != '.' || end + 1 == name.size() ||
-                            name.find_first_of("./", end + 1) != std::string::npos))
+  if (end < name.size() &&
+      (name[end] != '.' || end + 1 == name.size() || name.find_first_of("./", end + 1) != std::string::npos))
     return "";
   if (rest) *rest = name.substr(0, at);
   return name.substr(at + 5, end - at - 5);
@@ -94,7 +94,8 @@ int open_lock_file(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW | O_NONBLOCK, 0644);
   if (fd < 0) {
     if (errno == ELOOP)
-      throw FileError("refusing the lock file " + path + ": it is a symbolic link (remove it; depaint never follows one)");
+      throw FileError("refusing the lock file " + path +
+                      ": it is a symbolic link (remove it; depaint never follows one)");
     fail("cannot create the lock file", path, errno);
   }
   struct stat st {};

@@ -7,9 +7,7 @@ namespace depaint::nn {
 
 template <typename T>
 Adam<T>::Adam(Eigen::Index num_params, Options options)
-    : options_(options),
-      m_(Eigen::Matrix<T, -1, 1>::Zero(num_params)),
-      v_(Eigen::Matrix<T, -1, 1>::Zero(num_params)) {
+    : options_(options), m_(Eigen::Matrix<T, -1, 1>::Zero(num_params)), v_(Eigen::Matrix<T, -1, 1>::Zero(num_params)) {
   if (num_params < 0) throw std::invalid_argument("Adam: negative parameter count");
 }
 

@@ -26,9 +26,8 @@ void log_softmax(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& logits,
 }
 
 template <typename T>
-void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs,
-                            const int* actions, int action_stride, const T* weight,
-                            Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad) {
+void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs, const int* actions,
+                            int action_stride, const T* weight, Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad) {
   if (log_probs.rows() != logits_grad.rows() || log_probs.cols() != logits_grad.cols()) {
     throw std::invalid_argument("weighted_log_prob_grad: shape mismatch");
   }
@@ -67,11 +66,9 @@ template void log_softmax<float>(const Eigen::Ref<const Eigen::Matrix<float, -1,
                                  Eigen::Ref<Eigen::Matrix<float, -1, -1>>);
 template void log_softmax<double>(const Eigen::Ref<const Eigen::Matrix<double, -1, -1>>&,
                                   Eigen::Ref<Eigen::Matrix<double, -1, -1>>);
-template void weighted_log_prob_grad<float>(const Eigen::Ref<const Eigen::Matrix<float, -1, -1>>&,
-                                            const int*, int, const float*,
-                                            Eigen::Ref<Eigen::Matrix<float, -1, -1>>);
-template void weighted_log_prob_grad<double>(const Eigen::Ref<const Eigen::Matrix<double, -1, -1>>&,
-                                             const int*, int, const double*,
-                                             Eigen::Ref<Eigen::Matrix<double, -1, -1>>);
+template void weighted_log_prob_grad<float>(const Eigen::Ref<const Eigen::Matrix<float, -1, -1>>&, const int*, int,
+                                            const float*, Eigen::Ref<Eigen::Matrix<float, -1, -1>>);
+template void weighted_log_prob_grad<double>(const Eigen::Ref<const Eigen::Matrix<double, -1, -1>>&, const int*, int,
+                                             const double*, Eigen::Ref<Eigen::Matrix<double, -1, -1>>);
 
 }  // namespace depaint::nn

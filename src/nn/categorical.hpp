@@ -14,9 +14,8 @@ void log_softmax(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& logits,
 // For L = sum_n weight[n] * log p(action[n] | column n), write dL/dlogits:
 // column n = weight[n] * (onehot(action[n]) - p_n), p_n = exp(log_probs column n).
 template <typename T>
-void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs,
-                            const int* actions, int action_stride, const T* weight,
-                            Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad);
+void weighted_log_prob_grad(const Eigen::Ref<const Eigen::Matrix<T, -1, -1>>& log_probs, const int* actions,
+                            int action_stride, const T* weight, Eigen::Ref<Eigen::Matrix<T, -1, -1>> logits_grad);
 
 // For L = sum_n weight[n] * H_n, H_n = -sum_a p_a log p_a the entropy of column n, ADD
 // dL/dlogits to logits_grad: column n += weight[n] * (-p_n * (log p_n + H_n)). Columns with

@@ -7,16 +7,25 @@ namespace depaint::nn {
 
 namespace {
 template <typename T>
-T elu(T x) { return x > T(0) ? x : std::expm1(x); }
+T elu(T x) {
+  return x > T(0) ? x : std::expm1(x);
+}
 template <typename T>
-T elu_grad(T x) { return x > T(0) ? T(1) : std::exp(x); }
+T elu_grad(T x) {
+  return x > T(0) ? T(1) : std::exp(x);
+}
 template <typename T>
-T sign(T x) { return x > T(0) ? T(1) : (x < T(0) ? T(-1) : T(0)); }
+T sign(T x) {
+  return x > T(0) ? T(1) : (x < T(0) ? T(-1) : T(0));
+}
 }  // namespace
 
 template <typename T>
 Mixer<T>::Mixer(int num_agents, int state_dim, int num_components, int embed, int hyper_hidden)
-    : n_(num_agents), s_(state_dim), k_(num_components), e_(embed),
+    : n_(num_agents),
+      s_(state_dim),
+      k_(num_components),
+      e_(embed),
       hw1_({state_dim, hyper_hidden, num_agents * embed}),
       hb1_({state_dim, embed}),
       hw2_({state_dim, hyper_hidden, embed}),
@@ -62,8 +71,7 @@ void Mixer<T>::prepare(MixEval<T>& ev, Eigen::Index capacity) const {
 }
 
 template <typename T>
-void Mixer<T>::hyper_forward(const T* flat, const Eigen::Ref<const Matrix<T>>& state,
-                             MixerWorkspace<T>& ws) const {
+void Mixer<T>::hyper_forward(const T* flat, const Eigen::Ref<const Matrix<T>>& state, MixerWorkspace<T>& ws) const {
   const Eigen::Index cols = state.cols();
   if (state.rows() != s_) throw std::invalid_argument("Mixer: state rows != state_dim");
   if (cols > ws.capacity || static_cast<int>(ws.comp.size()) != k_)
@@ -110,8 +118,8 @@ void Mixer<T>::mix(const MixerWorkspace<T>& ws, const Eigen::Ref<const Matrix<T>
 }
 
 template <typename T>
-void Mixer<T>::mix_backward(MixerWorkspace<T>& ws, const MixEval<T>& ev,
-                            const Eigen::Ref<const Matrix<T>>& qtot_grad, Eigen::Ref<Matrix<T>> q_grad) const {
+void Mixer<T>::mix_backward(MixerWorkspace<T>& ws, const MixEval<T>& ev, const Eigen::Ref<const Matrix<T>>& qtot_grad,
+                            Eigen::Ref<Matrix<T>> q_grad) const {
   const Eigen::Index cols = ws.cols;
   if (qtot_grad.rows() != k_ || qtot_grad.cols() != cols || q_grad.rows() != Eigen::Index{k_} * n_ ||
       q_grad.cols() != cols)

@@ -97,8 +97,8 @@ void Mlp<T>::forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, Ml
 
 template <typename T>
 void Mlp<T>::backward(const T* flat, const Eigen::Ref<const Matrix<T>>& input,
-                      const Eigen::Ref<const Matrix<T>>& output_grad, MlpWorkspace<T>& ws,
-                      T* grad_flat, bool want_input_grad) const {
+                      const Eigen::Ref<const Matrix<T>>& output_grad, MlpWorkspace<T>& ws, T* grad_flat,
+                      bool want_input_grad) const {
   const Eigen::Index n = ws.cols;
   if (input.rows() != input_dim() || input.cols() != n) {
     throw std::invalid_argument("Mlp::backward: input does not match the last forward call");

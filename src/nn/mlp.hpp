@@ -29,8 +29,8 @@ struct MlpWorkspace {
   std::vector<Matrix<T>> act;    // act[l] = output of layer l (after ReLU for hidden layers; logits for the last)
   std::vector<Matrix<T>> delta;  // delta[l] = dLoss/d(pre-activation of layer l)
   Matrix<T> input_grad;          // dLoss/dInput in its leading (in x cols) block, filled only when requested
-  Eigen::Index capacity = 0;  // columns prepared
-  Eigen::Index cols = 0;      // columns of the last forward call
+  Eigen::Index capacity = 0;     // columns prepared
+  Eigen::Index cols = 0;         // columns of the last forward call
 };
 
 template <typename T>
@@ -74,9 +74,8 @@ class Mlp {
   // Backward pass for the last forward call: given dLoss/dOutput (out x ws.cols),
   // ACCUMULATE dLoss/dParams into `grad_flat` (+=). If `want_input_grad`,
   // also fill ws.input_grad. `input` must be the one given to forward.
-  void backward(const T* flat, const Eigen::Ref<const Matrix<T>>& input,
-                const Eigen::Ref<const Matrix<T>>& output_grad, MlpWorkspace<T>& ws,
-                T* grad_flat, bool want_input_grad = false) const;
+  void backward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, const Eigen::Ref<const Matrix<T>>& output_grad,
+                MlpWorkspace<T>& ws, T* grad_flat, bool want_input_grad = false) const;
 
   // Multiply-adds of one forward pass per sample, weights only: sum of in*out
   // (bias adds and ReLU not counted). For GFLOP/s reports: 2x this is FLOPs.

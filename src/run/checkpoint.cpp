@@ -3,15 +3,15 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cmath>
-#include <map>
-#include <sstream>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iterator>
+#include <map>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -83,7 +83,9 @@ void save_checkpoint(const std::string& out_dir, const algo::Learner& learner, i
   for (std::size_t k = 0; k + static_cast<std::size_t>(keep) < its.size(); ++k) {
     std::error_code ec;
     fs::remove(checkpoint_path(out_dir, agent, its[k]), ec);
-    if (ec) throw std::runtime_error("cannot delete old checkpoint " + checkpoint_path(out_dir, agent, its[k]) + ": " + ec.message());
+    if (ec)
+      throw std::runtime_error("cannot delete old checkpoint " + checkpoint_path(out_dir, agent, its[k]) + ": " +
+                               ec.message());
   }
 }
 
@@ -101,8 +103,10 @@ void load_checkpoint(const std::string& out_dir, algo::Learner& learner, int loc
   const std::string_view state = std::string_view(bytes).substr(magic + sizeof stored + sizeof sum);
   if (checksum(state) != sum) throw io::ConfigError(path + ": damaged (its checksum does not match its contents)");
   if (stored != fingerprint)
-    throw io::ConfigError(path + ": made with a different configuration (only backend, threads, iterations, "
-                             "checkpoint_every, checkpoint_keep, comm_timeout_seconds and eval_episodes may change on resume)");
+    throw io::ConfigError(
+        path +
+        ": made with a different configuration (only backend, threads, iterations, "
+        "checkpoint_every, checkpoint_keep, comm_timeout_seconds and eval_episodes may change on resume)");
   try {
     learner.load_agent_state(local_index, state);
   } catch (const std::exception& e) {
@@ -118,8 +122,7 @@ std::vector<int> checkpoint_iterations(const std::string& out_dir, int agent) {
   for (const auto& entry : fs::directory_iterator(dir)) {
     const std::string name = entry.path().filename().string();
     // Only finished files: iter<t>.bin exactly (a torn write is still iter<t>.bin.tmp.<pid>).
-    if (name.size() < 9 || name.compare(0, 4, "iter") != 0 || name.compare(name.size() - 4, 4, ".bin") != 0)
-      continue;
+    if (name.size() < 9 || name.compare(0, 4, "iter") != 0 || name.compare(name.size() - 4, 4, ".bin") != 0) continue;
     const std::string digits = name.substr(4, name.size() - 8);
     if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos)
       continue;  // not ours: iter99999999999.bin would not fit an int
@@ -174,9 +177,9 @@ std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last
       start = comma + 1;
     }
   }
-  static const char* const kColumns[] = {"iteration", "env_steps", "objective_return", "utility_return",
-                                         "constraint_violation", "peak_violation_rate", "consensus_error",
-                                         "lambda_mean", "wall_seconds"};
+  static const char* const kColumns[] = {
+      "iteration",           "env_steps",       "objective_return", "utility_return", "constraint_violation",
+      "peak_violation_rate", "consensus_error", "lambda_mean",      "wall_seconds"};
   for (std::size_t c = 0; c < std::size(kColumns); ++c)
     if (c >= order.size() || order[c] != kColumns[c])
       throw io::ConfigError("--resume: " + path + ": column " + std::to_string(c + 1) + " must be " + kColumns[c]);
@@ -202,15 +205,18 @@ std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last
     r.consensus_error = columns.at("consensus_error")[k];  // NaN with private metrics
     r.lambda_mean = columns.at("lambda_mean")[k];
     r.wall_seconds = columns.at("wall_seconds")[k];
-    if (!(r.wall_seconds >= 0 && std::isfinite(r.wall_seconds))) throw bad_row(k, "wall_seconds must be finite and >= 0");
-    for (double v : {r.objective_return, r.utility_return, r.constraint_violation, r.peak_violation_rate, r.lambda_mean})
+    if (!(r.wall_seconds >= 0 && std::isfinite(r.wall_seconds)))
+      throw bad_row(k, "wall_seconds must be finite and >= 0");
+    for (double v :
+         {r.objective_return, r.utility_return, r.constraint_violation, r.peak_violation_rate, r.lambda_mean})
       if (!std::isfinite(v)) throw bad_row(k, "a figure is not finite");
     for (std::size_t c = 9; c < order.size(); ++c) r.extra.emplace_back(order[c], columns.at(order[c])[k]);
     rows.push_back(std::move(r));
   }
   if (static_cast<int>(rows.size()) != last + 1)
-    throw io::ConfigError("--resume: " + path + " holds iterations 0.." + std::to_string(static_cast<int>(rows.size()) - 1) +
-                          " but the checkpoints are of iteration " + std::to_string(last));
+    throw io::ConfigError("--resume: " + path + " holds iterations 0.." +
+                          std::to_string(static_cast<int>(rows.size()) - 1) + " but the checkpoints are of iteration " +
+                          std::to_string(last));
   return rows;
 }
 
@@ -221,7 +227,7 @@ void test_fault_hook(int iteration, int rank) {
   };
   const int only = number("DEPAINT_TEST_FAULT_RANK");
   if (only >= 0 && only != rank) return;
-  if (number("DEPAINT_TEST_EXIT_AT_ITERATION") == iteration) _exit(1);  // a crash: no cleanup, no flush
+  if (number("DEPAINT_TEST_EXIT_AT_ITERATION") == iteration) _exit(1);             // a crash: no cleanup, no flush
   if (number("DEPAINT_TEST_KILL_AT_ITERATION") == iteration) std::raise(SIGKILL);  // killed from outside
   if (number("DEPAINT_TEST_PAUSE_AT_ITERATION") == iteration)  // a slow rank (as if stopped for a while)
     std::this_thread::sleep_for(std::chrono::seconds(std::max(0, number("DEPAINT_TEST_PAUSE_SECONDS"))));

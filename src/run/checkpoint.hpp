@@ -38,8 +38,7 @@ std::vector<int> checkpoint_iterations(const std::string& out_dir, int agent);
 // `mine` holds the checkpoint iterations of each local agent; `min_over_all`
 // returns the minimum of a value over every agent of the run (every process
 // calls this the same number of times).
-int common_checkpoint(const std::vector<std::vector<int>>& mine,
-                      const std::function<int(int)>& min_over_all);
+int common_checkpoint(const std::vector<std::vector<int>>& mine, const std::function<int(int)>& min_over_all);
 
 // The rows of an existing metrics file with iteration <= `last` (resume keeps them).
 std::vector<io::MetricsRow> metrics_rows_until(const std::string& path, int last);

@@ -36,7 +36,8 @@ void remove_previous_team_outputs(const std::string& out_dir, int first_foreign)
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(out, ec)) {
     const std::string name = entry.path().filename().string();
-    if (index_in(name, "metrics.rank", ".csv") >= first_foreign || index_in(name, "failed.rank", ".txt") >= first_foreign)
+    if (index_in(name, "metrics.rank", ".csv") >= first_foreign ||
+        index_in(name, "failed.rank", ".txt") >= first_foreign)
       remove_or_throw(entry.path());
   }
   const fs::path checkpoints = fs::path(checkpoint_path(out_dir, 0, 0)).parent_path().parent_path();

@@ -51,8 +51,7 @@ TrainResult run_training(const io::RunConfig& config, const TrainOptions& option
                          const IterationCallback& on_iteration, Process& process);
 
 // backend = "mpi": the MPI session, the rank check and the communicator around run_training.
-TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options,
-                      const IterationCallback& on_iteration);
+TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration);
 
 // An error that rank 0 has already reported; other ranks exit with it silently.
 struct ReportedError : io::ConfigError {

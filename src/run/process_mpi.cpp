@@ -78,7 +78,8 @@ void record_failure(const std::string& out_dir, int rank, const std::string& mes
   std::error_code ec;
   if (out_dir.empty() || !std::filesystem::is_directory(out_dir, ec)) return;
   try {
-    io::write_file_atomic(failure_record_path(out_dir, rank), "error: rank " + std::to_string(rank) + ": " + message + "\n");
+    io::write_file_atomic(failure_record_path(out_dir, rank),
+                          "error: rank " + std::to_string(rank) + ": " + message + "\n");
   } catch (const std::exception&) {  // the error itself is already on stderr
   }
 }
@@ -184,8 +185,9 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
   if (config.mpi_mode == "async" && !options.private_metrics) {
     typed.private_metrics = true;
     if (root && options.notice)
-      options.notice("# mpi_mode = \"async\": each rank writes its own metrics.rank<i>.csv (a team metrics.csv "
-                     "would make every rank wait for rank 0 each iteration; docs/mpi.md)\n");
+      options.notice(
+          "# mpi_mode = \"async\": each rank writes its own metrics.rank<i>.csv (a team metrics.csv "
+          "would make every rank wait for rank 0 each iteration; docs/mpi.md)\n");
   }
 
   // From here on an error on one rank would leave its neighbours waiting: report it and abort the job.
@@ -197,7 +199,9 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
     mpi.async = config.mpi_mode == "async";
     mpi.max_staleness = config.async_max_staleness;
     mpi.delay_seconds = config.link_delay_seconds;
-    mpi.before_abort = [out = options.out_dir, rank](const std::string& message) { record_failure(out, rank, message); };
+    mpi.before_abort = [out = options.out_dir, rank](const std::string& message) {
+      record_failure(out, rank, message);
+    };
     if (!options.audit_dir.empty()) {
       std::filesystem::create_directories(options.audit_dir);
       mpi.audit_path = (std::filesystem::path(options.audit_dir) / ("rank" + std::to_string(rank) + ".txt")).string();
@@ -216,7 +220,7 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
       const std::size_t d = mine.size();
       std::vector<float> all(root ? d * static_cast<std::size_t>(n) : 0);
       comm.gather_to_root(mine.data(), d, all.data());
-      std::vector<std::vector<float>> thetas;
+      std::vector<std::vector<float> > thetas;
       for (int i = 0; root && i < n; ++i)
         thetas.emplace_back(all.begin() + static_cast<std::ptrdiff_t>(i * d),
                             all.begin() + static_cast<std::ptrdiff_t>((i + 1) * d));
@@ -226,9 +230,10 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
     const bool async = mpi.async;
     process.traffic_report = [&comm, rank, degree, async](const algo::Learner&, int ran) {
       char line[256];
-      std::snprintf(line, sizeof line,
-                    "# rank %d: sent %zu floats of learning messages to %d neighbours in %d iterations (%zu per iteration)\n",
-                    rank, comm.floats_sent(), degree, ran, ran > 0 ? comm.floats_sent() / static_cast<std::size_t>(ran) : 0);
+      std::snprintf(
+          line, sizeof line,
+          "# rank %d: sent %zu floats of learning messages to %d neighbours in %d iterations (%zu per iteration)\n",
+          rank, comm.floats_sent(), degree, ran, ran > 0 ? comm.floats_sent() / static_cast<std::size_t>(ran) : 0);
       std::string text(line);
       if (async) {
         std::snprintf(line, sizeof line,

@@ -13,8 +13,8 @@
 #include <cerrno>
 #include <chrono>
 #include <csignal>
-#include <ctime>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <limits>
 
@@ -24,11 +24,11 @@
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
 #include "io/atomic_file.hpp"
+#include "io/config_checks.hpp"
 #include "io/plot.hpp"
 #include "io/safe_files.hpp"
-#include "io/config_checks.hpp"
-#include "run/previous_run.hpp"
 #include "run/checkpoint.hpp"
+#include "run/previous_run.hpp"
 #include "run/process.hpp"
 #include "util/build_info.hpp"
 
@@ -100,12 +100,14 @@ class OutDirLock {
       char holder[32] = {0};
       const ssize_t got = ::pread(fd_, holder, sizeof holder - 1, 0);
       ::close(fd_);
-      throw io::ConfigError(dir.string() + " is in use by another depaint run" +
-                            (got > 0 ? std::string(" (pid ") + std::string(holder, std::strcspn(holder, "\n")) + ")" : "") +
-                            "; wait for it to finish or choose another --out");
+      throw io::ConfigError(
+          dir.string() + " is in use by another depaint run" +
+          (got > 0 ? std::string(" (pid ") + std::string(holder, std::strcspn(holder, "\n")) + ")" : "") +
+          "; wait for it to finish or choose another --out");
     }
     const std::string pid = std::to_string(::getpid()) + "\n";
-    if (::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) { /* the pid is only a hint */ }
+    if (::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, pid.data(), pid.size(), 0) < 0) { /* the pid is only a hint */
+    }
   }
   ~OutDirLock() {
     if (fd_ >= 0) ::close(fd_);  // releases the flock
@@ -197,8 +199,7 @@ nlohmann::json summary_of(const std::vector<io::MetricsRow>& rows, int iteration
   summary["iterations"] = iterations_done;
   summary["env_steps"] = rows.back().env_steps;
   summary["wall_seconds"] = rows.back().wall_seconds;
-  for (const auto& [name, field] :
-       std::vector<std::pair<std::string, double (*)(const io::MetricsRow&)>>{
+  for (const auto& [name, field] : std::vector<std::pair<std::string, double (*)(const io::MetricsRow&)>>{
            {"objective_return", [](const io::MetricsRow& r) { return r.objective_return; }},
            {"utility_return", [](const io::MetricsRow& r) { return r.utility_return; }},
            {"constraint_violation", [](const io::MetricsRow& r) { return r.constraint_violation; }},
@@ -290,8 +291,12 @@ class TrainingRun {
  public:
   TrainingRun(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration,
               Process& process)
-      : config_(config), options_(options), on_iteration_(on_iteration), process_(process),
-        spec_(config.learner_spec()), out_(options.out_dir),
+      : config_(config),
+        options_(options),
+        on_iteration_(on_iteration),
+        process_(process),
+        spec_(config.learner_spec()),
+        out_(options.out_dir),
         own_path_((out_ / ("metrics.rank" + std::to_string(process.rank) + ".csv")).string()) {
     result_.out_dir = options.out_dir;
     result_.writes_team_outputs = process.root;
@@ -305,8 +310,10 @@ class TrainingRun {
     SignalScope signals(options_.catch_signals, options_.catch_hangup);  // from the start: set-up may take a while
     set_up();
     try {
-      if (options_.resume) resume();
-      else start();
+      if (options_.resume)
+        resume();
+      else
+        start();
       loop();
       // The last iteration reached is always resumable (to extend the run, or after a stop).
       if (config_.checkpoint_every > 0 && last_checkpoint_ != learner_->iterations_done()) checkpoint();
@@ -492,7 +499,8 @@ class TrainingRun {
       const std::string png = (out_ / "curves.png").string();
       try {
         io::PlotOptions plot;
-        plot.title = spec_.label + ": " + config_.task.name + ", " + std::to_string(n_) + " agents, " + config_.topology;
+        plot.title =
+            spec_.label + ": " + config_.task.name + ", " + std::to_string(n_) + " agents, " + config_.topology;
         plot.smooth = std::max(1, config_.problem.iterations / 100);
         io::plot_runs({options_.out_dir}, png, plot);
         result_.plot_path = png;
@@ -513,12 +521,12 @@ class TrainingRun {
   std::string resolved_;              // config.toml's text (also embedded in policy.bin)
   std::unique_ptr<OutDirLock> lock_;  // root: held for the run's lifetime
   std::unique_ptr<algo::Learner> learner_;
-  int n_ = 0;                                   // agents of the team
+  int n_ = 0;  // agents of the team
   std::unique_ptr<io::MetricsWriter> team_, own_;
   std::chrono::steady_clock::time_point start_, last_flush_;
   double wall_offset_ = 0;  // a resumed run continues the clock of the rows it keeps
   std::uint64_t fingerprint_ = 0;
-  int first_ = 1;            // the first iteration of the loop (after 0, or after the resumed one)
+  int first_ = 1;  // the first iteration of the loop (after 0, or after the resumed one)
   int last_checkpoint_ = -1;
   bool stopping_ = false, callback_stop_ = false;
 };
@@ -544,7 +552,8 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
     std::string list;
     for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
     throw io::ConfigError("--resume " + out_dir + ": " + what + " changes settings of the run that cannot change on " +
-                          "resume: " + list + " (only iterations, threads, backend, checkpoint_every, checkpoint_keep, " +
+                          "resume: " + list +
+                          " (only iterations, threads, backend, checkpoint_every, checkpoint_keep, " +
                           "comm_timeout_seconds and eval_episodes may)");
   };
   refuse_changes(resumed, "--set");
@@ -568,13 +577,15 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
 TrainResult train(const io::RunConfig& config, const TrainOptions& options, const IterationCallback& on_iteration) {
   const algo::LearnerSpec& kind = config.learner_spec();
   if (!kind.runs_under_mpi && config.backend != "in_process")
-    throw io::ConfigError("backend: " + kind.label + (kind.needs_communicator ? " does not run under MPI" : " is centralized") +
+    throw io::ConfigError("backend: " + kind.label +
+                          (kind.needs_communicator ? " does not run under MPI" : " is centralized") +
                           "; it runs with backend = \"in_process\" only");
   if (!kind.checkpoints && (options.resume || config.checkpoint_every > 0))
     throw io::ConfigError("algorithm = \"" + kind.name + "\": checkpoints and --resume are not supported (" +
                           kind.label + " does not checkpoint)");
   if ((options.resume || config.checkpoint_every > 0) && !env::task_shape(config.task).capabilities.checkpoints)
-    throw io::ConfigError("env.name = \"" + config.task.name + "\": this task cannot be checkpointed (checkpoint_every = 0, no --resume)");
+    throw io::ConfigError("env.name = \"" + config.task.name +
+                          "\": this task cannot be checkpointed (checkpoint_every = 0, no --resume)");
   if (config.backend == "mpi") return train_mpi(config, options, on_iteration);
 
   Process process;

@@ -26,7 +26,7 @@ struct TrainOptions {
   bool catch_signals = true;           // SIGINT/SIGTERM stop the run between iterations (and keep it)
   bool private_metrics = false;        // mpi: no logging gather; each rank writes metrics.rank<i>.csv
   std::string audit_dir;               // mpi: each rank lists every message it sends in DIR/rank<i>.txt
-  bool catch_hangup = true;             // SIGHUP (terminal or ssh closed) too, when catch_signals
+  bool catch_hangup = true;            // SIGHUP (terminal or ssh closed) too, when catch_signals
   // Said at once even to a quiet caller: a run under mpirun that is stopping (mpirun
   // kills the ranks soon after a signal, so a message after saving may be lost).
   std::function<void(const std::string&)> notice;
@@ -43,21 +43,21 @@ struct TrainOptions {
 using IterationCallback = std::function<bool(const io::MetricsRow& row)>;
 
 enum class RunStatus {
-  kCompleted,    // every iteration ran; summary.json written
-  kStopped,      // the callback returned false, or SIGINT/SIGTERM arrived
-  kNonFinite,    // a non-finite update (not applied); the last good policy is saved
+  kCompleted,  // every iteration ran; summary.json written
+  kStopped,    // the callback returned false, or SIGINT/SIGTERM arrived
+  kNonFinite,  // a non-finite update (not applied); the last good policy is saved
 };
 
 struct TrainResult {
   RunStatus status = RunStatus::kCompleted;
   int iterations_done = 0;
-  std::string message;       // why it stopped early (kStopped, kNonFinite)
+  std::string message;              // why it stopped early (kStopped, kNonFinite)
   bool writes_team_outputs = true;  // false on MPI ranks other than 0
   std::string out_dir, config_path, metrics_path, policy_path, summary_path, plot_path;  // plot_path "" without a plot
-  std::string plot_error;    // the plot could not be made (the run itself is fine)
-  nlohmann::json summary;    // summary.json's content (kCompleted, on the writing process)
-  int resumed_from = -1;     // the checkpoint iteration a resumed run continued from (-1: not resumed)
-  std::string traffic;       // MPI: this process's learning traffic, one line ("" in-process)
+  std::string plot_error;  // the plot could not be made (the run itself is fine)
+  nlohmann::json summary;  // summary.json's content (kCompleted, on the writing process)
+  int resumed_from = -1;   // the checkpoint iteration a resumed run continued from (-1: not resumed)
+  std::string traffic;     // MPI: this process's learning traffic, one line ("" in-process)
 };
 
 // Runs `config` (already resolved and validated by io::load_config) to the end.

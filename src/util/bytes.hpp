@@ -77,7 +77,8 @@ class ByteReader {
     if (!s) throw std::runtime_error(what_ + ": bad random generator state");
   }
   void expect_end() const {
-    if (pos_ != in_.size()) throw std::runtime_error(what_ + ": " + std::to_string(in_.size() - pos_) + " trailing bytes");
+    if (pos_ != in_.size())
+      throw std::runtime_error(what_ + ": " + std::to_string(in_.size() - pos_) + " trailing bytes");
   }
 
  private:

@@ -131,9 +131,8 @@ std::string encode_gif(const Animation& a) {
   }
   std::vector<std::pair<std::size_t, std::uint32_t>> by_count;
   for (const auto& [c, n] : count) by_count.emplace_back(n, c);
-  std::sort(by_count.begin(), by_count.end(), [](const auto& x, const auto& y) {
-    return x.first != y.first ? x.first > y.first : x.second < y.second;
-  });
+  std::sort(by_count.begin(), by_count.end(),
+            [](const auto& x, const auto& y) { return x.first != y.first ? x.first > y.first : x.second < y.second; });
   by_count.resize(std::min<std::size_t>(256, by_count.size()));
   std::vector<GifColorType> colours(256, GifColorType{0, 0, 0});
   for (std::size_t k = 0; k < by_count.size(); ++k)
@@ -144,7 +143,8 @@ std::string encode_gif(const Animation& a) {
     int best = 0;
     long best_d = -1;
     for (std::size_t k = 0; k < by_count.size(); ++k) {
-      const long dr = static_cast<long>(c >> 16 & 0xff) - colours[k].Red, dg = static_cast<long>(c >> 8 & 0xff) - colours[k].Green,
+      const long dr = static_cast<long>(c >> 16 & 0xff) - colours[k].Red,
+                 dg = static_cast<long>(c >> 8 & 0xff) - colours[k].Green,
                  db = static_cast<long>(c & 0xff) - colours[k].Blue;
       const long d = 3 * dr * dr + 4 * dg * dg + 2 * db * db;
       if (best_d < 0 || d < best_d) {
@@ -157,12 +157,13 @@ std::string encode_gif(const Animation& a) {
 
   std::string out;
   int err = 0;
-  GifFileType* gif = EGifOpen(&out,
-                              [](GifFileType* g, const GifByteType* data, int n) {
-                                static_cast<std::string*>(g->UserData)->append(reinterpret_cast<const char*>(data), n);
-                                return n;
-                              },
-                              &err);
+  GifFileType* gif = EGifOpen(
+      &out,
+      [](GifFileType* g, const GifByteType* data, int n) {
+        static_cast<std::string*>(g->UserData)->append(reinterpret_cast<const char*>(data), n);
+        return n;
+      },
+      &err);
   if (gif == nullptr) throw std::runtime_error(std::string("render: GIF encoder: ") + GifErrorString(err));
   EGifSetGifVersion(gif, true);
   ColorMapObject* map = GifMakeMapObject(256, colours.data());
@@ -200,7 +201,8 @@ std::string encode_gif(const Animation& a) {
     }
   }
   GifFreeMapObject(map);
-  if (EGifCloseFile(gif, &err) == GIF_ERROR) throw std::runtime_error(std::string("render: GIF encoder: ") + GifErrorString(err));
+  if (EGifCloseFile(gif, &err) == GIF_ERROR)
+    throw std::runtime_error(std::string("render: GIF encoder: ") + GifErrorString(err));
   return out;
 }
 
@@ -218,10 +220,29 @@ void write_mp4(const Animation& a, const std::string& path) {
   // A constant frame rate from the frame delay; each episode's pause is repeated frames.
   const int delay = std::max(1, a.delays_ms.front());
   const std::string fps = std::to_string(1000.0 / delay);
-  std::vector<std::string> args = {"ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-                                   "-s", std::to_string(a.width) + "x" + std::to_string(a.height), "-r", fps,
-                                   "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p",
-                                   "-movflags", "+faststart", "-f", "mp4", target.ffmpeg_arg};
+  std::vector<std::string> args = {"ffmpeg",
+                                   "-y",
+                                   "-loglevel",
+                                   "error",
+                                   "-f",
+                                   "rawvideo",
+                                   "-pix_fmt",
+                                   "rgb24",
+                                   "-s",
+                                   std::to_string(a.width) + "x" + std::to_string(a.height),
+                                   "-r",
+                                   fps,
+                                   "-i",
+                                   "-",
+                                   "-vf",
+                                   "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                                   "-pix_fmt",
+                                   "yuv420p",
+                                   "-movflags",
+                                   "+faststart",
+                                   "-f",
+                                   "mp4",
+                                   target.ffmpeg_arg};
   std::vector<char*> argv;
   for (auto& s : args) argv.push_back(s.data());
   argv.push_back(nullptr);
@@ -231,7 +252,9 @@ void write_mp4(const Animation& a, const std::string& path) {
   ::close(fds[0]);
   if (rc != 0) {
     ::close(fds[1]);
-    if (rc == ENOENT) throw std::runtime_error("render: MP4 needs ffmpeg, which is not on PATH (apt-get install ffmpeg), or use .gif / .apng / .png");
+    if (rc == ENOENT)
+      throw std::runtime_error(
+          "render: MP4 needs ffmpeg, which is not on PATH (apt-get install ffmpeg), or use .gif / .apng / .png");
     throw std::runtime_error(std::string("render: cannot start ffmpeg: ") + std::strerror(rc));
   }
   const auto old = std::signal(SIGPIPE, SIG_IGN);
@@ -256,7 +279,8 @@ void write_mp4(const Animation& a, const std::string& path) {
     if (errno != EINTR) break;
   if (WIFEXITED(status) && WEXITSTATUS(status) == 127) {
     abandon_mp4(target);
-    throw std::runtime_error("render: MP4 needs ffmpeg, which is not on PATH (apt-get install ffmpeg), or use .gif / .apng / .png");
+    throw std::runtime_error(
+        "render: MP4 needs ffmpeg, which is not on PATH (apt-get install ffmpeg), or use .gif / .apng / .png");
   }
   if (!written || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     abandon_mp4(target);

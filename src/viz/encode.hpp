@@ -15,9 +15,9 @@ namespace depaint::viz {
 // second longer.
 struct Animation {
   int width = 0, height = 0;
-  std::vector<std::string> png;              // per frame: PNG bytes
+  std::vector<std::string> png;                // per frame: PNG bytes
   std::vector<std::vector<std::uint8_t>> rgb;  // per frame: width x height x 3, row-major, top row first
-  std::vector<int> delays_ms;                // per frame
+  std::vector<int> delays_ms;                  // per frame
 };
 
 // APNG container from same-sized PNGs: frame 0 is also the default image, so a

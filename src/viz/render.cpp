@@ -17,7 +17,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 // tab10 without its reds, pinks and black, so the highlight rings stay distinct.
-constexpr Rgb kPalette[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44}, {23, 190, 207},
+constexpr Rgb kPalette[] = {{31, 119, 180}, {255, 127, 14}, {44, 160, 44},   {23, 190, 207},
                             {140, 86, 75},  {188, 189, 34}, {148, 103, 189}, {127, 127, 127}};
 constexpr Rgb kPredators[] = {{214, 39, 40}, {240, 110, 60}, {165, 25, 75}, {250, 150, 120}};
 constexpr Rgb kPrey[] = {{44, 160, 44}, {110, 200, 80}, {20, 110, 60}, {160, 220, 140}};
@@ -279,7 +279,8 @@ std::string per_agent_returns(const RolloutHeader& h, const RolloutEpisode& ep, 
   std::string out;
   for (int i = 0; i < h.num_agents; ++i) {
     double sum = 0;
-    for (std::size_t t = 0; t < steps && t < ep.steps.size(); ++t) sum += ep.steps[t].reward[static_cast<std::size_t>(i)];
+    for (std::size_t t = 0; t < steps && t < ep.steps.size(); ++t)
+      sum += ep.steps[t].reward[static_cast<std::size_t>(i)];
     const std::string& type = h.bodies[static_cast<std::size_t>(i)].type;
     out += (i ? "  " : "") + (type == "agent" ? std::string("a") : type.substr(0, 4)) + std::to_string(i) + " " +
            fixed(sum);
@@ -295,8 +296,10 @@ struct LegendItem {
 };
 const std::vector<LegendItem> kFrameLegend = {
     {Mark::goal, "goal radius"}, {Mark::collision_ring, "collision"}, {Mark::outside_ring, "outside the box"}};
-const std::vector<LegendItem> kSummaryLegend = {{Mark::start_ring, "start"},  {Mark::end_disc, "end"},
-                                                {Mark::goal, "goal radius"}, {Mark::cross, "collision"},
+const std::vector<LegendItem> kSummaryLegend = {{Mark::start_ring, "start"},
+                                                {Mark::end_disc, "end"},
+                                                {Mark::goal, "goal radius"},
+                                                {Mark::cross, "collision"},
                                                 {Mark::dot, "outside the box"}};
 
 double caption_font(int size) { return std::max(9.0, size / 36.0); }
@@ -445,7 +448,8 @@ int caption_height(int size, int lines) {  // text lines and the legend line
 void draw_frame(Canvas& canvas, const Rollout& r, const View& v, int episode, int frame, bool caption = true) {
   const RolloutEpisode& ep = episode_of(r, episode);
   if (frame < 0 || frame > static_cast<int>(ep.steps.size()))
-    throw RolloutError("frame " + std::to_string(frame) + " is out of range (0.." + std::to_string(ep.steps.size()) + ")");
+    throw RolloutError("frame " + std::to_string(frame) + " is out of range (0.." + std::to_string(ep.steps.size()) +
+                       ")");
   cairo_t* cr = canvas.cr.get();
   const WorldState& s = state_at(ep, frame);
   draw_arena(cr, r, v);
@@ -458,11 +462,10 @@ void draw_frame(Canvas& canvas, const Rollout& r, const View& v, int episode, in
   std::string status;
   if (frame > 0 && ep.steps[static_cast<std::size_t>(frame) - 1].episode_done) status = "  (done)";
   if (frame > 0 && ep.steps[static_cast<std::size_t>(frame) - 1].truncated) status = "  (horizon)";
-  std::vector<std::string> lines = {
-      "episode " + std::to_string(episode) + "   step " + std::to_string(frame) + "/" +
-          std::to_string(r.header.horizon) + status,
-      "team return " + fixed(team_return(ep, static_cast<std::size_t>(frame))),
-      per_agent_returns(r.header, ep, static_cast<std::size_t>(frame))};
+  std::vector<std::string> lines = {"episode " + std::to_string(episode) + "   step " + std::to_string(frame) + "/" +
+                                        std::to_string(r.header.horizon) + status,
+                                    "team return " + fixed(team_return(ep, static_cast<std::size_t>(frame))),
+                                    per_agent_returns(r.header, ep, static_cast<std::size_t>(frame))};
   draw_caption(cr, v, lines, kFrameLegend);
 }
 
@@ -561,18 +564,17 @@ std::string render_summary_png(const Rollout& r, int episode, int size, ViewMode
   draw_bodies(cr, r, v, end);
 
   std::string status = last > 0 && ep.steps.back().episode_done ? "terminated" : "horizon reached";
-  draw_caption(cr, v,
-               {"episode " + std::to_string(episode) + "   " + std::to_string(last) + " steps, " + status,
-                "team return " + fixed(team_return(ep, ep.steps.size())),
-                per_agent_returns(r.header, ep, ep.steps.size()),
-                "collision steps " + std::to_string(collision_steps) + "   peak violations " +
-                    std::to_string(peak_count)},
-               kSummaryLegend);
+  draw_caption(
+      cr, v,
+      {"episode " + std::to_string(episode) + "   " + std::to_string(last) + " steps, " + status,
+       "team return " + fixed(team_return(ep, ep.steps.size())), per_agent_returns(r.header, ep, ep.steps.size()),
+       "collision steps " + std::to_string(collision_steps) + "   peak violations " + std::to_string(peak_count)},
+      kSummaryLegend);
   return canvas.png();
 }
 
 Animation render_animation(const Rollout& r, const std::vector<int>& episodes, int size, int delay_ms, ViewMode mode) {
-  check_animation_memory(r, episodes, size);  // every frame is held until encoded
+  check_animation_memory(r, episodes, size);           // every frame is held until encoded
   const View v = frame_view(r, episodes, size, mode);  // one scale for every episode shown
   Animation a;
   a.width = v.size;

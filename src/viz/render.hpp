@@ -17,7 +17,7 @@ namespace depaint::viz {
 using Rgb = std::array<std::uint8_t, 3>;
 
 // Colours (tests read them back from the pixels).
-inline constexpr Rgb kCollisionColour{0, 0, 0};      // ring around bodies that overlap another
+inline constexpr Rgb kCollisionColour{0, 0, 0};          // ring around bodies that overlap another
 inline constexpr Rgb kPeakViolationColour{230, 0, 230};  // ring around bodies outside the box
 
 // Fill colour of body `body`: by index, or by type in predator-prey (reds for

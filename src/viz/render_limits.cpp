@@ -27,7 +27,8 @@ void check_animation_memory(const Rollout& r, const std::vector<int>& episodes, 
   const double limit = io::memory_limit_bytes();
   if (need <= limit) return;
   char text[256];
-  std::snprintf(text, sizeof text, "render: %.0f frames at --size %d need about %.1f GB of memory, more than the %.1f GB "
+  std::snprintf(text, sizeof text,
+                "render: %.0f frames at --size %d need about %.1f GB of memory, more than the %.1f GB "
                 "this machine has; lower --size or draw fewer --episodes",
                 frames, size, need / 1073741824.0, limit / 1073741824.0);  // GB as io/footprint counts them
   throw RolloutError(text);

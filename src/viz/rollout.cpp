@@ -12,7 +12,8 @@ namespace depaint::viz {
 namespace {
 
 void require_rollouts(const env::BatchedTask& task) {
-  if (!task.capabilities().rollouts) throw RolloutError("rollout: " + task.name() + ": rollouts are not supported by this task");
+  if (!task.capabilities().rollouts)
+    throw RolloutError("rollout: " + task.name() + ": rollouts are not supported by this task");
 }
 
 // Action probabilities of a recorded step must be finite.
@@ -108,8 +109,8 @@ class Recorder final : public algo::StepObserver {
 
 }  // namespace
 
-Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
-                       int episodes, std::uint64_t seed, const std::string& policy_label) {
+Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas, int episodes,
+                       std::uint64_t seed, const std::string& policy_label) {
   if (episodes < 1) throw RolloutError("--episodes must be at least 1");
   // The evaluation batch and team policy eval uses, so eval scores these very episodes.
   algo::EvaluationBatch batch(config.task, config.problem, episodes, seed);

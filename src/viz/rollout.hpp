@@ -16,8 +16,8 @@ namespace depaint::viz {
 // algo::EvaluationBatch: the recorded episodes are the ones `depaint eval`
 // scores with the same seed and episode count, for any learner.
 // Throws RolloutError when the team does not fit the task.
-Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas,
-                       int episodes, std::uint64_t seed, const std::string& policy_label);
+Rollout record_rollout(const io::RunConfig& config, const std::vector<std::vector<float>>& thetas, int episodes,
+                       std::uint64_t seed, const std::string& policy_label);
 
 // The header record_rollout writes for `episodes` episodes of `task` (built from
 // `config`), and the world state of its copy `b`: for recording one's own

@@ -88,8 +88,7 @@ struct Line {
     if (x < lo || x > hi) fail("key '" + key + "' must be " + range + ", got " + std::to_string(x));
     return x;
   }
-  long long integer(const char* key, long long lo = 0,
-                    long long hi = std::numeric_limits<int>::max()) const {
+  long long integer(const char* key, long long lo = 0, long long hi = std::numeric_limits<int>::max()) const {
     return integer_in(field(key), key, lo, hi);
   }
   bool boolean(const char* key) const {
@@ -154,17 +153,20 @@ RolloutHeader parse_header(const Line& l) {
   for (const auto& b : l.array("bodies", std::numeric_limits<std::size_t>::max())) {
     const Line bl{l.source, l.number, b};
     if (!b.is_object()) l.fail("key 'bodies' must hold objects");
-    const double size = bl.bounded("bodies.size", bl.number_of("size"), std::numeric_limits<double>::min(),
-                                   size_max, size_range.c_str());
+    const double size = bl.bounded("bodies.size", bl.number_of("size"), std::numeric_limits<double>::min(), size_max,
+                                   size_range.c_str());
     env::BodyView body{bl.string("type"), size, bl.boolean("learner")};
     // Mass, action force scale and speed clamp: absent in files written before they were recorded.
-    if (b.contains("mass")) body.mass = bl.bounded("bodies.mass", bl.number_of("mass"), std::numeric_limits<double>::min(), 1e12, "in (0, 1e12]");
+    if (b.contains("mass"))
+      body.mass =
+          bl.bounded("bodies.mass", bl.number_of("mass"), std::numeric_limits<double>::min(), 1e12, "in (0, 1e12]");
     if (b.contains("accel")) body.accel = bl.bounded("bodies.accel", bl.number_of("accel"), 0.0, 1e12, "in [0, 1e12]");
     if (b.contains("max_speed"))
       body.max_speed = bl.bounded("bodies.max_speed", bl.number_of("max_speed"), 0.0, 1e12, "in [0, 1e12]");
     h.bodies.push_back(body);
   }
-  if (h.bodies.size() < static_cast<std::size_t>(h.num_agents)) l.fail("key 'bodies' has fewer entries than num_agents");
+  if (h.bodies.size() < static_cast<std::size_t>(h.num_agents))
+    l.fail("key 'bodies' has fewer entries than num_agents");
   h.landmark_sizes = l.doubles("landmark_sizes", std::numeric_limits<std::size_t>::max());
   for (double s : h.landmark_sizes)
     l.bounded("landmark_sizes", s, std::numeric_limits<double>::min(), size_max, size_range.c_str());
@@ -210,8 +212,8 @@ RolloutHeader parse_header(const Line& l) {
         pl.bounded("physics.contact_force", pl.number_of("contact_force"), 0.0, big, "in [0, 1e12]");
     h.physics.contact_margin = pl.bounded("physics.contact_margin", pl.number_of("contact_margin"),
                                           std::numeric_limits<double>::min(), size_max, "in (0, 100 x box]");
-    h.physics.default_sensitivity = pl.bounded("physics.default_sensitivity", pl.number_of("default_sensitivity"),
-                                               0.0, big, "in [0, 1e12]");
+    h.physics.default_sensitivity =
+        pl.bounded("physics.default_sensitivity", pl.number_of("default_sensitivity"), 0.0, big, "in [0, 1e12]");
   }
   h.policy = l.string("policy");
   h.config_toml = l.string("config");
@@ -225,29 +227,33 @@ std::string to_jsonl(const Rollout& r) {
   std::string text;
   json bodies = json::array();
   for (const auto& b : h.bodies)
-    bodies.push_back({{"type", b.type}, {"size", b.size}, {"learner", b.learner}, {"mass", b.mass}, {"accel", b.accel},
+    bodies.push_back({{"type", b.type},
+                      {"size", b.size},
+                      {"learner", b.learner},
+                      {"mass", b.mass},
+                      {"accel", b.accel},
                       {"max_speed", b.max_speed}});
   json header = {{"kind", "header"},
-                       {"format", "depaint-rollout"},
-                       {"version", h.version},
-                       {"task", h.task},
-                       {"num_agents", h.num_agents},
-                       {"bodies", bodies},
-                       {"landmark_sizes", nums(h.landmark_sizes)},
-                       {"goal_radius", h.goal_radius},
-                       {"box", h.box},
-                       {"peak_thresholds", nums(h.peak_thresholds)},
-                       {"horizon", h.horizon},
-                       {"episodes", h.episodes},
-                       {"seed", h.seed},
-                       {"dt", h.dt},
-                       {"physics",
-                        {{"damping", h.physics.damping},
-                         {"contact_force", h.physics.contact_force},
-                         {"contact_margin", h.physics.contact_margin},
-                         {"default_sensitivity", h.physics.default_sensitivity}}},
-                       {"policy", h.policy},
-                       {"config", h.config_toml}};
+                 {"format", "depaint-rollout"},
+                 {"version", h.version},
+                 {"task", h.task},
+                 {"num_agents", h.num_agents},
+                 {"bodies", bodies},
+                 {"landmark_sizes", nums(h.landmark_sizes)},
+                 {"goal_radius", h.goal_radius},
+                 {"box", h.box},
+                 {"peak_thresholds", nums(h.peak_thresholds)},
+                 {"horizon", h.horizon},
+                 {"episodes", h.episodes},
+                 {"seed", h.seed},
+                 {"dt", h.dt},
+                 {"physics",
+                  {{"damping", h.physics.damping},
+                   {"contact_force", h.physics.contact_force},
+                   {"contact_margin", h.physics.contact_margin},
+                   {"default_sensitivity", h.physics.default_sensitivity}}},
+                 {"policy", h.policy},
+                 {"config", h.config_toml}};
   if (h.prey_wall > 0) header["prey_wall"] = h.prey_wall;
   if (!h.landmark_owner.empty()) header["landmark_owner"] = h.landmark_owner;
   if (!h.landmark_hazard.empty()) header["landmark_hazard"] = h.landmark_hazard;
@@ -325,7 +331,8 @@ Rollout parse_jsonl(const std::string& text, const std::string& source) {
       RolloutStep s;
       for (const auto& pr : l.array("prob", n)) {
         if (!pr.is_array() || pr.size() == 0 || (num_actions != 0 && pr.size() != num_actions))
-          l.fail("key 'prob' must hold " + (num_actions != 0 ? std::to_string(num_actions) : std::string("the task's")) +
+          l.fail("key 'prob' must hold " +
+                 (num_actions != 0 ? std::to_string(num_actions) : std::string("the task's")) +
                  " probabilities per agent (one per action)");
         num_actions = pr.size();
         std::vector<double> p(num_actions);

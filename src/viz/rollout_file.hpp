@@ -34,20 +34,21 @@ struct RolloutHeader {
   int num_agents = 0;                  // learners
   std::vector<BodyInfo> bodies;        // every moving body, learners first
   std::vector<double> landmark_sizes;  // one radius per static landmark; empty for tasks without landmarks
-  std::vector<int> landmark_owner;     // per landmark: the learner whose goal it is (-1: nobody's), as the task's view says
+  std::vector<int>
+      landmark_owner;  // per landmark: the learner whose goal it is (-1: nobody's), as the task's view says
   std::vector<std::uint8_t> landmark_hazard;  // per landmark: 1 = a hazard region (radius: its size); empty: none is
-  double goal_radius = 0;              // a learner is done within this of the landmark it owns (0: no goal)
-  double box = 1;                      // peak constraint: |x|, |y| <= box
-  double prey_wall = 0;                // scripted prey keep to |x|, |y| <= prey_wall (0: no inner wall)
-  std::vector<double> peak_thresholds; // k_i per learner (violated when peak_margin < k_i)
+  double goal_radius = 0;                     // a learner is done within this of the landmark it owns (0: no goal)
+  double box = 1;                             // peak constraint: |x|, |y| <= box
+  double prey_wall = 0;                       // scripted prey keep to |x|, |y| <= prey_wall (0: no inner wall)
+  std::vector<double> peak_thresholds;        // k_i per learner (violated when peak_margin < k_i)
   int horizon = 0;
   int episodes = 0;
   std::uint64_t seed = 0;
   double dt = 0.1;
   // The other physics constants (dt above is authoritative; physics.dt mirrors it).
   env::PhysicsConstants physics;
-  std::string policy;                  // policy file path, or "random"
-  std::string config_toml;             // resolved config of the recorded run
+  std::string policy;       // policy file path, or "random"
+  std::string config_toml;  // resolved config of the recorded run
 };
 
 // Per body pos and vel, then the landmarks (as the task's snapshot gives them).
@@ -56,14 +57,14 @@ using WorldState = env::WorldSnapshot;
 // Step t of an episode: the actions taken in the state before it (the previous
 // step's `state`, or the episode's initial state), and what followed.
 struct RolloutStep {
-  std::vector<int> action;               // per learner
-  std::vector<std::vector<double>> prob;  // per learner x the task's actions: pi(a | s) of each action
-  std::vector<double> reward, utility, peak_margin;        // per learner
-  std::vector<std::uint8_t> agent_done;                    // per learner
-  bool episode_done = false;  // termination (every agent done)
-  bool truncated = false;     // last step of the horizon without termination
-  double capture_count = 0;   // predator-prey captures this step
-  WorldState state;           // after the step
+  std::vector<int> action;                           // per learner
+  std::vector<std::vector<double>> prob;             // per learner x the task's actions: pi(a | s) of each action
+  std::vector<double> reward, utility, peak_margin;  // per learner
+  std::vector<std::uint8_t> agent_done;              // per learner
+  bool episode_done = false;                         // termination (every agent done)
+  bool truncated = false;                            // last step of the horizon without termination
+  double capture_count = 0;                          // predator-prey captures this step
+  WorldState state;                                  // after the step
 };
 
 struct RolloutEpisode {

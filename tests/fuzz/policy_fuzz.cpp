@@ -2,9 +2,9 @@
 // accepted file, the check that its embedded config builds its layer sizes.
 #include <cstdint>
 
+#include "fuzz_support.hpp"
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
-#include "fuzz_support.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace depaint;

@@ -3,9 +3,9 @@
 #include <cstdint>
 #include <stdexcept>
 
+#include "fuzz_support.hpp"
 #include "graph/mixing.hpp"
 #include "graph/topology.hpp"
-#include "fuzz_support.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace depaint;
