@@ -124,6 +124,34 @@ TEST(CliLearn, EvalWithModeActions) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
+// eval --reward-mode scores a saved team under another env.reward_mode than its run's: the same
+// episodes (same seed, same actions), so only R_i's figure moves; utilities and peaks stay.
+TEST(CliLearn, EvalRescoresUnderAnotherRewardMode) {
+  depaint::testing::TempDir dir("learn-reward-mode");
+  const fs::path run = fs::path(dir.path()) / "run";
+  train(run, "--set iterations=2 --set seed=5");
+  const std::string policy = (run / "policy.bin").string();
+  auto eval = [&](const std::string& extra) {
+    const auto r = run_command(DEPAINT_BIN, "eval --json --episodes 50 --seed 3 --policy " + policy + extra);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    return nlohmann::json::parse(r.output);
+  };
+  const auto plain = eval(""), dense = eval(" --reward-mode dense"), sparse = eval(" --reward-mode sparse");
+  EXPECT_FALSE(plain.contains("reward_mode"));
+  EXPECT_EQ(sparse["reward_mode"], "sparse");
+  EXPECT_EQ(plain["objective_return"].get<double>(), dense["objective_return"].get<double>());
+  // Dense pays minus distances (negative here); sparse counts steps on a landmark (never negative).
+  EXPECT_LT(dense["objective_return"].get<double>(), 0.0);
+  EXPECT_GE(sparse["objective_return"].get<double>(), 0.0);
+  for (const char* same : {"utility_return", "constraint_violation", "peak_violation_rate"})
+    EXPECT_EQ(dense[same].get<double>(), sparse[same].get<double>()) << same;
+  auto r = run_command(DEPAINT_BIN, "eval --policy " + policy + " --reward-mode sometimes");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--reward-mode"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller landmark --reward-mode sparse");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
 TEST(CliLearn, BadValuesOfTheNewKeysAreClearErrors) {
   depaint::testing::TempDir dir("learn-bad");
   for (const std::string& bad :

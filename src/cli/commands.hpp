@@ -27,7 +27,8 @@ struct EvalArgs {
   std::vector<std::string> overrides;  // --controller: key=value
   int episodes = 100;
   std::uint64_t seed = 12345;
-  std::string actions;  // --policy: sample | mode; empty: the run's depaint.eval_actions
+  std::string actions;      // --policy: sample | mode; empty: the run's depaint.eval_actions
+  std::string reward_mode;  // --policy: dense | sparse | delayed; empty: the run's env.reward_mode
   bool json = false;
 };
 int run_eval(const EvalArgs& args);

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/commands.hpp"
+#include "env/registry.hpp"
 #include "io/config.hpp"
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
@@ -62,10 +63,17 @@ int run_eval(const EvalArgs& args) {
                             "distribution to sample from or take the mode of");
     learner.option(learner.action_key)->set(config.learner, args.actions);
   }
+  if (!args.reward_mode.empty()) {
+    // Only what R_i pays changes; observations, utilities and peak margins are the same in every mode.
+    if (env::find_task(config.task.name).option("reward_mode") == nullptr)
+      throw io::ConfigError("eval --reward-mode: the task " + config.task.name + " has no env.reward_mode");
+    config.task.set("reward_mode", args.reward_mode);
+  }
   // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
   const auto r = run::evaluate(config, policy.theta, args.episodes, args.seed);
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path}, {"seed", args.seed}};
+    if (!args.reward_mode.empty()) j["reward_mode"] = args.reward_mode;
     if (!learner.action_key.empty())
       j["actions"] =
           learner.action_rule(config.learner_settings()) == algo::ActionRule::kMostProbable ? "mode" : "sample";
@@ -74,7 +82,8 @@ int run_eval(const EvalArgs& args) {
     return 0;
   }
   std::cout << "policy                " << args.policy_path << "\n"
-            << "task                  " << config.task.name << ", " << count_of(policy.num_agents, "agent") << "\n"
+            << "task                  " << config.task.name << ", " << count_of(policy.num_agents, "agent")
+            << (args.reward_mode.empty() ? "" : ", scored with reward_mode " + args.reward_mode) << "\n"
             << "episodes              " << r.episodes << " (seed " << args.seed
             << "; each figure \u00b1 its standard error)\n";
   print_figures(r);

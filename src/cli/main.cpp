@@ -101,6 +101,12 @@ int run_command(int argc, char** argv) {
                    "depaint.eval_actions)")
       ->check(CLI::IsMember({"sample", "mode"}))
       ->excludes(eval_controller);
+  eval_cmd
+      ->add_option("--reward-mode", eval.reward_mode,
+                   "--policy: score the team under this env.reward_mode instead of its run's (the layout of what "
+                   "the agents see is the same in every mode; --controller: --set env.reward_mode=...)")
+      ->check(CLI::IsMember({"dense", "sparse", "delayed"}))
+      ->excludes(eval_controller);
   eval_cmd->add_flag("--json", eval.json, "print JSON");
 
   std::vector<std::string> plot_dirs;

@@ -25,11 +25,14 @@ if ((${#files[@]} == 0)); then
   echo "format_check: found no C++ files under $src" >&2
   exit 1
 fi
-bad=()
-for f in "${files[@]}"; do
-  "$tool" --style=file --dry-run --Werror "$f" > /dev/null 2>&1 || bad+=("$f")
-done
-if ((${#bad[@]})); then
+# One clang-format process for the whole tree; its diagnostics name each file that differs.
+if ! report=$("$tool" --style=file --dry-run --Werror "${files[@]}" 2>&1); then
+  mapfile -t bad < <(grep -oE '^[^:]+:[0-9]+:[0-9]+: error' <<< "$report" | cut -d: -f1 | sort -u)
+  if ((${#bad[@]} == 0)); then
+    echo "format_check: $tool failed:" >&2
+    echo "$report" | head -20 >&2
+    exit 1
+  fi
   echo "format_check: ${#bad[@]} of ${#files[@]} files differ from .clang-format ($tool):" >&2
   printf '  %s\n' "${bad[@]}" >&2
   echo "fix with: $tool -i ${bad[*]}" >&2
