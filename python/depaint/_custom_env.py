@@ -13,6 +13,9 @@ import numpy as np
 from . import _core
 
 
+_MISSING = object()  # a key that is not there
+
+
 class ContractError(ValueError):
     """The environment does not follow the contract of depaint.train(env=...)."""
 
@@ -138,8 +141,13 @@ class Streams:
                 raise ContractError(f"the factory's copy {b} has possible_agents {getattr(env, 'possible_agents', None)}"
                                     f", the first had {spec.agents}")
             self.envs.append(env)
+        # What a step gives the trainer, written in place by _core.step_copies (python/protocol.cpp).
         self.state = np.zeros((num_envs, spec.state_dim), np.float32)
-        self.margin = np.zeros((num_envs, self.n))
+        self.margin = np.zeros((num_envs, self.n))  # an agent's last peak margin stays once it is done
+        self.reward = np.zeros((num_envs, self.n))
+        self.utility = np.zeros((num_envs, self.n))
+        self.agent_done = np.zeros((num_envs, self.n), np.uint8)
+        self.episode_done = np.zeros(num_envs, np.uint8)
         self.live = [[] for _ in range(num_envs)]  # live[b]: indices of copy b's live agents
         # Where each agent's observation sits in the state (without state()): [offset, offset + size).
         self.offsets = np.concatenate([[0], np.cumsum(spec.obs_sizes)]).astype(int).tolist()
@@ -153,12 +161,13 @@ class Streams:
     def _where(self, b, what):
         return f"{type(self.envs[b]).__name__} (copy {b}) {what}"
 
-    def _state_row(self, b, observations, expected, what):
-        """Copy b's state after reset() or step(): from state(), or from the observations of
-        the agents in ``expected`` (every agent live before the call)."""
+    def _state_row(self, b, observations, expected, what, state=_MISSING):
+        """Copy b's state after reset() or step(): from state() (``state``: its result, if
+        already called), or from the observations of the agents in ``expected`` (every
+        agent live before the call)."""
         env = self.envs[b]
         if self.spec.has_state:
-            s = env.state()
+            s = env.state() if state is _MISSING else state
             if type(s) is np.ndarray and s.ndim == 1 and s.size == self.spec.state_dim and s.dtype.kind == "f":
                 self.state[b] = s
                 return
@@ -196,46 +205,21 @@ class Streams:
         return self.state
 
     def step(self, actions):
-        # Plain Python lists per copy, made into arrays once: the loop runs once per copy and step.
-        B, n = len(self.envs), self.n
+        """One step of every running copy: ``actions`` (B, n) int32. The loop over the copies is
+        _core.step_copies (python/protocol.cpp); it calls the environments as a Python loop would
+        (step() with the live agents' actions, then state()) and hands what its fast reads do not
+        take to _read_step and _state_row, and non-finite numbers to _raise_non_finite."""
         self.t = self.episodes.t + 1  # the step now being taken
-        running = self.episodes.running()
-        agents, margin = self.spec.agents, self.margin
-        rows = actions.tolist()
-        zeros = [0.0] * n
-        reward, utility, margins, agent_done = [], [], margin.tolist(), []
-        episode_done = [0] * B
-        stepped = []
-        for b, env in enumerate(self.envs):
-            live = self.live[b]
-            if not running[b]:  # ended: not stepped (the trainer masks this copy until the horizon)
-                reward.append(zeros)
-                utility.append(zeros)
-                agent_done.append([0] * n)
-                continue
-            row = rows[b]
-            result = env.step({agents[i]: row[i] for i in live})
-            fast = _core.read_step(result, live, agents, margins[b])  # a well-formed result, read in C
-            if fast is None:
-                fast = self._read_step(b, result, live, margins[b])  # the checks, naming what is wrong
-            observations, rr, uu, dd, still, terminated = fast
-            reward.append(rr)
-            utility.append(uu)
-            agent_done.append(dd)
-            self._state_row(b, observations, live, f"step() {self.t}")
-            self.live[b] = still
-            stepped.append(b)
-            episode_done[b] = int(self.episodes.ends_episode(not still, terminated))
-        reward, utility = np.array(reward), np.array(utility)
-        margin[:] = margins
-        _check_finite(self, reward, utility, margin, stepped, f"step() {self.t}")
-        episode_done = np.array(episode_done, np.uint8)
-        self.episodes.advance(episode_done)
-        return self.state, reward, utility, margin.copy(), np.array(agent_done, np.uint8), episode_done
+        _core.step_copies(self, actions)
+        return self.state, self.reward, self.utility, self.margin, self.agent_done, self.episode_done
 
+    def _raise_non_finite(self, stepped):
+        _check_finite(self, self.reward, self.utility, self.margin, stepped, f"step() {self.t}")
 
     def _read_step(self, b, result, live, mm):
-        """Copy b's step() result, every part checked: what read_step gives, or a ContractError."""
+        """Copy b's step() result, every part checked (where step_copies' fast read declined):
+        (observations, rewards row, utilities row, agent_done row, still live, terminated), or a
+        ContractError. ``mm``: the copy's peak margins (a list, updated in place)."""
         agents, n = self.spec.agents, self.n
         if not (type(result) is tuple and len(result) == 5):
             _bad_step_result(self._where(b, f"step() {self.t}"))
@@ -261,7 +245,6 @@ class Streams:
 
 
 # --- the contract's checks (each names the copy, the step, the agent and the key) ---
-_MISSING = object()
 
 
 def _bad_step_result(where):
