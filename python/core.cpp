@@ -101,10 +101,7 @@ class Batch {
   // One step of every copy: `actions` is an integer array (B, n). Returns
   // (observations, rewards, terminations, truncations, infos).
   py::tuple step(const py::array& actions_in) {
-    if (!started_) throw std::runtime_error("step() before reset(): call reset() first");
-    if (episodes_.over())
-      throw std::runtime_error("every episode is over (step " + std::to_string(episodes_.t()) + " of horizon " +
-                               std::to_string(episodes_.horizon()) + "); call reset() to start new ones");
+    check_steppable();
     const char kind = actions_in.dtype().kind();
     if (kind != 'i' && kind != 'u')
       throw py::type_error("actions must be integers, got an array of dtype " +
@@ -122,10 +119,7 @@ class Batch {
                               std::to_string(shape_.num_actions - 1));
       actions_[k] = static_cast<int>(a[k]);
     }
-    {
-      py::gil_scoped_release release;
-      episodes_.step(*task_, actions_.data(), out_);
-    }
+    step_actions(true);
 
     auto reward = new_array<double>({num_envs_, n_});
     auto utility = new_array<double>({num_envs_, n_});
@@ -162,7 +156,6 @@ class Batch {
         trunc[k] = cut;
         goal[k] = running && out_.agent_done[k];
       }
-      if (running && record_ && b == 0) record_step(done, cut);
     }
     py::dict infos;
     infos["utility"] = utility;
@@ -178,9 +171,37 @@ class Batch {
   py::array_t<float> state() const {
     require_started("state()");
     auto s = new_array<float>({num_envs_, dim_});
-    task_->observe(states_);
-    std::memcpy(s.mutable_data(), states_.data(), sizeof(float) * states_.size());
+    copy_states(s.mutable_data());
     return s;
+  }
+
+  // The parts of step() that ParallelEnv.step's one-call path (step_dicts) shares: the checks
+  // that a step may be taken, then one step of every copy on actions() (each already checked in
+  // range): the episodes advance and copy 0 is recorded. `release_gil`: let other threads run
+  // meanwhile (worth it for many copies; for one copy the release costs more than the step).
+  void check_steppable() const {
+    if (!started_) throw std::runtime_error("step() before reset(): call reset() first");
+    if (episodes_.over())
+      throw std::runtime_error("every episode is over (step " + std::to_string(episodes_.t()) + " of horizon " +
+                               std::to_string(episodes_.horizon()) + "); call reset() to start new ones");
+  }
+  std::vector<int>& actions() { return actions_; }  // B x n, copy-major
+  void step_actions(bool release_gil) {
+    if (release_gil) {
+      py::gil_scoped_release release;
+      episodes_.step(*task_, actions_.data(), out_);
+    } else {
+      episodes_.step(*task_, actions_.data(), out_);
+    }
+    if (record_ && episodes_.alive()[0]) record_step(episodes_.terminated()[0], episodes_.truncated()[0]);
+  }
+  // Of the step last taken: the task's outputs (unmasked) and the episodes (which copies count).
+  const env::StepOutput& output() const { return out_; }
+  const env::EpisodeStepper& episodes() const { return episodes_; }
+  // Every copy's current global state into dst (B x state_dim, copy-major).
+  void copy_states(float* dst) const {
+    task_->observe(states_);
+    std::memcpy(dst, states_.data(), sizeof(float) * states_.size());
   }
 
   // Copy 0's current state drawn by the Cairo renderer: (size, size, 3) uint8.
@@ -245,8 +266,7 @@ class Batch {
   // (read-only, as numpy's broadcast_to), so a step copies B x state_dim floats.
   py::array_t<float> observations() const {
     auto base = new_array<float>({num_envs_, dim_});
-    task_->observe(states_);
-    std::memcpy(base.mutable_data(), states_.data(), sizeof(float) * states_.size());
+    copy_states(base.mutable_data());
     const auto f = static_cast<py::ssize_t>(sizeof(float));
     py::array_t<float> obs(
         {static_cast<py::ssize_t>(num_envs_), static_cast<py::ssize_t>(n_), static_cast<py::ssize_t>(dim_)},
@@ -463,10 +483,11 @@ void check_simulation_size(const io::RunConfig& config, int num_envs) {
 }
 
 // ParallelEnv.step's common case in one call: `actions` holds exactly the live agents,
-// each a Python or numpy integer in 0..num_actions-1. Steps the copy through Batch::step (the one
-// bookkeeping path) and builds PettingZoo's five dicts directly; the observation is
-// the global state, one read-only array shared by every agent. Returns None for
-// anything else, so that the Python side's checks raise their errors.
+// each a Python or numpy integer in 0..num_actions-1. Steps the copy through Batch::step_actions
+// (the bookkeeping Batch::step uses) and builds PettingZoo's five dicts straight from the step's
+// outputs, without Batch::step's arrays; the observation is the global state, one read-only
+// array shared by every agent. Returns None for anything else, so that the Python side's
+// checks raise their errors.
 py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& live, const py::dict& index,
                       const py::list& thresholds) {
   static const py::handle numpy_integer = py::object(py::module_::import("numpy").attr("integer")).release();
@@ -492,22 +513,18 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
     a[k] = v;
     live_index.push_back(k);
   }
-  const py::tuple r = batch.step(row);
-  // Batch::step's own arrays (dtypes known): read through their data pointers.
-  const auto data = [](const py::handle& a) { return py::reinterpret_borrow<py::array>(a).data(); };
-  const py::dict info = r[4];
-  const auto* reward = static_cast<const double*>(data(r[1]));
-  const auto* term = static_cast<const bool*>(data(r[2]));
-  const auto* trunc = static_cast<const bool*>(data(r[3]));
-  const auto* utility = static_cast<const double*>(data(info["utility"]));
-  const auto* margin = static_cast<const double*>(data(info["peak_margin"]));
-  const auto* cost = static_cast<const double*>(data(info["cost"]));
-  const auto* at_goal = static_cast<const bool*>(data(info["at_goal"]));
-  const py::float_ captures(static_cast<const double*>(data(info["capture_count"]))[0]);
-  const auto obs = py::reinterpret_borrow<py::array>(r[0]);
-  const int dim = batch.state_dim();
-  py::array_t<float> state({static_cast<py::ssize_t>(dim)}, {static_cast<py::ssize_t>(sizeof(float))},
-                           static_cast<const float*>(obs.data()), obs);
+  batch.check_steppable();
+  std::vector<int>& step_actions = batch.actions();
+  step_actions.assign(a, a + n);
+  batch.step_actions(false);
+  // What Batch::step's arrays would hold for copy 0, read from the step's outputs directly.
+  const env::StepOutput& out = batch.output();
+  const env::EpisodeStepper& episodes = batch.episodes();
+  const bool running = episodes.alive()[0], te = episodes.terminated()[0], tr = episodes.truncated()[0];
+  const std::vector<double>& peak_threshold = batch.peak_thresholds();
+  const py::float_ captures(episodes.masked(0, out.capture_count[0]));
+  py::array_t<float> state({static_cast<py::ssize_t>(batch.state_dim())});
+  batch.copy_states(state.mutable_data());
   py::detail::array_proxy(state.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
   py::dict observations, rewards, terminations, truncations, infos;
   py::list still;
@@ -515,15 +532,14 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
     const int k = live_index[j];
     const py::handle name = live[j];
     observations[name] = state;
-    rewards[name] = py::float_(reward[k]);
-    const bool te = term[k], tr = trunc[k];
+    rewards[name] = py::float_(episodes.masked(0, out.reward[k]));
     terminations[name] = py::bool_(te);
     truncations[name] = py::bool_(tr);
     py::dict d = py::reinterpret_steal<py::dict>(PyDict_Copy(thresholds[static_cast<std::size_t>(k)].ptr()));
-    d["utility"] = py::float_(utility[k]);
-    d["peak_margin"] = py::float_(margin[k]);
-    d["cost"] = py::float_(cost[k]);
-    d["at_goal"] = py::bool_(at_goal[k]);
+    d["utility"] = py::float_(episodes.masked(0, out.utility[k]));
+    d["peak_margin"] = py::float_(episodes.masked(0, out.peak_margin[k]));
+    d["cost"] = py::float_(running && out.peak_margin[k] < peak_threshold[k] ? 1.0 : 0.0);
+    d["at_goal"] = py::bool_(running && out.agent_done[k]);
     d["capture_count"] = captures;
     infos[name] = d;
     if (!te && !tr) still.append(name);
