@@ -488,8 +488,10 @@ void check_simulation_size(const io::RunConfig& config, int num_envs) {
 // outputs, without Batch::step's arrays; the observation is the global state, one read-only
 // array shared by every agent. Returns None for anything else, so that the Python side's
 // checks raise their errors.
+// `infos`: per agent, its infos dict with every key already there (copied, then the numbers set:
+// no dict grows).
 py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& live, const py::dict& index,
-                      const py::list& thresholds) {
+                      const py::list& infos_template) {
   static const py::handle numpy_integer = py::object(py::module_::import("numpy").attr("integer")).release();
   const int n = batch.num_agents();
   if (batch.num_envs() != 1 || static_cast<std::size_t>(PyDict_Size(actions.ptr())) != live.size()) return py::none();
@@ -526,6 +528,15 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   py::array_t<float> state({static_cast<py::ssize_t>(batch.state_dim())});
   batch.copy_states(state.mutable_data());
   py::detail::array_proxy(state.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  // The infos' keys, made once (interned, their hashes cached): a step sets five per agent.
+  static PyObject* const utility_key = PyUnicode_InternFromString("utility");
+  static PyObject* const margin_key = PyUnicode_InternFromString("peak_margin");
+  static PyObject* const cost_key = PyUnicode_InternFromString("cost");
+  static PyObject* const at_goal_key = PyUnicode_InternFromString("at_goal");
+  static PyObject* const captures_key = PyUnicode_InternFromString("capture_count");
+  const auto set = [](const py::dict& d, PyObject* key, const py::object& value) {
+    if (PyDict_SetItem(d.ptr(), key, value.ptr()) < 0) throw py::error_already_set();
+  };
   py::dict observations, rewards, terminations, truncations, infos;
   py::list still;
   for (std::size_t j = 0; j < live_index.size(); ++j) {
@@ -535,12 +546,14 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
     rewards[name] = py::float_(episodes.masked(0, out.reward[k]));
     terminations[name] = py::bool_(te);
     truncations[name] = py::bool_(tr);
-    py::dict d = py::reinterpret_steal<py::dict>(PyDict_Copy(thresholds[static_cast<std::size_t>(k)].ptr()));
-    d["utility"] = py::float_(episodes.masked(0, out.utility[k]));
-    d["peak_margin"] = py::float_(episodes.masked(0, out.peak_margin[k]));
-    d["cost"] = py::float_(running && out.peak_margin[k] < peak_threshold[k] ? 1.0 : 0.0);
-    d["at_goal"] = py::bool_(running && out.agent_done[k]);
-    d["capture_count"] = captures;
+    PyObject* copy = PyDict_Copy(infos_template[static_cast<std::size_t>(k)].ptr());
+    if (copy == nullptr) throw py::error_already_set();
+    const auto d = py::reinterpret_steal<py::dict>(copy);
+    set(d, utility_key, py::float_(episodes.masked(0, out.utility[k])));
+    set(d, margin_key, py::float_(episodes.masked(0, out.peak_margin[k])));
+    set(d, cost_key, py::float_(running && out.peak_margin[k] < peak_threshold[k] ? 1.0 : 0.0));
+    set(d, at_goal_key, py::bool_(running && out.agent_done[k]));
+    set(d, captures_key, captures);
     infos[name] = d;
     if (!te && !tr) still.append(name);
   }
@@ -671,7 +684,7 @@ PYBIND11_MODULE(_core, m) {
            py::arg("config_path"), py::arg("overrides"), py::arg("num_envs"), py::arg("record") = false)
       .def("reset", &Batch::reset, py::arg("seed") = py::none())
       .def("step", &Batch::step, py::arg("actions"))
-      .def("step_dicts", &step_dicts, py::arg("actions"), py::arg("live"), py::arg("index"), py::arg("thresholds"))
+      .def("step_dicts", &step_dicts, py::arg("actions"), py::arg("live"), py::arg("index"), py::arg("infos"))
       .def("state", &Batch::state)
       .def("render", &Batch::render, py::arg("size"))
       .def_property_readonly("num_envs", &Batch::num_envs)

@@ -108,6 +108,9 @@ class ParallelEnv(_ParallelBase):
         self.observation_layout = [tuple(s) for s in b.local_observation]  # per agent: (offset, size) of the state
         self._thresholds = [{"average_threshold": c, "peak_threshold": k, "has_average_constraint": h}
                             for c, k, h in zip(b.average_thresholds, b.peak_thresholds, b.has_average)]
+        # step()'s infos[agent] with every key in place (step_dicts copies one and sets the numbers).
+        self._step_infos = [dict(t, utility=0.0, peak_margin=0.0, cost=0.0, at_goal=False, capture_count=0.0)
+                            for t in self._thresholds]
         self._closed = False
         self._episode = None  # [reset seed, unseeded resets since it, action rows since the last reset]
         self._np_random = None
@@ -193,7 +196,7 @@ class ParallelEnv(_ParallelBase):
                                "called); call reset() to start a new episode")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
-        fast = self._batch.step_dicts(actions, self.agents, self._index, self._thresholds)
+        fast = self._batch.step_dicts(actions, self.agents, self._index, self._step_infos)
         if fast is not None:  # every live agent with an integer action in range: stepped in one C++ call
             observations, rewards, terminations, truncations, infos, row, self.agents = fast
             self._episode[2].append(row)
