@@ -115,6 +115,78 @@ def test_the_built_in_task_through_the_protocol_is_the_built_in_task(tmp_path):
     assert ours["summary"] == built_in["summary"]
 
 
+class LooseTypes(LineEnv):
+    """LineEnv's numbers in other types the contract allows (numpy scalars, float64, lists, views
+    that are not contiguous, 2-D arrays, numpy bools), each equal in value to LineEnv's, so that
+    training reads the same numbers whichever reader takes them (the C fast reads or the
+    Python checks). ``how`` picks which parts change."""
+
+    def __init__(self, how, **kwargs):
+        super().__init__(**kwargs)
+        self.how = how
+
+    def _loosen_obs(self, obs):
+        out = {}
+        for k, (a, o) in enumerate(obs.items()):
+            if self.how == "obs":  # each agent's another way
+                o = [o.tolist(), o.astype(np.float64), np.repeat(o, 2)[::2]][(k + self.t) % 3]
+            elif self.how == "obs_2d":
+                o = o.reshape(2, 2)
+            out[a] = o
+        return out
+
+    def reset(self, seed=None, options=None):
+        obs, infos = super().reset(seed, options)
+        return self._loosen_obs(obs), infos
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = super().step(actions)
+        if self.how == "numbers":
+            rew = {a: np.longdouble(r) for a, r in rew.items()}  # not a Python float: the Python reader
+            for info in infos.values():
+                info["utility"] = np.float64(info["utility"])
+            term = {a: np.bool_(v) for a, v in term.items()}
+            trunc = {a: np.bool_(v) for a, v in trunc.items()}
+        return self._loosen_obs(obs), rew, term, trunc, infos
+
+
+class WithState(LineEnv):
+    """LineEnv with a state() (both observations): a float32 array, or ``kind`` another type."""
+
+    def __init__(self, kind="float32", **kwargs):
+        super().__init__(**kwargs)
+        self.kind = kind
+
+    def state(self):
+        s = np.concatenate([self._obs()[a] for a in self.possible_agents])
+        return {"float32": s, "float64": s.astype(np.float64), "list": s.tolist(), "strided": np.repeat(s, 2)[::2]}[self.kind]
+
+
+@pytest.mark.parametrize("variant", ["obs", "obs_2d", "numbers", "state_float32", "state_float64", "state_list",
+                                     "state_strided"])
+def test_every_reader_gives_the_same_numbers(tmp_path, variant, monkeypatch):
+    from depaint import _custom_env
+    sets = dict(iterations=3, batch=3, seed=4, plot=False)
+    plain = depaint.train(env=LineEnv, out=tmp_path / "plain", **sets)
+    if variant.startswith("state_"):
+        factory = lambda: WithState(variant[len("state_"):])  # noqa: E731
+    else:
+        factory = lambda: LooseTypes(variant)  # noqa: E731
+    python_reads = []  # which steps' results went to the Python reader (not the C fast reads)
+    for name in ("_read_step", "_state_row"):
+        def counted(self, b, *args, _name=name, _f=getattr(_custom_env.Streams, name)):
+            if self.episodes.t < self.t:  # during a step, not a reset
+                python_reads.append(_name)
+            return _f(self, b, *args)
+        monkeypatch.setattr(_custom_env.Streams, name, counted)
+    other = depaint.train(env=factory, out=tmp_path / "other", **sets)
+    assert read_metrics(other["metrics_path"]) == read_metrics(plain["metrics_path"])
+    assert policy_params(other["policy_path"]) == policy_params(plain["policy_path"])
+    python_reader = {"numbers": "_read_step", "obs": "_state_row", "state_list": "_state_row",
+                     "state_strided": "_state_row"}.get(variant)
+    assert set(python_reads) == ({python_reader} if python_reader else set()), variant
+
+
 def test_cmix_through_the_protocol_is_cmix(tmp_path):
     sets = dict(algorithm="cmix", iterations=3, plot=False, seed=2)
     ours = depaint.train(env=lambda: cooperative_navigation_v0.parallel_env(agents=2), out=tmp_path / "a", **sets)
