@@ -2,8 +2,8 @@
 // that depaint.train(env=factory) runs the library trainer on it unchanged.
 //
 // The protocol itself (building the B copies, seeding, stepping, checking the
-// contract, the episode bookkeeping) is Python: depaint/_custom_env.py's
-// Streams. This file only carries its arrays across: every call takes the GIL
+// contract, the episode bookkeeping) is depaint/_custom_env.py's Streams, whose
+// loop over the copies is C (protocol.cpp). This file only carries its arrays across: every call takes the GIL
 // (gil_scoped_acquire; the trainer runs with the GIL released, so agents'
 // worker threads take turns), and a Python exception is kept in the task's
 // Context (the first one) and turned into a C++ exception that stops the run;
