@@ -525,7 +525,9 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   const bool running = episodes.alive()[0], te = episodes.terminated()[0], tr = episodes.truncated()[0];
   const std::vector<double>& peak_threshold = batch.peak_thresholds();
   const py::float_ captures(episodes.masked(0, out.capture_count[0]));
-  py::array_t<float> state({static_cast<py::ssize_t>(batch.state_dim())});
+  // Shape and strides spelled out: pybind11 2.10 (Debian's) gave `array_t<float>({n})` a zero stride.
+  py::array_t<float> state(std::vector<py::ssize_t>{static_cast<py::ssize_t>(batch.state_dim())},
+                           std::vector<py::ssize_t>{static_cast<py::ssize_t>(sizeof(float))});
   batch.copy_states(state.mutable_data());
   py::detail::array_proxy(state.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
   // The infos' keys, made once (interned, their hashes cached): a step sets five per agent.
