@@ -20,7 +20,7 @@ add_library(depaint_graph STATIC graph/topology.cpp graph/mixing.cpp)
 target_include_directories(depaint_graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_graph PUBLIC Eigen3::Eigen)
 
-add_library(depaint_nn STATIC nn/mlp.cpp nn/adam.cpp nn/categorical.cpp nn/mixer.cpp nn/rmsprop.cpp)
+add_library(depaint_nn STATIC nn/mlp.cpp nn/stepwise_forward.cpp nn/adam.cpp nn/categorical.cpp nn/mixer.cpp nn/rmsprop.cpp)
 target_include_directories(depaint_nn PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_nn PUBLIC depaint_util Eigen3::Eigen)
 

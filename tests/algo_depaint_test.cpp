@@ -88,6 +88,33 @@ TEST(Depaint, SixAgentsGiveTheSameBitsOnOneTwoAndThreeThreads) {
   EXPECT_NEAR(runs[0].stats.back().consensus_error, expected, 1e-9 * expected);
 }
 
+// consensus_error_every = 3 with T = 7: the figure at iterations 0, 3, 6 and 7 (the last), NaN in
+// between; the learning (parameters, returns) is the same as with the figure at every iteration.
+TEST(Depaint, ConsensusErrorOnItsScheduleLeavesTheRunUnchanged) {
+  testing::DepaintSetup each = small_options(), every = small_options();
+  each.iterations = every.iterations = 7;
+  every.consensus_error_every = 3;
+  each.batch = every.batch = 5;  // not a multiple of 4: the recorded pass at theta^t is completed too
+  TeamRun a = start(each), b = start(every);
+  for (int t = 1; t <= 7; ++t) {
+    a.stats.push_back(a.learner->iterate());
+    b.stats.push_back(b.learner->iterate());
+  }
+  for (int t = 0; t <= 7; ++t) {
+    EXPECT_EQ(a.stats[t].objective_return, b.stats[t].objective_return) << t;
+    EXPECT_FALSE(std::isnan(a.stats[t].consensus_error)) << t;
+    if (t % 3 == 0 || t == 7)
+      EXPECT_EQ(a.stats[t].consensus_error, b.stats[t].consensus_error) << t;
+    else
+      EXPECT_TRUE(std::isnan(b.stats[t].consensus_error)) << t;
+  }
+  EXPECT_GT(a.stats[7].consensus_error, 0.0);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_EQ(0, std::memcmp(a.learner->theta(k).data(), b.learner->theta(k).data(),
+                             a.learner->theta(k).size() * sizeof(float)))
+        << "agent " << k;
+}
+
 TEST(Depaint, DifferentSeedsDiffer) {
   testing::DepaintSetup a = small_options(), b = small_options();
   b.seed = 8;

@@ -240,8 +240,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     expect_same(parse_config("", "t", sets), expected);
   }
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
-  // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode.
-  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u);
+  // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
+  // 2: consensus_error_every of [depaint] and [safe_dec_pg] (issue 27).
+  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 2u);
 }
 
 TEST(Config, SetOverridesTheFile) {

@@ -12,6 +12,7 @@
 
 #include "nn/categorical.hpp"
 #include "nn/mlp.hpp"
+#include "nn/stepwise_forward.hpp"
 #include "support/nn_support.hpp"
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -424,6 +425,56 @@ void expect_no_alloc(const std::vector<int>& sizes, Eigen::Index capacity) {
   depaint::nn::weighted_log_prob_grad<T>(lp, actions.data(), 1, w.data(), dlogits);
   net.backward(flat.data(), x, dlogits, ws, grad.data());
   EXPECT_EQ(g_mallocs.load() - before, 0);
+}
+
+// The sampling loop's per-step passes, written into one workspace and completed,
+// give the one-call pass bit for bit: every shape DePAint's tasks and batch sizes
+// take here (B = 1 is all matrix-vector products; B = 10 leaves 2 columns per step
+// to recompute; B % 4 == 0 leaves none unless H * B % 4 != 0).
+TEST(StepwiseForward, StepsThenCompleteEqualOneCallBitForBit) {
+  std::mt19937_64 rng(17);
+  int recomputed_some = 0;
+  for (int in : {7, 12, 20, 36, 64, 100})
+    for (int block : {1, 2, 3, 4, 5, 7, 8, 10, 13, 16, 33})
+      for (int steps : {1, 3, 20, 25}) {
+        Mlp<float> net({in, 128, 64, 5});
+        std::vector<float> flat(net.num_params());
+        net.init(flat.data(), rng);
+        const Eigen::Index cols = static_cast<Eigen::Index>(block) * steps;
+        const Matrix<float> x = random_matrix<float>(in, cols, rng);
+        MlpWorkspace<float> whole, assembled;
+        net.prepare(whole, cols);
+        net.prepare(assembled, cols);
+        net.forward(flat.data(), x, whole);
+        for (int t = 0; t < steps; ++t)
+          net.forward(flat.data(), x.middleCols(static_cast<Eigen::Index>(t) * block, block), assembled,
+                      static_cast<Eigen::Index>(t) * block);
+        depaint::nn::StepwiseForward<float> stepwise;
+        stepwise.prepare(net, block, steps);
+        stepwise.complete(net, flat.data(), x, assembled);
+        recomputed_some += stepwise.recomputed().empty() ? 0 : 1;
+        ASSERT_EQ(assembled.cols, cols);
+        for (int l = 0; l < net.num_layers(); ++l)
+          ASSERT_EQ(std::memcmp(whole.act[l].data(), assembled.act[l].data(),
+                                sizeof(float) * static_cast<std::size_t>(whole.act[l].rows() * cols)),
+                    0)
+              << "in " << in << " block " << block << " steps " << steps << " layer " << l;
+      }
+  EXPECT_GT(recomputed_some, 0);  // the repair was exercised, not only shapes that need none
+}
+
+TEST(StepwiseForward, RecomputesOnlyColumnsOnAnotherPath) {
+  Mlp<float> net({4, 8, 3});
+  depaint::nn::StepwiseForward<float> stepwise;
+  stepwise.prepare(net, 10, 20);  // 200 columns, all in panels; each step's columns 8, 9 were not
+  ASSERT_EQ(stepwise.recomputed().size(), 40u);
+  EXPECT_EQ(stepwise.recomputed()[0], 8);
+  EXPECT_EQ(stepwise.recomputed()[1], 9);
+  EXPECT_EQ(stepwise.recomputed()[39], 199);
+  stepwise.prepare(net, 8, 20);  // panels in both
+  EXPECT_TRUE(stepwise.recomputed().empty());
+  stepwise.prepare(net, 1, 6);  // matrix-vector steps: all 6 columns
+  EXPECT_EQ(stepwise.recomputed().size(), 6u);
 }
 
 TEST(Mlp, NoAllocationInForwardBackward) {

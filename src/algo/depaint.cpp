@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <exception>
 #include <limits>
 #include <thread>
@@ -28,6 +30,11 @@ std::vector<int> critic_layer_sizes(int state_dim) { return {state_dim, 128, 64,
 namespace {
 
 bool all_finite(const VectorXf& v) { return v.allFinite(); }
+
+// 1 where v is inf or NaN (exponent bits all set): an integer, so the fused loops that OR it vectorize.
+inline std::uint32_t non_finite_bit(float v) {
+  return (std::bit_cast<std::uint32_t>(v) & 0x7f800000u) == 0x7f800000u ? 1u : 0u;
+}
 
 // Which failure the error names when several agents fail: the earliest step of
 // the iteration (the estimates, then round (a), then round (b)), then the
@@ -166,6 +173,8 @@ Depaint::Depaint(const ProblemSettings& problem, const DepaintOptions& options, 
     a->return_c.assign(batch, 0.0);
     a->ws.resize(num_agents_);
     for (int j = 0; j < num_agents_; ++j) policy_net_.prepare(a->ws[j], static_cast<Index>(samples));
+    a->stepwise.resize(num_agents_);
+    for (auto& stepwise : a->stepwise) stepwise.prepare(policy_net_, batch, horizon);
     a->lp_new.assign(num_agents_, Eigen::MatrixXf(policy_net_.output_dim(), samples));
     a->lp_old.assign(num_agents_, Eigen::MatrixXf(policy_net_.output_dim(), samples));
     a->logits_grad.assign(num_agents_, Eigen::MatrixXf(policy_net_.output_dim(), samples));
@@ -234,7 +243,9 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   std::vector<const float*> members(n);
   for (int j = 0; j < n; ++j) members[j] = a.theta.data() + j * p;
   a.chooser->set_members(members);
+  a.chooser->start_recording(a.ws, a.lp_new);  // the pass at theta^t that step 3 needs
   sample_episodes(*a.task, *a.chooser, a.batch, a.episodes);
+  a.chooser->stop_recording();
   const RolloutBuffer& batch = a.batch;
   for (std::size_t k = 0; k < samples; ++k) a.reward[k] = batch.reward[k * n + a.id];
   penalised_utility(batch, a.id, a.constraint, problem_.peak_penalty, a.chat);
@@ -296,10 +307,19 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   const auto states = batch.states.leftCols(cols);
   // Members are independent (own workspace, log-probs, gradient block) and run
   // on the pool; the joint log-probability is then summed over members in order.
-  auto log_probs_of = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, std::vector<double>& joint) {
+  // At theta^t the sampling steps recorded the pass; only the columns whose rounding
+  // differs from one pass over all samples are recomputed (nn/stepwise_forward.hpp).
+  auto log_probs_of = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, std::vector<double>& joint,
+                          bool recorded) {
     pool_->parallel_for(n, [&](int j) {
-      policy_net_.forward(theta.data() + j * p, states, a.ws[j]);
-      nn::log_softmax<float>(policy_net_.output(a.ws[j]), lp[j]);
+      if (recorded) {
+        a.stepwise[j].complete(policy_net_, theta.data() + j * p, states, a.ws[j]);
+        const auto logits = policy_net_.output(a.ws[j]);
+        for (const Index c : a.stepwise[j].recomputed()) nn::log_softmax<float>(logits.col(c), lp[j].col(c));
+      } else {
+        policy_net_.forward(theta.data() + j * p, states, a.ws[j]);
+        nn::log_softmax<float>(policy_net_.output(a.ws[j]), lp[j]);
+      }
     });
     std::fill(joint.begin(), joint.end(), 0.0);
     for (int j = 0; j < n; ++j)
@@ -314,7 +334,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
       policy_net_.backward(theta.data() + j * p, states, a.logits_grad[j], a.ws[j], grad.data() + j * p);
     });
   };
-  log_probs_of(a.theta, a.lp_new, a.logp_new);
+  log_probs_of(a.theta, a.lp_new, a.logp_new, true);
   for (std::size_t k = 0; k < samples; ++k)
     a.weight[k] = batch.alive[k] ? static_cast<float>((a.adv_r[k] + a.lambda * a.adv_c[k]) / num_traj) : 0.0f;
   if (options_.entropy_coef > 0)
@@ -334,13 +354,12 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   // 4. Momentum-based variance reduction (eq. momentum_obj_grad, momentum_util_grad).
   if (!with_previous) {
     // Initialisation (uhat^0 = u^0) or beta = 1 (no momentum): uhat = u exactly.
-    a.uhat = a.u;
     a.vhat = a.v;
   } else {
     // The same estimator at theta^(t-1), lambda^(t-1), on the NEW trajectories,
     // each weighted by omega(tau) = prod_h pi_{t-1}(a_h|s_h) / pi_t(a_h|s_h),
     // kept in log space and clipped there.
-    log_probs_of(a.theta_prev, a.lp_old, a.logp_old);
+    log_probs_of(a.theta_prev, a.lp_old, a.logp_old, false);
     const double log_min = std::log(options_.omega_min), log_max = std::log(options_.omega_max);
     int clipped = 0;
     for (int b = 0; b < num_traj; ++b) {
@@ -365,14 +384,38 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    const float beta = static_cast<float>(options_.beta);
-    a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
     a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
   }
+  const bool uhat_finite = momentum_and_tracking_message(a, with_previous);
   if (options_.diagnostics) a.diag[kDiagUhatNorm] = a.uhat.norm();
   // Noted, not thrown: under MPI this agent's neighbours wait for its messages,
   // so it still sends them and every agent stops together before the commit.
-  a.failure = !all_finite(a.u) ? 0 : !all_finite(a.uhat) ? 1 : !std::isfinite(a.vhat) ? 2 : -1;
+  // A non-finite u makes uhat non-finite (beta > 0), so u is read again only then, to name it.
+  a.failure = !uhat_finite ? (!all_finite(a.u) ? 0 : 1) : !std::isfinite(a.vhat) ? 2 : -1;
+}
+
+// uhat = beta u + (1 - beta)(uhat^(t-1) + u - ubar) (eq. momentum_obj_grad; uhat = u without
+// momentum), then ONE pass builds round (a)'s message x + uhat - uhat^(t-1) and checks uhat.
+// uhat stays one Eigen expression: GCC contracts a * b + c * d into an FMA, and which product it
+// fuses depends on the code's shape, so a hand-written loop could round otherwise (measured: the
+// seeded digests moved). The message is additions only, the same bits in any loop.
+bool Depaint::momentum_and_tracking_message(Agent& a, bool momentum) const {
+  const Index d = a.theta.size();
+  if (momentum) {
+    const float beta = static_cast<float>(options_.beta);
+    a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
+  } else {
+    a.uhat = a.u;
+  }
+  const float *uhat = a.uhat.data(), *uhat_prev = a.uhat_prev.data(), *x = a.x.data();
+  float* message = a.message.data();
+  std::uint32_t bad = 0;
+  for (Index k = 0; k < d; ++k) {
+    message[k] = x[k] + uhat[k] - uhat_prev[k];
+    bad |= non_finite_bit(uhat[k]);
+  }
+  if (!options_.private_dual) a.message[d] = static_cast<float>(a.y + a.vhat - a.vhat_prev);
+  return bad == 0;
 }
 
 // Steps 5-6: the two neighbour exchanges, then the commit of the new state.
@@ -388,37 +431,49 @@ void Depaint::exchange_and_update(double primal_lr) {
   }
   auto clip = [](double value, double limit) { return limit > 0 ? std::clamp(value, -limit, limit) : value; };
 
-  // 5. Gradient tracking (eq. theta_tracking, lambda_tracking), round (a).
-  for (auto& a : agents_) {
-    a->message.head(d) = a->x + a->uhat - a->uhat_prev;
-    if (share_dual) a->message[d] = static_cast<float>(a->y + a->vhat - a->vhat_prev);
-  }
+  // 5. Gradient tracking (eq. theta_tracking, lambda_tracking), round (a): each agent's
+  //    message x + uhat - uhat^(t-1) was built with uhat (momentum_and_tracking_message).
   comm_.mix(comm::Round::kTracking, sends, receives, len);
-  for (auto& a : agents_) {
-    a->x_next = a->mixed.head(d);
-    a->y_next = share_dual ? static_cast<double>(a->mixed[d]) : 0.0;
-    if (a->failure < 0 && !all_finite(a->x_next)) a->failure = 3;
-  }
 
   // 6. Parameter update (eq. theta_update, lambda_update), round (b):
   //    theta ascends along the (clipped) tracked step; lambda descends and is projected.
+  //    With step_rule = sgd one pass takes x^(t+1) out of the mix, checks it and builds the message.
   const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
+  const bool sgd = options_.step_rule == StepRule::kSgd;
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
+    a.y_next = share_dual ? static_cast<double>(a.mixed[d]) : 0.0;
+    std::uint32_t bad = 0;
+    if (sgd) {
+      const float lr = static_cast<float>(primal_lr), hi = static_cast<float>(limit_x), lo = -hi;
+      const float *mixed = a.mixed.data(), *theta = a.theta.data();
+      float *x_next = a.x_next.data(), *message = a.message.data();
+      if (limit_x > 0)
+        for (Index e = 0; e < d; ++e) {
+          const float xe = mixed[e];
+          x_next[e] = xe;
+          bad |= non_finite_bit(xe);
+          message[e] = theta[e] + lr * std::min(std::max(xe, lo), hi);
+        }
+      else
+        for (Index e = 0; e < d; ++e) {
+          const float xe = mixed[e];
+          x_next[e] = xe;
+          bad |= non_finite_bit(xe);
+          message[e] = theta[e] + lr * xe;
+        }
+    } else {
+      a.x_next = a.mixed.head(d);
+      bad = all_finite(a.x_next) ? 0 : 1;
+    }
+    if (a.failure < 0 && bad != 0) a.failure = 3;
     if (options_.diagnostics) {
       a.diag[kDiagXNorm] = a.x_next.norm();
       a.diag[kDiagTrackingGap] = (a.x_next - a.uhat).norm();
       a.diag[kDiagClipRate] =
           limit_x > 0 ? static_cast<double>((a.x_next.array().abs() > static_cast<float>(limit_x)).count()) / d : 0.0;
     }
-    if (options_.step_rule == StepRule::kAdam)
-      a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
-    else if (limit_x > 0)
-      a.message.head(d) =
-          a.theta + static_cast<float>(primal_lr) *
-                        a.x_next.cwiseMax(static_cast<float>(-limit_x)).cwiseMin(static_cast<float>(limit_x));
-    else
-      a.message.head(d) = a.theta + static_cast<float>(primal_lr) * a.x_next;
+    if (!sgd) a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
     if (share_dual) a.message[d] = static_cast<float>(a.lambda - options_.eta2 * clip(a.y_next, limit_y));
   }
   comm_.mix(comm::Round::kParameters, sends, receives, len);
@@ -521,7 +576,13 @@ IterationStats Depaint::gather_stats() {
   env_steps_ += static_cast<long long>(figures.alive_steps);
   s.env_steps = env_steps_;
 
-  // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies.
+  // Consensus error (1/n^2) sum_ij ||theta_i - theta_j||_2 of the updated copies, on its
+  // schedule (logging only; every process skips the same iterations, so the gather too).
+  const int every = options_.consensus_error_every;
+  if (every > 1 && iteration_ % every != 0 && iteration_ != problem_.iterations) {
+    s.consensus_error = std::numeric_limits<double>::quiet_NaN();
+    return s;
+  }
   const std::size_t d = static_cast<std::size_t>(agents_.front()->theta.size());
   const auto n = static_cast<std::size_t>(num_agents_);
   if (agents_.size() == n) {
@@ -594,6 +655,8 @@ IterationStats Depaint::iterate() {
       a.uhat = a.uhat_prev;
       a.vhat = a.vhat_prev;
       a.failure = -1;
+      a.message.head(a.x.size()) = a.x + a.uhat - a.uhat_prev;
+      if (!options_.private_dual) a.message[a.x.size()] = static_cast<float>(a.y + a.vhat - a.vhat_prev);
     }
   });
   exchange_and_update(options_.eta1 * schedule_factor(options_.eta1_schedule, iteration_, problem_.iterations));

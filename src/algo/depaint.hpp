@@ -86,6 +86,7 @@ class Depaint final : public Learner {
   struct Agent;
   void sample_and_estimate(Agent& agent, bool with_previous);
   void record_gradient_diagnostics(Agent& agent) const;  // depaint_diagnostics.cpp
+  bool momentum_and_tracking_message(Agent& agent, bool momentum) const;
   void exchange_and_update(double primal_lr);
   Eigen::VectorXf adam_direction(Agent& agent, double limit_x) const;
   IterationStats gather_stats();

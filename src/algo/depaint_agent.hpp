@@ -19,6 +19,7 @@
 #include "env/task.hpp"
 #include "nn/adam.hpp"
 #include "nn/mlp.hpp"
+#include "nn/stepwise_forward.hpp"
 
 namespace depaint::algo {
 
@@ -101,10 +102,11 @@ struct Depaint::AgentScratch {
   // Per team member (so members run on any thread): one workspace, reused at
   // theta^(t-1) once the gradient at theta^t is done; log-probs; logits' gradient.
   std::vector<nn::MlpWorkspace<float>> ws;
-  std::vector<Eigen::MatrixXf> lp_new, lp_old;  // per member [A x H*B] log-probs
-  std::vector<Eigen::MatrixXf> logits_grad;     // per member [A x H*B]
-  std::vector<float> weight;                    // [H*B] per-sample policy-gradient weight
-  VectorXf message, mixed, x_next;              // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
+  std::vector<nn::StepwiseForward<float>> stepwise;  // per member: completes the sampling's pass at theta^t in ws
+  std::vector<Eigen::MatrixXf> lp_new, lp_old;       // per member [A x H*B] log-probs
+  std::vector<Eigen::MatrixXf> logits_grad;          // per member [A x H*B]
+  std::vector<float> weight;                         // [H*B] per-sample policy-gradient weight
+  VectorXf message, mixed, x_next;                   // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
   int failure = -1;                         // this iteration's first non-finite quantity (kFailureNames), -1 if none
   VectorXf step_m_next, step_v_next;        // [d] step_rule = adam: the moments before the commit

@@ -72,6 +72,8 @@ std::vector<LearnerOption> depaint_keys() {
           "eval_actions", &O::eval_mode_actions, {{"sample", false}, {"mode", true}},
           "actions of the final evaluation (and depaint eval): sample from the policy | mode (its most probable)"),
       bool_option("diagnostics", &O::diagnostics, "append the diag_* columns to metrics.csv (docs/formats.md)"),
+      int_option("consensus_error_every", &O::consensus_error_every, at_least(1),
+                 "log the consensus error at iterations 0, k, 2k, ... and the last (NaN in between; 1: every one)"),
   };
 }
 

@@ -43,6 +43,9 @@ struct DepaintOptions {
   Schedule entropy_schedule = Schedule::kConstant;  // of entropy_coef
   bool eval_mode_actions = false;  // the final evaluation takes each policy's most probable action (no draw)
   bool diagnostics = false;        // extra diag_* columns in metrics.csv (docs/formats.md)
+  // Logging only: the consensus error (its n^2/2 passes over d floats; under MPI a gather of every
+  // copy) at iterations 0, k, 2k, ... and the last; NaN in metrics.csv in between. 1: every iteration.
+  int consensus_error_every = 1;
 };
 
 }  // namespace depaint::algo

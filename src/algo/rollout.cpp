@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "nn/categorical.hpp"
 
@@ -44,23 +45,45 @@ void SoftmaxPolicyChooser::set_members(std::span<const float* const> member_para
   members_.assign(member_params.begin(), member_params.end());
 }
 
+void SoftmaxPolicyChooser::start_recording(std::span<nn::MlpWorkspace<float>> ws,
+                                           std::span<Eigen::MatrixXf> log_probs) {
+  if (ws.size() != members_.size() || log_probs.size() != members_.size())
+    throw std::invalid_argument("SoftmaxPolicyChooser::start_recording: one workspace and log-prob matrix per member");
+  record_ws_ = ws;
+  record_log_probs_ = log_probs;
+  record_cols_ = 0;
+}
+
 void SoftmaxPolicyChooser::choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) {
   const int n = static_cast<int>(members_.size());
   const Eigen::Index num_envs = states.cols();
-  if (ws_.size() != members_.size() || (n > 0 && ws_[0].capacity < num_envs)) {
+  const bool recording = !record_ws_.empty();
+  if (!recording && (ws_.size() != members_.size() || (n > 0 && ws_[0].capacity < num_envs))) {
     ws_.resize(members_.size());
     for (auto& ws : ws_) net_.prepare(ws, num_envs);
     log_probs_.assign(members_.size(), Eigen::MatrixXf(net_.output_dim(), num_envs));
   }
   // Member by member (one batched forward each), then copy by copy: the draw order is part of the results.
+  const Eigen::Index first = recording ? record_cols_ : 0;
   for (int j = 0; j < n; ++j) {
-    net_.forward(members_[j], states, ws_[j]);
-    nn::log_softmax<float>(net_.output(ws_[j]), log_probs_[j]);
-    for (Eigen::Index b = 0; b < num_envs; ++b)
-      actions[static_cast<std::size_t>(b) * n + j] = mode_actions_
-                                                         ? mode_action(log_probs_[j], static_cast<int>(b))
-                                                         : sample_action(log_probs_[j], static_cast<int>(b), rng_);
+    Eigen::MatrixXf& log_probs = recording ? record_log_probs_[j] : log_probs_[j];
+    if (recording) {
+      if (first + num_envs > log_probs.cols())
+        throw std::logic_error("SoftmaxPolicyChooser: more steps than the recording was prepared for");
+      net_.forward(members_[j], states, record_ws_[j], first);
+      nn::log_softmax<float>(record_ws_[j].act.back().middleCols(first, num_envs),
+                             log_probs.middleCols(first, num_envs));
+    } else {
+      net_.forward(members_[j], states, ws_[j]);
+      nn::log_softmax<float>(net_.output(ws_[j]), log_probs);
+    }
+    for (Eigen::Index b = 0; b < num_envs; ++b) {
+      const int col = static_cast<int>(first + b);
+      actions[static_cast<std::size_t>(b) * n + j] =
+          mode_actions_ ? mode_action(log_probs, col) : sample_action(log_probs, col, rng_);
+    }
   }
+  if (recording) record_cols_ += num_envs;
 }
 
 void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuffer& out, EpisodeScratch& scratch,

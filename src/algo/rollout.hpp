@@ -82,8 +82,14 @@ class SoftmaxPolicyChooser final : public ActionChooser {
   // On: each member takes its most probable action (lowest index on a tie) and draws nothing.
   void set_mode_actions(bool on) { mode_actions_ = on; }
   void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override;
-  // Member j's log-probabilities of the last step (A x B).
+  // Member j's log-probabilities of the last step (A x B); not kept while recording.
   const Eigen::MatrixXf& log_probs(int member) const { return log_probs_[member]; }
+  // Recording (a training batch): step t's pass of member j writes its activations
+  // and log-probabilities into columns [t * B, (t + 1) * B) of ws[j] and log_probs[j]
+  // (prepared for every step of the batch), t counted from this call, so the
+  // gradient at the same parameters need not repeat the pass (nn/stepwise_forward.hpp).
+  void start_recording(std::span<nn::MlpWorkspace<float>> ws, std::span<Eigen::MatrixXf> log_probs);
+  void stop_recording() { record_ws_ = {}, record_log_probs_ = {}; }
 
  private:
   const nn::Mlp<float>& net_;
@@ -92,6 +98,9 @@ class SoftmaxPolicyChooser final : public ActionChooser {
   std::vector<nn::MlpWorkspace<float>> ws_;  // per member
   std::vector<Eigen::MatrixXf> log_probs_;   // per member, A x B
   bool mode_actions_ = false;
+  std::span<nn::MlpWorkspace<float>> record_ws_;  // recording: per member, every step's columns
+  std::span<Eigen::MatrixXf> record_log_probs_;
+  Eigen::Index record_cols_ = 0;  // columns recorded so far
 };
 
 }  // namespace depaint::algo

@@ -73,26 +73,29 @@ void Mlp<T>::prepare(MlpWorkspace<T>& ws, Eigen::Index capacity) const {
 }
 
 template <typename T>
-void Mlp<T>::forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, MlpWorkspace<T>& ws) const {
+void Mlp<T>::forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, MlpWorkspace<T>& ws,
+                     Eigen::Index first) const {
   const Eigen::Index n = input.cols();
   if (input.rows() != input_dim()) throw std::invalid_argument("Mlp::forward: input rows != input_dim");
-  if (n > ws.capacity || static_cast<int>(ws.act.size()) != num_layers()) {
+  if (first < 0 || first + n > ws.capacity || static_cast<int>(ws.act.size()) != num_layers()) {
     throw std::invalid_argument("Mlp::forward: workspace not prepared for this batch");
   }
   const int L = num_layers();
   for (int l = 0; l < L; ++l) {
-    auto out = ws.act[l].leftCols(n);
+    auto out = ws.act[l].middleCols(first, n);
     // noalias(): the product writes straight into the preallocated block
     // instead of a temporary.
     if (l == 0) {
       out.noalias() = weight(flat, 0) * input;
     } else {
-      out.noalias() = weight(flat, l) * ws.act[l - 1].leftCols(n);
+      out.noalias() = weight(flat, l) * ws.act[l - 1].middleCols(first, n);
     }
-    out.colwise() += bias(flat, l);
-    if (l + 1 < L) out = out.cwiseMax(T(0));
+    if (l + 1 < L)
+      out = (out.colwise() + bias(flat, l)).cwiseMax(T(0));  // bias and ReLU in one pass over the block
+    else
+      out.colwise() += bias(flat, l);
   }
-  ws.cols = n;
+  ws.cols = first + n;
 }
 
 template <typename T>

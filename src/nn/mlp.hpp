@@ -57,10 +57,14 @@ class Mlp {
 
   void prepare(MlpWorkspace<T>& ws, Eigen::Index capacity) const;
 
-  // Forward pass of every column of `input` (in x n, n <= ws.capacity; pass
-  // a column block for fewer). Result in output(ws) (out x n). Keeps the
-  // activations for backward.
-  void forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, MlpWorkspace<T>& ws) const;
+  // Forward pass of every column of `input` (in x n, first + n <= ws.capacity;
+  // pass a column block for fewer) into columns [first, first + n) of ws, and
+  // ws.cols = first + n. Result in output(ws) (out x n from first = 0). Keeps the
+  // activations for backward. Blocks written one after another (first = 0, n, 2n, ...)
+  // leave the workspace as one call of all the columns would, up to rounding
+  // (nn/stepwise_forward.hpp makes it exact).
+  void forward(const T* flat, const Eigen::Ref<const Matrix<T>>& input, MlpWorkspace<T>& ws,
+               Eigen::Index first = 0) const;
   // Output of the last forward call: the leading (out x n) block of ws.act.back().
   Eigen::Block<const Matrix<T>, Eigen::Dynamic, Eigen::Dynamic, true> output(const MlpWorkspace<T>& ws) const {
     return ws.act.back().leftCols(ws.cols);
