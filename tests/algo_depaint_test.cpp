@@ -95,7 +95,7 @@ TEST(Depaint, ConsensusErrorOnItsScheduleLeavesTheRunUnchanged) {
   each.iterations = every.iterations = 7;
   every.consensus_error_every = 3;
   each.batch = every.batch = 5;  // not a multiple of 4: the recorded pass at theta^t is completed too
-  TeamRun a = start(each), b = start(every);
+  TeamRun a = start(each, 5), b = start(every, 5);  // a ring of 5: copies that differ
   for (int t = 1; t <= 7; ++t) {
     a.stats.push_back(a.learner->iterate());
     b.stats.push_back(b.learner->iterate());
@@ -109,7 +109,7 @@ TEST(Depaint, ConsensusErrorOnItsScheduleLeavesTheRunUnchanged) {
       EXPECT_TRUE(std::isnan(b.stats[t].consensus_error)) << t;
   }
   EXPECT_GT(a.stats[7].consensus_error, 0.0);
-  for (int k = 0; k < 3; ++k)
+  for (int k = 0; k < 5; ++k)
     EXPECT_EQ(0, std::memcmp(a.learner->theta(k).data(), b.learner->theta(k).data(),
                              a.learner->theta(k).size() * sizeof(float)))
         << "agent " << k;

@@ -53,6 +53,7 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.entropy_schedule, y.entropy_schedule);
   EXPECT_EQ(x.eval_mode_actions, y.eval_mode_actions);
   EXPECT_EQ(x.diagnostics, y.diagnostics);
+  EXPECT_EQ(x.consensus_error_every, y.consensus_error_every);
 }
 
 void expect_same_cmix(const depaint::algo::CmixOptions& x, const depaint::algo::CmixOptions& y) {
@@ -241,8 +242,8 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   }
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
-  // 2: consensus_error_every of [depaint] and [safe_dec_pg] (issue 27).
-  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 2u);
+  // 1: [depaint] consensus_error_every (issue 27).
+  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u);
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -466,6 +467,7 @@ TEST(Config, RoundTripEveryFieldChanged) {
   d.entropy_schedule = depaint::algo::Schedule::kLinear;
   d.eval_mode_actions = true;
   d.diagnostics = true;
+  d.consensus_error_every = 7;
   c.problem.seed = 9007199254740993ULL;  // above 2^53: must stay an exact integer
   c.problem.threads = 2;
   const std::string text = depaint::io::to_toml(c);

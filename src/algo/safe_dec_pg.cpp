@@ -25,7 +25,6 @@ DepaintOptions safe_dec_pg_engine_options(const SafeDecPgOptions& o) {
   e.lambda_init = o.multiplier_init;
   e.lambda_max = o.multiplier_max;
   e.eval_mode_actions = o.eval_mode_actions;
-  e.consensus_error_every = o.consensus_error_every;
   return e;
 }
 

@@ -42,8 +42,6 @@ std::vector<LearnerOption> safe_dec_pg_keys() {
                   "Safe Dec-PG: learn from C - M 1[K < k] as DePAint does (false: from C, the paper's problem)"),
       word_option("eval_rule", &O::eval_mode_actions, {{"sample", false}, {"mode", true}},
                   "Safe Dec-PG: actions of the final evaluation (and eval): sample | mode (most probable)"),
-      int_option("consensus_error_every", &O::consensus_error_every, at_least(1),
-                 "Safe Dec-PG: log the consensus error at iterations 0, k, 2k, ... and the last (NaN in between)"),
   };
 }
 

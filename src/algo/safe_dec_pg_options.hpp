@@ -22,7 +22,6 @@ struct SafeDecPgOptions {
   double multiplier_max = 0.0;     // dual set [0, multiplier_max]; 0 = [0, inf)
   bool fold_peak = true;           // learn from Chat = C - M 1[K < k] as DePAint does; false: from C (the paper's)
   bool eval_mode_actions = false;  // final evaluation (and eval): most probable actions instead of draws
-  int consensus_error_every = 1;   // logging: the consensus error at iterations 0, k, 2k, ... and the last
 };
 
 }  // namespace depaint::algo
