@@ -492,6 +492,22 @@ TEST(Mlp, NoAllocationInForwardBackward) {
   expect_no_alloc<double>({20, 128, 64, 5}, 200);
   expect_no_alloc<float>({12, 128, 64, 5}, 10);
   expect_no_alloc<double>({5, 7, 6, 3}, 6);
+
+  // The steps' passes into one workspace and their completion allocate nothing once prepared.
+  std::mt19937_64 rng(3);
+  Mlp<float> net({12, 128, 64, 5});
+  std::vector<float> flat(net.num_params());
+  net.init(flat.data(), rng);
+  const Matrix<float> x = random_matrix<float>(12, 200, rng);
+  MlpWorkspace<float> ws;
+  net.prepare(ws, 200);
+  depaint::nn::StepwiseForward<float> stepwise;
+  stepwise.prepare(net, 10, 20);
+  const long start = g_mallocs.load();
+  for (int t = 0; t < 20; ++t) net.forward(flat.data(), x.middleCols(10 * t, 10), ws, 10 * t);
+  stepwise.complete(net, flat.data(), x, ws);
+  EXPECT_EQ(g_mallocs.load() - start, 0);
+  EXPECT_EQ(stepwise.recomputed().size(), 40u);
 }
 #endif
 
