@@ -28,7 +28,7 @@ add_library(depaint_comm STATIC comm/communicator.cpp comm/in_process.cpp comm/l
 target_include_directories(depaint_comm PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>)
 target_link_libraries(depaint_comm PUBLIC depaint_graph Threads::Threads)
 
-add_library(depaint_algo STATIC algo/depaint.cpp algo/depaint_checkpoint.cpp algo/depaint_diagnostics.cpp algo/advantages.cpp algo/rollout.cpp algo/figures.cpp
+add_library(depaint_algo STATIC algo/depaint.cpp algo/depaint_checkpoint.cpp algo/depaint_diagnostics.cpp algo/depaint_natural.cpp algo/natural_gradient.cpp algo/advantages.cpp algo/rollout.cpp algo/figures.cpp
   algo/cmix.cpp algo/learners.cpp algo/spec_helpers.cpp algo/depaint_learner.cpp algo/cmix_learner.cpp algo/safe_dec_pg.cpp algo/safe_dec_pg_learner.cpp algo/team_policy.cpp algo/work_pool.cpp
   algo/controllers.cpp algo/ppo_lagrangian.cpp algo/ppo_lagrangian_learner.cpp algo/mappo_lagrangian_learner.cpp
   algo/ippo_lagrangian_learner.cpp)

@@ -47,6 +47,11 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.adam_beta1, y.adam_beta1);
   EXPECT_EQ(x.adam_beta2, y.adam_beta2);
   EXPECT_EQ(x.adam_eps, y.adam_eps);
+  EXPECT_EQ(x.natural_damping, y.natural_damping);
+  EXPECT_EQ(x.natural_cg_iterations, y.natural_cg_iterations);
+  EXPECT_EQ(x.natural_kl, y.natural_kl);
+  EXPECT_EQ(x.estimator, y.estimator);
+  EXPECT_EQ(x.storm_c, y.storm_c);
   EXPECT_EQ(x.normalize_advantages, y.normalize_advantages);
   EXPECT_EQ(x.entropy_coef, y.entropy_coef);
   EXPECT_EQ(x.eta1_schedule, y.eta1_schedule);
@@ -240,8 +245,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
     expect_same(parse_config("", "t", sets), expected);
   }
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
-  // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode.
-  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u);
+  // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
+  // 5: issue 24's natural-gradient and STORM keys.
+  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 5u);
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -484,6 +490,52 @@ TEST(Config, RoundTripEveryFieldChanged) {
   }
   // And writing twice gives the same bytes.
   EXPECT_EQ(depaint::io::to_toml(parse_config(text, "roundtrip", {})), text);
+}
+
+// Issue 24's keys (each needs its rule on, so they are not in the test above).
+TEST(Config, RoundTripNaturalGradientAndStormKeys) {
+  RunConfig c;
+  auto& d = depaint_of(c);
+  d.step_rule = depaint::algo::StepRule::kNatural;
+  d.natural_damping = 0.125;
+  d.natural_cg_iterations = 7;
+  d.natural_kl = 0.0;
+  d.estimator = depaint::algo::Estimator::kStorm;
+  d.storm_c = 2.5;
+  const std::string text = depaint::io::to_toml(c);
+  EXPECT_CONTAINS(text, "\nstep_rule = \"natural\"");
+  EXPECT_CONTAINS(text, "\nestimator = \"storm\"");
+  expect_same(parse_config(text, "roundtrip", {}), c);
+}
+
+// Each of issue 24's keys is refused beside a rule that does not use it, the error naming both keys.
+TEST(Config, NaturalAndStormKeysNeedTheirRule) {
+  const std::vector<std::pair<std::string, std::string>> cases = {{"natural_damping=0.1", "step_rule"},
+                                                                  {"natural_cg_iterations=3", "step_rule"},
+                                                                  {"natural_kl=0.02", "step_rule"},
+                                                                  {"storm_c=2", "depaint.estimator"},
+                                                                  {"step_rule=natural", ""},
+                                                                  {"estimator=storm", ""}};
+  for (const auto& [set, other] : cases) {
+    if (other.empty()) {
+      EXPECT_NO_THROW(parse_config("", "t", {set})) << set;
+      continue;
+    }
+    try {
+      parse_config("", "t", {set});
+      ADD_FAILURE() << set << " was accepted";
+    } catch (const std::exception& e) {
+      EXPECT_CONTAINS(std::string(e.what()), set.substr(0, set.find('=')));
+      EXPECT_CONTAINS(std::string(e.what()), other);
+    }
+  }
+  try {
+    parse_config("", "t", {"estimator=storm", "beta=0.5"});
+    ADD_FAILURE() << "beta with estimator = storm was accepted";
+  } catch (const std::exception& e) {
+    EXPECT_CONTAINS(std::string(e.what()), "depaint.beta");
+    EXPECT_CONTAINS(std::string(e.what()), "depaint.estimator");
+  }
 }
 
 TEST(Config, RoundTripEveryCmixFieldChanged) {

@@ -12,6 +12,7 @@
 
 #include "algo/advantages.hpp"
 #include "algo/figures.hpp"
+#include "algo/recursive_estimator.hpp"
 #include "algo/team_policy.hpp"
 #include "algo/work_pool.hpp"
 #include "nn/categorical.hpp"
@@ -177,6 +178,7 @@ Depaint::Depaint(const ProblemSettings& problem, const DepaintOptions& options, 
       a->step_m_next = VectorXf::Zero(d);
       a->step_v_next = VectorXf::Zero(d);
     }
+    if (options_.step_rule == StepRule::kNatural) prepare_natural_step(*a);  // depaint_natural.cpp
     if (options_.entropy_coef > 0) a->entropy_weight.assign(samples, 0.0f);
     if (options_.diagnostics) a->peak_cost.assign(samples + batch, 0.0);
     a->message.resize(message_len);
@@ -365,9 +367,10 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    const float beta = static_cast<float>(options_.beta);
+    const double weight = estimator_weight(options_, iteration_);  // beta, or estimator = storm's a_t
+    const float beta = static_cast<float>(weight);
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
-    a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
+    a.vhat = weight * a.v + (1.0 - weight) * (a.vhat_prev + a.v - a.vbar);
   }
   if (options_.diagnostics) a.diag[kDiagUhatNorm] = a.uhat.norm();
   // Noted, not thrown: under MPI this agent's neighbours wait for its messages,
@@ -403,6 +406,7 @@ void Depaint::exchange_and_update(double primal_lr) {
   // 6. Parameter update (eq. theta_update, lambda_update), round (b):
   //    theta ascends along the (clipped) tracked step; lambda descends and is projected.
   const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
+  if (options_.step_rule == StepRule::kNatural) natural_steps(primal_lr);  // depaint_natural.cpp
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
     if (options_.diagnostics) {
@@ -413,6 +417,8 @@ void Depaint::exchange_and_update(double primal_lr) {
     }
     if (options_.step_rule == StepRule::kAdam)
       a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
+    else if (options_.step_rule == StepRule::kNatural)
+      a.message.head(d) = a.theta + a.natural_step;
     else if (limit_x > 0)
       a.message.head(d) =
           a.theta + static_cast<float>(primal_lr) *
@@ -582,7 +588,7 @@ IterationStats Depaint::initialise() {
 IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
-  const bool momentum = options_.beta < 1.0;
+  const bool momentum = estimator_weight(options_, iteration_) < 1.0;
   for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) {
     Agent& a = *agents_[k];
     // A straggler (link model, comm/link_model.hpp) skips the iteration: no new

@@ -88,6 +88,8 @@ class Depaint final : public Learner {
   void record_gradient_diagnostics(Agent& agent) const;  // depaint_diagnostics.cpp
   void exchange_and_update(double primal_lr);
   Eigen::VectorXf adam_direction(Agent& agent, double limit_x) const;
+  void prepare_natural_step(Agent& agent) const;  // depaint_natural.cpp (step_rule = natural)
+  void natural_steps(double primal_lr);
   IterationStats gather_stats();
 
   ProblemSettings problem_;

@@ -15,6 +15,7 @@
 
 #include "algo/depaint.hpp"
 #include "algo/figures.hpp"
+#include "algo/natural_gradient.hpp"
 #include "algo/rollout.hpp"
 #include "env/task.hpp"
 #include "nn/adam.hpp"
@@ -106,9 +107,15 @@ struct Depaint::AgentScratch {
   std::vector<float> weight;                    // [H*B] per-sample policy-gradient weight
   VectorXf message, mixed, x_next;              // [d (+1)] the rounds' message and mix; x^(t+1) before the commit
   double y_next = 0;
-  int failure = -1;                         // this iteration's first non-finite quantity (kFailureNames), -1 if none
-  VectorXf step_m_next, step_v_next;        // [d] step_rule = adam: the moments before the commit
-  std::vector<float> entropy_weight;        // [H*B] entropy_coef > 0: per-sample weight of the entropy term
+  int failure = -1;                   // this iteration's first non-finite quantity (kFailureNames), -1 if none
+  VectorXf step_m_next, step_v_next;  // [d] step_rule = adam: the moments before the commit
+  std::vector<float> entropy_weight;  // [H*B] entropy_coef > 0: per-sample weight of the entropy term
+  // step_rule = natural (empty otherwise): per member the Fisher on this batch and a CG solve's vectors;
+  // the clipped tracked direction g, the step theta moves by in round (b), and each member's g_j^T s_j.
+  std::vector<MemberFisher<float>> fisher;
+  std::vector<ConjugateGradientScratch<float>> cg;
+  VectorXf natural_g, natural_step;         // [d]
+  std::vector<double> natural_gs;           // [n]
   std::vector<double> peak_cost;            // [H*B] diagnostics: M * 1[K < k], its per-trajectory sums [B]
   std::array<double, kDiagnostics> diag{};  // diagnostics = true: this agent's diag_* figures
   AgentFigures figures;                     // logging only

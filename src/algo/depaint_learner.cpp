@@ -54,12 +54,23 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("lambda_max", &O::lambda_max, at_least(0),
                    "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"),
       // Beyond the paper (docs/algorithm.md): every default is the paper's DePAint.
-      word_option(
-          "step_rule", &O::step_rule, {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}},
-          "primal step along the clipped tracked direction: sgd (the paper's) | adam (each agent's own moments)"),
+      word_option("step_rule", &O::step_rule,
+                  {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}, {"natural", StepRule::kNatural}},
+                  "primal step along the clipped tracked direction: sgd (the paper's) | adam (each agent's own "
+                  "moments) | natural (preconditioned by the agent's own policy Fisher on its batch)"),
       float_option("adam_beta1", &O::adam_beta1, unit_open, "step_rule = adam: first-moment decay"),
       float_option("adam_beta2", &O::adam_beta2, unit_open, "step_rule = adam: second-moment decay"),
       float_option("adam_eps", &O::adam_eps, above(0), "step_rule = adam: added to the root of the second moment"),
+      float_option("natural_damping", &O::natural_damping, above(0),
+                   "step_rule = natural: damping added to the Fisher's diagonal, (F + damping I) s = g"),
+      int_option("natural_cg_iterations", &O::natural_cg_iterations, at_least(1),
+                 "step_rule = natural: conjugate-gradient iterations per member and iteration"),
+      float_option("natural_kl", &O::natural_kl, at_least(0),
+                   "step_rule = natural: trust region, mean KL per state of a step at eta1 (0: step eta1 x s)"),
+      word_option("estimator", &O::estimator, {{"momentum", Estimator::kMomentum}, {"storm", Estimator::kStorm}},
+                  "recursive estimator's weight of the fresh estimate: momentum (constant beta, the paper's) | "
+                  "storm (min(1, storm_c t^(-2/3)) at iteration t)"),
+      float_option("storm_c", &O::storm_c, above(0), "estimator = storm: a_t = min(1, storm_c t^(-2/3))"),
       bool_option("normalize_advantages", &O::normalize_advantages,
                   "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"),
       float_option("entropy_coef", &O::entropy_coef, at_least(0),
@@ -145,12 +156,33 @@ LearnerSpec depaint_learner_spec() {
           "depaint.lambda_init, depaint.lambda_max: depaint.lambda_init = " + shortest_text(o.lambda_init) +
           " lies above depaint.lambda_max = " + shortest_text(o.lambda_max) + " (the dual set is [0, lambda_max])");
     const O d;
-    if (o.step_rule == StepRule::kSgd &&
+    if (o.step_rule != StepRule::kAdam &&
         (o.adam_beta1 != d.adam_beta1 || o.adam_beta2 != d.adam_beta2 || o.adam_eps != d.adam_eps))
       throw std::invalid_argument(
           "depaint.adam_beta1, depaint.adam_beta2, depaint.adam_eps, depaint.step_rule: "
-          "depaint.adam_beta1/adam_beta2/adam_eps are set but depaint.step_rule = \"sgd\" "
-          "does not use them; set depaint.step_rule = \"adam\" or leave them at their defaults");
+          "depaint.adam_beta1/adam_beta2/adam_eps are set but depaint.step_rule = \"" +
+          std::string(o.step_rule == StepRule::kSgd ? "sgd" : "natural") +
+          "\" does not use them; set depaint.step_rule = \"adam\" or leave them at their defaults");
+    if (o.step_rule != StepRule::kNatural &&
+        (o.natural_damping != d.natural_damping || o.natural_cg_iterations != d.natural_cg_iterations ||
+         o.natural_kl != d.natural_kl))
+      throw std::invalid_argument(
+          "depaint.natural_damping, depaint.natural_cg_iterations, depaint.natural_kl, depaint.step_rule: "
+          "depaint.natural_damping/natural_cg_iterations/natural_kl are set but depaint.step_rule is not "
+          "\"natural\" and does not use them; set depaint.step_rule = \"natural\" or leave them at their defaults");
+    if (o.step_rule == StepRule::kNatural && o.natural_kl > 0 && o.eta1 <= 0)
+      throw std::invalid_argument(
+          "depaint.eta1, depaint.natural_kl: depaint.natural_kl > 0 scales its steps by "
+          "primal rate / depaint.eta1, so depaint.eta1 must be > 0 (got " +
+          shortest_text(o.eta1) + ")");
+    if (o.estimator == Estimator::kMomentum && o.storm_c != d.storm_c)
+      throw std::invalid_argument(
+          "depaint.storm_c, depaint.estimator: depaint.storm_c is set but depaint.estimator = \"momentum\" does not "
+          "use it; set depaint.estimator = \"storm\" or leave it at its default");
+    if (o.estimator == Estimator::kStorm && o.beta != d.beta)
+      throw std::invalid_argument(
+          "depaint.beta, depaint.estimator: depaint.beta is set but depaint.estimator = \"storm\" replaces it by "
+          "a_t = min(1, storm_c t^(-2/3)); leave depaint.beta at its default or use depaint.estimator = \"momentum\"");
   };
   // A linear schedule runs over the run's iterations, so extending the run cannot equal a direct run.
   spec.check_resume = [](const LearnerSettings& own, const LearnerSettings& resumed) {

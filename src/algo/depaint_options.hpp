@@ -9,7 +9,10 @@ namespace depaint::algo {
 
 enum class Advantage { kReinforce, kGae };
 // How theta moves along the (clipped) tracked direction x^(t+1) in round (b).
-enum class StepRule { kSgd, kAdam };
+enum class StepRule { kSgd, kAdam, kNatural };
+// How the primal and dual estimates are made from this batch and the last estimate
+// (docs/algorithm.md, "estimator = storm"; algo/recursive_estimator.hpp).
+enum class Estimator { kMomentum, kStorm };
 // How a rate changes over the run: kConstant, or kLinear from its value at
 // iteration 1 down to 1/T of it at iteration T (factor 1 - (t - 1) / T).
 enum class Schedule { kConstant, kLinear };
@@ -37,6 +40,15 @@ struct DepaintOptions {
   // own quantities, so nothing new is exchanged.
   StepRule step_rule = StepRule::kSgd;  // kAdam: per-agent Adam moments of the tracked direction
   double adam_beta1 = 0.9, adam_beta2 = 0.999, adam_eps = 1e-8;
+  // kNatural: each member's block of the clipped tracked direction preconditioned by its own policy's
+  // Fisher on this agent's batch (algo/natural_gradient.hpp), (F + damping I)^(-1) g by conjugate gradient.
+  double natural_damping = 0.01;
+  int natural_cg_iterations = 10;
+  double natural_kl = 0.01;  // > 0: trust-region step length sqrt(2 kl / g^T s); 0: the step is eta1 * s
+  // kStorm: the recursive estimator's weight of the fresh estimate decays, a_t = min(1, storm_c * t^(-2/3)),
+  // in place of the constant beta (STORM's a_t ~ eta_t^2 with eta_t ~ t^(-1/3)).
+  Estimator estimator = Estimator::kMomentum;
+  double storm_c = 1.0;
   bool normalize_advantages = false;                // A^R and A^C each to mean 0, std 1 over the batch's alive steps
   double entropy_coef = 0.0;                        // + coef * grad of the policies' mean entropy in u (and ubar)
   Schedule eta1_schedule = Schedule::kConstant;     // of eta1 (the initialisation's eta1_init is not scheduled)

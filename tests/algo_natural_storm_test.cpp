@@ -1,0 +1,168 @@
+// DePAint with issue 24's options, step_rule = natural and estimator = storm: the same seed gives
+// the same bits whatever the thread count, a checkpoint resumes bit for bit, the options do move
+// the numbers, and the defaults are the paper's estimator (its weight is beta).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "algo/recursive_estimator.hpp"
+#include "support/depaint_team.hpp"
+
+namespace depaint::algo {
+namespace {
+
+using testing::DepaintSetup;
+using testing::TeamRun;
+
+DepaintSetup natural_storm(int threads) {
+  DepaintSetup o = testing::small_options();
+  o.threads = threads;
+  o.step_rule = StepRule::kNatural;
+  o.natural_cg_iterations = 4;
+  o.estimator = Estimator::kStorm;
+  o.storm_c = 0.8;  // a_1 = 0.8 < 1: the importance-weighted pass runs from the first iteration
+  return o;
+}
+
+TeamRun start(const DepaintSetup& o, int agents = 4) {
+  env::TaskConfig task;
+  task.set("agents", agents);
+  return testing::start_team(o, task, "ring");  // a ring of 4: the copies differ between agents
+}
+
+bool same_bits(std::span<const float> a, std::span<const float> b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+TEST(NaturalStorm, SameSeedSameBitsWhateverTheThreadCount) {
+  std::vector<TeamRun> runs;
+  for (int threads : {1, 2, 1}) {
+    runs.push_back(start(natural_storm(threads)));
+    for (int t = 0; t < 3; ++t) runs.back().stats.push_back(runs.back().learner->iterate());
+  }
+  for (std::size_t r = 1; r < runs.size(); ++r) {
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_TRUE(same_bits(runs[0].learner->theta(k), runs[r].learner->theta(k))) << "run " << r << " agent " << k;
+      EXPECT_EQ(runs[0].learner->lambda(k), runs[r].learner->lambda(k));
+    }
+    for (std::size_t t = 0; t < runs[0].stats.size(); ++t) {
+      EXPECT_EQ(runs[0].stats[t].objective_return, runs[r].stats[t].objective_return);
+      EXPECT_EQ(runs[0].stats[t].consensus_error, runs[r].stats[t].consensus_error);
+    }
+  }
+}
+
+TEST(NaturalStorm, CheckpointResumesBitForBit) {
+  const DepaintSetup o = natural_storm(1);
+  TeamRun full = start(o);
+  for (int t = 1; t <= 3; ++t) full.learner->iterate();
+  std::vector<std::string> saved;
+  for (int k = 0; k < 4; ++k) saved.push_back(full.learner->save_agent_state(k));
+  std::vector<IterationStats> tail;
+  for (int t = 4; t <= 6; ++t) tail.push_back(full.learner->iterate());
+
+  env::TaskConfig task;
+  task.set("agents", 4);
+  const auto topo = graph::make_topology("ring", 4);
+  comm::InProcessCommunicator comm(topo.graph, topo.weights, 1);
+  Depaint resumed(o, o, task, comm);
+  for (int k = 0; k < 4; ++k) resumed.load_agent_state(k, saved[k]);
+  for (int t = 4; t <= 6; ++t) {
+    const IterationStats s = resumed.iterate();
+    EXPECT_EQ(0, std::memcmp(&s.objective_return, &tail[t - 4].objective_return, sizeof(double)));
+    EXPECT_EQ(0, std::memcmp(&s.consensus_error, &tail[t - 4].consensus_error, sizeof(double)));
+  }
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_TRUE(same_bits(full.learner->theta(k), resumed.theta(k))) << "agent " << k;
+    EXPECT_EQ(full.learner->lambda(k), resumed.lambda(k));
+  }
+}
+
+// Each option alone changes the run (so it is really on), and the step stays finite.
+TEST(NaturalStorm, EachOptionMovesTheNumbers) {
+  DepaintSetup base = testing::small_options();
+  DepaintSetup natural = base, storm = base;
+  natural.step_rule = StepRule::kNatural;
+  storm.estimator = Estimator::kStorm;
+  storm.storm_c = 0.5;
+  std::vector<TeamRun> runs;
+  for (const DepaintSetup& o : {base, natural, storm}) {
+    runs.push_back(start(o));
+    for (int t = 0; t < 3; ++t) runs.back().learner->iterate();
+  }
+  for (std::size_t r = 1; r < runs.size(); ++r) {
+    EXPECT_FALSE(same_bits(runs[0].learner->theta(0), runs[r].learner->theta(0))) << "run " << r;
+    for (float x : runs[r].learner->theta(0)) ASSERT_TRUE(std::isfinite(x));
+  }
+}
+
+// The natural step's trust region: a step at eta1 moves each agent's own team copy by about
+// natural_kl in mean KL per state on its batch. Seen here through theta^1 - theta^0 on the
+// complete graph of 3 (W = J/3: theta^1 is theta^0 plus the mean of the three agents' steps,
+// so the mean step's KL lies below natural_kl), scaled by the initialisation's eta1_init / eta1.
+TEST(NaturalStorm, TrustRegionBoundsTheStep) {
+  DepaintSetup o = testing::small_options();
+  o.step_rule = StepRule::kNatural;
+  o.natural_cg_iterations = 20;
+  o.natural_kl = 0.02;
+  o.eta1_init = o.eta1;  // the first step at the full trust region
+  env::TaskConfig task;
+  task.set("agents", 3);
+  TeamRun run = testing::start_team(o, task, "dense");
+  const auto theta1 = run.learner->theta(0);
+  // theta^0 is the same for every seed-equal learner: rebuild it without stepping.
+  const auto topo = graph::make_topology("dense", 3);
+  comm::InProcessCommunicator comm(topo.graph, topo.weights, 1);
+  const Depaint fresh(o, o, task, comm);
+  const auto theta0 = fresh.theta(0);
+  double step_sq = 0;
+  for (std::size_t e = 0; e < theta0.size(); ++e) step_sq += double(theta1[e] - theta0[e]) * (theta1[e] - theta0[e]);
+  EXPECT_GT(step_sq, 0.0);
+  // Mean KL per state of the move, on random states of the task's size, against the bound.
+  const nn::Mlp<float>& net = fresh.policy_net();
+  const Eigen::Index p = net.num_params();
+  std::mt19937_64 rng(3);
+  std::normal_distribution<float> normal;
+  const Eigen::MatrixXf states = Eigen::MatrixXf::NullaryExpr(net.input_dim(), 256, [&] { return normal(rng); });
+  nn::MlpWorkspace<float> w0, w1;
+  net.prepare(w0, states.cols());
+  net.prepare(w1, states.cols());
+  double kl = 0;
+  for (int j = 0; j < 3; ++j) {
+    net.forward(theta0.data() + j * p, states, w0);
+    net.forward(theta1.data() + j * p, states, w1);
+    for (Eigen::Index k = 0; k < states.cols(); ++k) {
+      const Eigen::VectorXd z0 = net.output(w0).col(k).cast<double>(), z1 = net.output(w1).col(k).cast<double>();
+      auto log_softmax = [](const Eigen::VectorXd& z) -> Eigen::ArrayXd {
+        return z.array() - (z.maxCoeff() + std::log((z.array() - z.maxCoeff()).exp().sum()));
+      };
+      const Eigen::ArrayXd l0 = log_softmax(z0), l1 = log_softmax(z1);
+      kl += (l0.exp() * (l0 - l1)).sum() / states.cols();
+    }
+  }
+  // Off-batch states and a quadratic model: a loose bound (3x) is what the trust region promises here.
+  EXPECT_LT(kl, 3 * o.natural_kl) << kl;
+  EXPECT_GT(kl, 1e-4 * o.natural_kl) << kl;
+}
+
+TEST(NaturalStorm, DefaultEstimatorWeightIsBeta) {
+  DepaintOptions o;
+  for (double beta : {0.2, 0.7, 1.0}) {
+    o.beta = beta;
+    for (int t : {1, 5, 1000}) EXPECT_EQ(estimator_weight(o, t), beta);
+  }
+  o.estimator = Estimator::kStorm;
+  o.storm_c = 1.0;
+  EXPECT_EQ(estimator_weight(o, 1), 1.0);
+  EXPECT_NEAR(estimator_weight(o, 8), 0.25, 1e-15);
+  EXPECT_NEAR(estimator_weight(o, 1000), 0.01, 1e-15);
+  o.storm_c = 3.0;
+  EXPECT_EQ(estimator_weight(o, 1), 1.0);  // capped at 1
+}
+
+}  // namespace
+}  // namespace depaint::algo
