@@ -1,4 +1,4 @@
-// DePAint with issue 24's options, step_rule = natural and estimator = storm: the same seed gives
+// DePAint with issue 24's options, step_rule = natural and recursive_estimator = storm: the same seed gives
 // the same bits whatever the thread count, a checkpoint resumes bit for bit, the options do move
 // the numbers, and the defaults are the paper's estimator (its weight is beta).
 #include <gtest/gtest.h>
@@ -23,7 +23,7 @@ DepaintSetup natural_storm(int threads) {
   o.threads = threads;
   o.step_rule = StepRule::kNatural;
   o.natural_cg_iterations = 4;
-  o.estimator = Estimator::kStorm;
+  o.recursive_estimator = Estimator::kStorm;
   o.storm_c = 0.8;  // a_1 = 0.8 < 1: the importance-weighted pass runs from the first iteration
   return o;
 }
@@ -87,7 +87,7 @@ TEST(NaturalStorm, EachOptionMovesTheNumbers) {
   DepaintSetup base = testing::small_options();
   DepaintSetup natural = base, storm = base;
   natural.step_rule = StepRule::kNatural;
-  storm.estimator = Estimator::kStorm;
+  storm.recursive_estimator = Estimator::kStorm;
   storm.storm_c = 0.5;
   std::vector<TeamRun> runs;
   for (const DepaintSetup& o : {base, natural, storm}) {
@@ -155,7 +155,7 @@ TEST(NaturalStorm, DefaultEstimatorWeightIsBeta) {
     o.beta = beta;
     for (int t : {1, 5, 1000}) EXPECT_EQ(estimator_weight(o, t), beta);
   }
-  o.estimator = Estimator::kStorm;
+  o.recursive_estimator = Estimator::kStorm;
   o.storm_c = 1.0;
   EXPECT_EQ(estimator_weight(o, 1), 1.0);
   EXPECT_NEAR(estimator_weight(o, 8), 0.25, 1e-15);

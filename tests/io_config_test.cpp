@@ -50,7 +50,7 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.natural_damping, y.natural_damping);
   EXPECT_EQ(x.natural_cg_iterations, y.natural_cg_iterations);
   EXPECT_EQ(x.natural_kl, y.natural_kl);
-  EXPECT_EQ(x.estimator, y.estimator);
+  EXPECT_EQ(x.recursive_estimator, y.recursive_estimator);
   EXPECT_EQ(x.storm_c, y.storm_c);
   EXPECT_EQ(x.normalize_advantages, y.normalize_advantages);
   EXPECT_EQ(x.entropy_coef, y.entropy_coef);
@@ -88,7 +88,7 @@ void expect_same_cmix(const depaint::algo::CmixOptions& x, const depaint::algo::
 
 // A new field without its line above: these sizes change and the check fails (x86-64 layouts).
 static_assert(sizeof(depaint::algo::ProblemSettings) == 40, "compare the new ProblemSettings field in expect_same");
-static_assert(sizeof(depaint::algo::DepaintOptions) == 192, "compare the new DepaintOptions field in expect_same");
+static_assert(sizeof(depaint::algo::DepaintOptions) == 232, "compare the new DepaintOptions field in expect_same");
 static_assert(sizeof(depaint::algo::CmixOptions) == 152, "compare the new CmixOptions field in expect_same");
 
 void expect_same(const RunConfig& a, const RunConfig& b) {
@@ -500,11 +500,11 @@ TEST(Config, RoundTripNaturalGradientAndStormKeys) {
   d.natural_damping = 0.125;
   d.natural_cg_iterations = 7;
   d.natural_kl = 0.0;
-  d.estimator = depaint::algo::Estimator::kStorm;
+  d.recursive_estimator = depaint::algo::Estimator::kStorm;
   d.storm_c = 2.5;
   const std::string text = depaint::io::to_toml(c);
   EXPECT_CONTAINS(text, "\nstep_rule = \"natural\"");
-  EXPECT_CONTAINS(text, "\nestimator = \"storm\"");
+  EXPECT_CONTAINS(text, "\nrecursive_estimator = \"storm\"");
   expect_same(parse_config(text, "roundtrip", {}), c);
 }
 
@@ -513,9 +513,9 @@ TEST(Config, NaturalAndStormKeysNeedTheirRule) {
   const std::vector<std::pair<std::string, std::string>> cases = {{"natural_damping=0.1", "step_rule"},
                                                                   {"natural_cg_iterations=3", "step_rule"},
                                                                   {"natural_kl=0.02", "step_rule"},
-                                                                  {"storm_c=2", "depaint.estimator"},
+                                                                  {"storm_c=2", "depaint.recursive_estimator"},
                                                                   {"step_rule=natural", ""},
-                                                                  {"estimator=storm", ""}};
+                                                                  {"recursive_estimator=storm", ""}};
   for (const auto& [set, other] : cases) {
     if (other.empty()) {
       EXPECT_NO_THROW(parse_config("", "t", {set})) << set;
@@ -530,11 +530,11 @@ TEST(Config, NaturalAndStormKeysNeedTheirRule) {
     }
   }
   try {
-    parse_config("", "t", {"estimator=storm", "beta=0.5"});
-    ADD_FAILURE() << "beta with estimator = storm was accepted";
+    parse_config("", "t", {"recursive_estimator=storm", "beta=0.5"});
+    ADD_FAILURE() << "beta with recursive_estimator = storm was accepted";
   } catch (const std::exception& e) {
     EXPECT_CONTAINS(std::string(e.what()), "depaint.beta");
-    EXPECT_CONTAINS(std::string(e.what()), "depaint.estimator");
+    EXPECT_CONTAINS(std::string(e.what()), "depaint.recursive_estimator");
   }
 }
 

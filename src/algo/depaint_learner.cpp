@@ -67,10 +67,11 @@ std::vector<LearnerOption> depaint_keys() {
                  "step_rule = natural: conjugate-gradient iterations per member and iteration"),
       float_option("natural_kl", &O::natural_kl, at_least(0),
                    "step_rule = natural: trust region, mean KL per state of a step at eta1 (0: step eta1 x s)"),
-      word_option("estimator", &O::estimator, {{"momentum", Estimator::kMomentum}, {"storm", Estimator::kStorm}},
+      word_option("recursive_estimator", &O::recursive_estimator,
+                  {{"momentum", Estimator::kMomentum}, {"storm", Estimator::kStorm}},
                   "recursive estimator's weight of the fresh estimate: momentum (constant beta, the paper's) | "
                   "storm (min(1, storm_c t^(-2/3)) at iteration t)"),
-      float_option("storm_c", &O::storm_c, above(0), "estimator = storm: a_t = min(1, storm_c t^(-2/3))"),
+      float_option("storm_c", &O::storm_c, above(0), "recursive_estimator = storm: a_t = min(1, storm_c t^(-2/3))"),
       bool_option("normalize_advantages", &O::normalize_advantages,
                   "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"),
       float_option("entropy_coef", &O::entropy_coef, at_least(0),
@@ -175,14 +176,17 @@ LearnerSpec depaint_learner_spec() {
           "depaint.eta1, depaint.natural_kl: depaint.natural_kl > 0 scales its steps by "
           "primal rate / depaint.eta1, so depaint.eta1 must be > 0 (got " +
           shortest_text(o.eta1) + ")");
-    if (o.estimator == Estimator::kMomentum && o.storm_c != d.storm_c)
+    if (o.recursive_estimator == Estimator::kMomentum && o.storm_c != d.storm_c)
       throw std::invalid_argument(
-          "depaint.storm_c, depaint.estimator: depaint.storm_c is set but depaint.estimator = \"momentum\" does not "
-          "use it; set depaint.estimator = \"storm\" or leave it at its default");
-    if (o.estimator == Estimator::kStorm && o.beta != d.beta)
+          "depaint.storm_c, depaint.recursive_estimator: depaint.storm_c is set but depaint.recursive_estimator = "
+          "\"momentum\" does not "
+          "use it; set depaint.recursive_estimator = \"storm\" or leave it at its default");
+    if (o.recursive_estimator == Estimator::kStorm && o.beta != d.beta)
       throw std::invalid_argument(
-          "depaint.beta, depaint.estimator: depaint.beta is set but depaint.estimator = \"storm\" replaces it by "
-          "a_t = min(1, storm_c t^(-2/3)); leave depaint.beta at its default or use depaint.estimator = \"momentum\"");
+          "depaint.beta, depaint.recursive_estimator: depaint.beta is set but depaint.recursive_estimator = \"storm\" "
+          "replaces it by "
+          "a_t = min(1, storm_c t^(-2/3)); leave depaint.beta at its default or use depaint.recursive_estimator = "
+          "\"momentum\"");
   };
   // A linear schedule runs over the run's iterations, so extending the run cannot equal a direct run.
   spec.check_resume = [](const LearnerSettings& own, const LearnerSettings& resumed) {

@@ -11,7 +11,7 @@ enum class Advantage { kReinforce, kGae };
 // How theta moves along the (clipped) tracked direction x^(t+1) in round (b).
 enum class StepRule { kSgd, kAdam, kNatural };
 // How the primal and dual estimates are made from this batch and the last estimate
-// (docs/algorithm.md, "estimator = storm"; algo/recursive_estimator.hpp).
+// (docs/algorithm.md, "recursive_estimator = storm"; algo/recursive_estimator.hpp).
 enum class Estimator { kMomentum, kStorm };
 // How a rate changes over the run: kConstant, or kLinear from its value at
 // iteration 1 down to 1/T of it at iteration T (factor 1 - (t - 1) / T).
@@ -47,7 +47,7 @@ struct DepaintOptions {
   double natural_kl = 0.01;  // > 0: trust-region step length sqrt(2 kl / g^T s); 0: the step is eta1 * s
   // kStorm: the recursive estimator's weight of the fresh estimate decays, a_t = min(1, storm_c * t^(-2/3)),
   // in place of the constant beta (STORM's a_t ~ eta_t^2 with eta_t ~ t^(-1/3)).
-  Estimator estimator = Estimator::kMomentum;
+  Estimator recursive_estimator = Estimator::kMomentum;
   double storm_c = 1.0;
   bool normalize_advantages = false;                // A^R and A^C each to mean 0, std 1 over the batch's alive steps
   double entropy_coef = 0.0;                        // + coef * grad of the policies' mean entropy in u (and ubar)
