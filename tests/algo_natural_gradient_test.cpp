@@ -141,6 +141,35 @@ TEST(NaturalGradient, ConjugateGradientSolvesTheDampedSystem) {
   EXPECT_LT(last, 0.5 * std::sqrt(exact.dot(a * exact)));
 }
 
+// The Fisher is the KL's curvature: a trust-region step alpha s, alpha = sqrt(2 delta / g^T s), moves
+// the policy by KL ~ 0.5 alpha^2 s^T F s <= delta (a CG iterate has s^T (F + damping I) s = g^T s).
+TEST(NaturalGradient, TrustRegionStepHasTheIntendedKl) {
+  Tiny t;
+  const Eigen::Index p = t.net.num_params();
+  const double damping = 1e-3, delta = 1e-8;  // a small step: the quadratic model must hold
+  const MatrixXd f = t.explicit_fisher();
+  MemberFisher<double> fisher(t.net, t.states.cols());
+  fisher.linearise(t.theta.data(), t.states, t.alive.data());
+  ConjugateGradientScratch<double> scratch(p);
+  VectorXd s(p);
+  const double gs =
+      damped_fisher_solve<double>(fisher, t.theta.data(), t.states, t.v.data(), s.data(), damping, 5, scratch);
+  EXPECT_NEAR(s.dot(f * s) + damping * s.dot(s), gs, 1e-9 * gs);  // Galerkin: r is orthogonal to s
+  const VectorXd step = std::sqrt(2 * delta / gs) * s;
+  const double model = 0.5 * step.dot(f * step);
+  EXPECT_LE(model, delta * (1 + 1e-9));  // damping only shortens the step
+  EXPECT_GT(model, 0.0);
+  const MatrixXd l0 = t.log_softmax(t.theta), l1 = t.log_softmax(t.theta + step);
+  double kl = 0, alive = 0;
+  for (Eigen::Index k = 0; k < l0.cols(); ++k) {
+    if (!t.alive[k]) continue;
+    alive += 1;
+    kl += (l0.col(k).array().exp() * (l0.col(k) - l1.col(k)).array()).sum();
+  }
+  kl /= alive;
+  EXPECT_NEAR(kl, model, 0.05 * model) << kl << " vs " << model;
+}
+
 TEST(NaturalGradient, FloatAgreesWithDoubleAndAllocatesNothing) {
   Tiny t;
   const Eigen::Index p = t.net.num_params();

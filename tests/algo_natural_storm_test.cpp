@@ -100,29 +100,23 @@ TEST(NaturalStorm, EachOptionMovesTheNumbers) {
   }
 }
 
-// The natural step's trust region: a step at eta1 moves each agent's own team copy by about
-// natural_kl in mean KL per state on its batch. Seen here through theta^1 - theta^0 on the
-// complete graph of 3 (W = J/3: theta^1 is theta^0 plus the mean of the three agents' steps,
-// so the mean step's KL lies below natural_kl), scaled by the initialisation's eta1_init / eta1.
-TEST(NaturalStorm, TrustRegionBoundsTheStep) {
+// The natural step's trust region: a step's KL grows linearly with natural_kl (its length as
+// sqrt(natural_kl)). Seen through theta^1 - theta^0 on the complete graph of 3 (W = J/3: theta^1 is
+// theta^0 plus the mean of the three agents' steps), the KL measured on fixed random states.
+double first_step_kl(double natural_kl) {
   DepaintSetup o = testing::small_options();
   o.step_rule = StepRule::kNatural;
   o.natural_cg_iterations = 20;
-  o.natural_kl = 0.02;
+  o.natural_kl = natural_kl;
   o.eta1_init = o.eta1;  // the first step at the full trust region
   env::TaskConfig task;
   task.set("agents", 3);
   TeamRun run = testing::start_team(o, task, "dense");
   const auto theta1 = run.learner->theta(0);
-  // theta^0 is the same for every seed-equal learner: rebuild it without stepping.
   const auto topo = graph::make_topology("dense", 3);
   comm::InProcessCommunicator comm(topo.graph, topo.weights, 1);
-  const Depaint fresh(o, o, task, comm);
+  const Depaint fresh(o, o, task, comm);  // theta^0: the same for the same seed
   const auto theta0 = fresh.theta(0);
-  double step_sq = 0;
-  for (std::size_t e = 0; e < theta0.size(); ++e) step_sq += double(theta1[e] - theta0[e]) * (theta1[e] - theta0[e]);
-  EXPECT_GT(step_sq, 0.0);
-  // Mean KL per state of the move, on random states of the task's size, against the bound.
   const nn::Mlp<float>& net = fresh.policy_net();
   const Eigen::Index p = net.num_params();
   std::mt19937_64 rng(3);
@@ -131,22 +125,30 @@ TEST(NaturalStorm, TrustRegionBoundsTheStep) {
   nn::MlpWorkspace<float> w0, w1;
   net.prepare(w0, states.cols());
   net.prepare(w1, states.cols());
-  double kl = 0;
+  auto log_softmax = [](const Eigen::VectorXd& z) -> Eigen::ArrayXd {
+    return z.array() - (z.maxCoeff() + std::log((z.array() - z.maxCoeff()).exp().sum()));
+  };
+  double kl = 0;  // of the joint policy: the members' KLs add up
   for (int j = 0; j < 3; ++j) {
     net.forward(theta0.data() + j * p, states, w0);
     net.forward(theta1.data() + j * p, states, w1);
     for (Eigen::Index k = 0; k < states.cols(); ++k) {
-      const Eigen::VectorXd z0 = net.output(w0).col(k).cast<double>(), z1 = net.output(w1).col(k).cast<double>();
-      auto log_softmax = [](const Eigen::VectorXd& z) -> Eigen::ArrayXd {
-        return z.array() - (z.maxCoeff() + std::log((z.array() - z.maxCoeff()).exp().sum()));
-      };
-      const Eigen::ArrayXd l0 = log_softmax(z0), l1 = log_softmax(z1);
-      kl += (l0.exp() * (l0 - l1)).sum() / states.cols();
+      const Eigen::ArrayXd l0 = log_softmax(net.output(w0).col(k).cast<double>());
+      const Eigen::ArrayXd l1 = log_softmax(net.output(w1).col(k).cast<double>());
+      kl += (l0.exp() * (l0 - l1)).sum() / static_cast<double>(states.cols());
     }
   }
-  // Off-batch states and a quadratic model: a loose bound (3x) is what the trust region promises here.
-  EXPECT_LT(kl, 3 * o.natural_kl) << kl;
-  EXPECT_GT(kl, 1e-4 * o.natural_kl) << kl;
+  return kl;
+}
+
+TEST(NaturalStorm, TrustRegionScalesTheStep) {
+  const double small = first_step_kl(0.005), large = first_step_kl(0.02);
+  RecordProperty("kl", std::to_string(small) + " " + std::to_string(large));
+  EXPECT_GT(small, 0.0);
+  // Quadratic in the step length: 4x the bound gives about 4x the KL (not 2x, not 16x).
+  EXPECT_NEAR(large / small, 4.0, 0.6) << small << " " << large;
+  // The bound holds on the agents' batches; these off-batch states see the same order of magnitude.
+  EXPECT_LT(large, 5 * 0.02) << large;
 }
 
 TEST(NaturalStorm, DefaultEstimatorWeightIsBeta) {
