@@ -111,6 +111,10 @@ std::vector<MemoryTerm> depaint_memory(const LearnerSettings& s) {
   // Per agent: two critics with Adam states, workspaces over (horizon + 1) x batch.
   terms.push_back({"DePAint critics (agents x (batch x (horizon + 1) x state + critic parameters) floats)",
                    "depaint.batch, horizon, env.agents", n * (2 * (b * (h + 1)) * (sd + critic_units) + 7 * cp) * f});
+  if (o.step_rule == StepRule::kNatural)  // per agent and member: a workspace, the tangents, probabilities; CG vectors
+    terms.push_back({"DePAint natural step (agents x agents x batch x horizon x policy units floats)",
+                     "depaint.batch, horizon, env.agents",
+                     n * n * (samples * (3 * (policy_units - sd) + sd + 2 * policy.back() + 1) + 5 * p) * f});
   return terms;
 }
 
