@@ -367,7 +367,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    const double weight = estimator_weight(options_, iteration_);  // beta, or estimator = storm's a_t
+    const double weight = estimator_weight(options_, iteration_);  // beta, or recursive_estimator = storm's a_t
     const float beta = static_cast<float>(weight);
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
     a.vhat = weight * a.v + (1.0 - weight) * (a.vhat_prev + a.v - a.vbar);
