@@ -14,6 +14,7 @@
 
 #include "algo/advantages.hpp"
 #include "algo/figures.hpp"
+#include "algo/recursive_estimator.hpp"
 #include "algo/team_policy.hpp"
 #include "algo/work_pool.hpp"
 #include "nn/categorical.hpp"
@@ -186,6 +187,7 @@ Depaint::Depaint(const ProblemSettings& problem, const DepaintOptions& options, 
       a->step_m_next = VectorXf::Zero(d);
       a->step_v_next = VectorXf::Zero(d);
     }
+    if (options_.step_rule == StepRule::kNatural) prepare_natural_step(*a);  // depaint_natural.cpp
     if (options_.entropy_coef > 0) a->entropy_weight.assign(samples, 0.0f);
     if (options_.diagnostics) a->peak_cost.assign(samples + batch, 0.0);
     a->message.resize(message_len);
@@ -384,7 +386,8 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    a.vhat = options_.beta * a.v + (1.0 - options_.beta) * (a.vhat_prev + a.v - a.vbar);
+    const double weight = estimator_weight(options_, iteration_);  // beta, or recursive_estimator = storm's a_t
+    a.vhat = weight * a.v + (1.0 - weight) * (a.vhat_prev + a.v - a.vbar);
   }
   const bool uhat_finite = momentum_and_tracking_message(a, with_previous);
   if (options_.diagnostics) a.diag[kDiagUhatNorm] = a.uhat.norm();
@@ -402,7 +405,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
 bool Depaint::momentum_and_tracking_message(Agent& a, bool momentum) const {
   const Index d = a.theta.size();
   if (momentum) {
-    const float beta = static_cast<float>(options_.beta);
+    const float beta = static_cast<float>(estimator_weight(options_, iteration_));  // beta, or storm's a_t
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
   } else {
     a.uhat = a.u;
@@ -440,6 +443,10 @@ void Depaint::exchange_and_update(double primal_lr) {
   //    With step_rule = sgd one pass takes x^(t+1) out of the mix, checks it and builds the message.
   const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
   const bool sgd = options_.step_rule == StepRule::kSgd;
+  if (options_.step_rule == StepRule::kNatural) {  // its solve reads every agent's x^(t+1) first
+    for (auto& a : agents_) a->x_next = a->mixed.head(d);
+    natural_steps(primal_lr);  // depaint_natural.cpp
+  }
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
     a.y_next = share_dual ? static_cast<double>(a.mixed[d]) : 0.0;
@@ -473,7 +480,10 @@ void Depaint::exchange_and_update(double primal_lr) {
       a.diag[kDiagClipRate] =
           limit_x > 0 ? static_cast<double>((a.x_next.array().abs() > static_cast<float>(limit_x)).count()) / d : 0.0;
     }
-    if (!sgd) a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
+    if (options_.step_rule == StepRule::kAdam)
+      a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
+    else if (options_.step_rule == StepRule::kNatural)
+      a.message.head(d) = a.theta + a.natural_step;
     if (share_dual) a.message[d] = static_cast<float>(a.lambda - options_.eta2 * clip(a.y_next, limit_y));
   }
   comm_.mix(comm::Round::kParameters, sends, receives, len);
@@ -643,7 +653,7 @@ IterationStats Depaint::initialise() {
 IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
-  const bool momentum = options_.beta < 1.0;
+  const bool momentum = estimator_weight(options_, iteration_) < 1.0;
   for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) {
     Agent& a = *agents_[k];
     // A straggler (link model, comm/link_model.hpp) skips the iteration: no new
