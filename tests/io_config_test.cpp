@@ -91,6 +91,7 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.topology, b.topology);
   EXPECT_EQ(a.backend, b.backend);
   EXPECT_EQ(a.comm_timeout_seconds, b.comm_timeout_seconds);
+  EXPECT_EQ(a.comm_spin_seconds, b.comm_spin_seconds);
   EXPECT_EQ(a.link_drop_rate, b.link_drop_rate);
   EXPECT_EQ(a.link_delay, b.link_delay);
   EXPECT_EQ(a.link_delay_seconds, b.link_delay_seconds);
@@ -241,7 +242,7 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   }
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode.
-  EXPECT_EQ(ref.size(), 38u + 9u + 10u + 24u + 14u + 2u * 17u + 5u);
+  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u);
 }
 
 TEST(Config, SetOverridesTheFile) {
@@ -427,6 +428,7 @@ TEST(Config, RoundTripEveryFieldChanged) {
   c.topology = "matrix:/tmp/w \"quoted\".txt";  // quoting and escaping survive
   c.eval_episodes = 17;
   c.comm_timeout_seconds = 2.5;
+  c.comm_spin_seconds = 0.25;
   c.checkpoint_every = 7;
   c.checkpoint_keep = 0;
   c.task.name = "predator_prey";

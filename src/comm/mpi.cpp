@@ -35,6 +35,9 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
   if (weights.rows() != size_ || weights.cols() != size_)
     throw std::invalid_argument("mpi: mixing matrix size differs from the graph's");
   if (!(options_.timeout_seconds > 0)) throw std::invalid_argument("mpi: timeout must be positive");
+  if (!(options_.spin_seconds >= 0)) throw std::invalid_argument("mpi: spin time must not be negative");
+  spin_ = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(std::min(options_.spin_seconds, options_.timeout_seconds)));
   local_ = {rank_};
   nbrs_ = graph.neighbours[rank_];
   std::sort(nbrs_.begin(), nbrs_.end());
@@ -89,18 +92,30 @@ void MpiCommunicator::audit(int dest, const char* kind, std::size_t len) {
   if (audit_ != nullptr) std::fprintf(audit_, "%d %s %zu\n", dest, kind, len);
 }
 
+void MpiCommunicator::pause_between_polls(Clock::duration waited, std::chrono::microseconds& sleep) const {
+  if (waited < spin_) {
+    std::this_thread::yield();  // sched_yield: back at once unless another process wants this core
+    return;
+  }
+  std::this_thread::sleep_for(sleep);
+  sleep = std::min(sleep * 2, kLongestSleep);
+}
+
 void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of, const char* what,
                                const char* what2) {
-  using clock = std::chrono::steady_clock;
-  const auto deadline = clock::now() + std::chrono::duration<double>(options_.timeout_seconds);
+  const auto start = Clock::now();
+  const auto deadline =
+      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
   if (wait_done_.size() < requests.size()) wait_done_.resize(requests.size());  // only the first call of a size
   int* done = wait_done_.data();
-  auto pause = std::chrono::microseconds(20);
-  for (int polls = 0;; ++polls) {
+  auto sleep = kFirstSleep;
+  for (;;) {
     int count = 0;
+    // Each test drives Open MPI's progress engine (shared-memory and TCP transfers advance only here).
     MPI_Testsome(static_cast<int>(requests.size()), requests.data(), &count, done, MPI_STATUSES_IGNORE);
     if (count == MPI_UNDEFINED) return;  // every request has completed
-    if (clock::now() > deadline) {
+    const auto now = Clock::now();
+    if (now > deadline) {
       // Completed requests are MPI_REQUEST_NULL now; the first one left names the peer.
       int peer = -1;
       for (std::size_t k = 0; k < requests.size(); ++k)
@@ -117,12 +132,7 @@ void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::ve
                       options_.timeout_seconds, iteration_);
       abort_with(message);
     }
-    // Spin briefly for low latency, then sleep so that waiting ranks leave the
-    // cores to the ones still computing (ranks often outnumber cores).
-    if (count == 0 && polls > 50) {
-      std::this_thread::sleep_for(pause);
-      pause = std::min(pause * 2, std::chrono::microseconds(1000));
-    }
+    if (count == 0) pause_between_polls(now - start, sleep);
   }
 }
 

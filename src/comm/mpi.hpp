@@ -13,6 +13,14 @@
 // dies or hangs, this rank prints
 //   error: rank i: no message from neighbour j for T s (round R, iteration t)
 // and calls MPI_Abort, instead of blocking forever (async drops the neighbour instead).
+// Between polls a wait yields the core (sched_yield) for its first `spin_seconds`,
+// then sleeps, 20 us doubling to 1 ms. Yielding, not sleeping, is what lets 3 ranks
+// share 2 cores at the in-process speed: a rank whose neighbour is descheduled on
+// its core hands the core over at once and sees the message at the next poll
+// (sleeps made each of an iteration's five waits up to 1 ms late; docs/performance.md,
+// "MPI waits"). The sleeps keep long waits (rank 0 writing files, many ranks per
+// core) from taking the cores of the ranks that compute. MPI_Waitsome would not
+// block either: Open MPI 4.1 spins in it, yielding only when oversubscribed.
 //
 // Link model (comm/link_model.hpp): the same events as in-process, drawn from
 // the same hash on both ends of each link.
@@ -29,6 +37,7 @@
 
 #include <mpi.h>
 
+#include <chrono>
 #include <cstdio>
 #include <functional>
 #include <memory>
@@ -45,6 +54,7 @@ namespace depaint::comm {
 
 struct MpiOptions {
   double timeout_seconds = 60;   // longest wait for any one message before aborting
+  double spin_seconds = 0.01;    // a wait yields the core between polls this long, then sleeps between them
   bool private_metrics = false;  // gather_for_logging sends nothing
   std::string audit_path;        // non-empty: append one line per message sent to this file
   LinkOptions link;              // unreliable links (inactive by default)
@@ -104,6 +114,11 @@ class MpiCommunicator : public Communicator {
   // The first round's length sizes the per-link buffers (true: size them now); every
   // later message must have that length (a std::invalid_argument otherwise).
   bool first_link_length(std::size_t len);
+  using Clock = std::chrono::steady_clock;
+  // Between two polls of a wait that has lasted `waited`: yield the core while waited < spin_seconds,
+  // else sleep `sleep` and double it (up to kLongestSleep). Numbers never depend on it.
+  void pause_between_polls(Clock::duration waited, std::chrono::microseconds& sleep) const;
+  static constexpr std::chrono::microseconds kFirstSleep{20}, kLongestSleep{1000};
   // Poll `requests` until all complete; on timeout report and abort. `peer_of[k]`
   // names the rank request k waits for (-1: unknown, e.g. a collective).
   void wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of, const char* what,
@@ -128,6 +143,7 @@ class MpiCommunicator : public Communicator {
   std::size_t floats_sent_ = 0, logging_doubles_sent_ = 0;
   LinkModel link_;
   std::size_t link_len_ = 0;  // message length the per-link buffers hold (0: not sized yet)
+  Clock::duration spin_{};    // options_.spin_seconds (at most the timeout)
 
  private:
   bool in_tracking_ = true;     // tracking comes first in every iteration

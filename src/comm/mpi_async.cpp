@@ -240,10 +240,11 @@ void AsyncMpiCommunicator::mix_round(Round round, const float* msg, float* out, 
 
   // Bounded staleness: wait only for a neighbour whose newest value is too old; drop it after the timeout.
   const int need = t - options_.max_staleness;
-  const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                           std::chrono::duration<double>(options_.timeout_seconds));
-  auto pause = std::chrono::microseconds(20);
-  for (int polls = 0;; ++polls) {
+  const auto start = Clock::now();
+  const auto deadline =
+      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
+  auto sleep = kFirstSleep;
+  for (;;) {
     bool fresh = true;
     for (std::size_t k = 0; k < deg; ++k) fresh = fresh && (silent(k) || latest_iter_[r][k] >= need);
     if (fresh) break;
@@ -262,10 +263,7 @@ void AsyncMpiCommunicator::mix_round(Round round, const float* msg, float* out, 
       break;
     }
     waiting_ = true;
-    if (polls > 50) {
-      std::this_thread::sleep_for(pause);
-      pause = std::min(pause * 2, std::chrono::microseconds(1000));
-    }
+    pause_between_polls(Clock::now() - start, sleep);
     drain();
     if (r == 0) offer();
     send_ready();

@@ -43,7 +43,6 @@ class AsyncMpiCommunicator final : public MpiCommunicator {
   void finish();
 
  private:
-  using Clock = std::chrono::steady_clock;
   void mix_round(Round round, const float* msg, float* out, std::size_t len) override;
   void prepare(std::size_t len);    // once, for the first round's length
   void drain();                     // take in every message that has arrived, re-post the receives

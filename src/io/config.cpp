@@ -149,6 +149,10 @@ std::vector<Spec> build_specs() {
   v.push_back(float_key(
       "comm_timeout_seconds", above(0), [](RunConfig& c) { return &c.comm_timeout_seconds; },
       "mpi: longest wait for a neighbour's message before the run aborts"));
+  v.push_back(float_key(
+      "comm_spin_seconds", at_least(0), [](RunConfig& c) { return &c.comm_spin_seconds; },
+      "mpi: a wait polls and yields the core this long, then sleeps between polls (0: sleeps at once; busy "
+      "cores; docs/mpi.md); results do not depend on it"));
   {
     const Range unit{0.0, 1.0, false, true};  // [0, 1)
     v.push_back(float_key(

@@ -23,6 +23,7 @@ struct RunConfig {
   algo::LearnerOptions learner;      // the chosen learner's own options ([<algorithm>] keys), complete
   int eval_episodes = 100;           // episodes of the final evaluation in train
   double comm_timeout_seconds = 60;  // mpi: wait for a neighbour at most this long
+  double comm_spin_seconds = 0.01;   // mpi: a wait yields the core between polls this long, then sleeps
   // Unreliable links (comm/link_model.hpp, docs/mpi.md); all 0: reliable links, today's numbers.
   double link_drop_rate = 0;                   // each message lost with this probability
   int link_delay = 0;                          // messages arrive this many iterations late

@@ -46,6 +46,7 @@ io::RunConfig result_part(const io::RunConfig& config) {
   c.checkpoint_every = defaults.checkpoint_every;
   c.checkpoint_keep = defaults.checkpoint_keep;
   c.comm_timeout_seconds = defaults.comm_timeout_seconds;
+  c.comm_spin_seconds = defaults.comm_spin_seconds;
   c.eval_episodes = defaults.eval_episodes;
   return c;
 }
@@ -106,7 +107,8 @@ void load_checkpoint(const std::string& out_dir, algo::Learner& learner, int loc
     throw io::ConfigError(
         path +
         ": made with a different configuration (only backend, threads, iterations, "
-        "checkpoint_every, checkpoint_keep, comm_timeout_seconds and eval_episodes may change on resume)");
+        "checkpoint_every, checkpoint_keep, comm_timeout_seconds, comm_spin_seconds and eval_episodes may change on "
+        "resume)");
   try {
     learner.load_agent_state(local_index, state);
   } catch (const std::exception& e) {

@@ -194,6 +194,7 @@ TrainResult train_mpi(const io::RunConfig& config, const TrainOptions& options, 
   try {
     comm::MpiOptions mpi;
     mpi.timeout_seconds = config.comm_timeout_seconds;
+    mpi.spin_seconds = config.comm_spin_seconds;
     mpi.private_metrics = typed.private_metrics;
     mpi.link = link_options(config);
     mpi.async = config.mpi_mode == "async";

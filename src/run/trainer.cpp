@@ -554,7 +554,7 @@ io::RunConfig resume_config(const std::string& out_dir, const std::string& confi
     throw io::ConfigError("--resume " + out_dir + ": " + what + " changes settings of the run that cannot change on " +
                           "resume: " + list +
                           " (only iterations, threads, backend, checkpoint_every, checkpoint_keep, " +
-                          "comm_timeout_seconds and eval_episodes may)");
+                          "comm_timeout_seconds, comm_spin_seconds and eval_episodes may)");
   };
   refuse_changes(resumed, "--set");
   io::check_resume_change(own, resumed);  // a linear schedule cannot be extended
