@@ -28,10 +28,10 @@ trap 'rm -rf "$WORK"' EXIT
 SET=(--set eval_episodes=1 --set topology=ring)
 
 cpu_of() {  # cpu seconds (user + sys) of a command and its children
-  local t0 t1
-  t0=$(awk '{ print $14 + $15 + $16 + $17 }' /proc/$BASHPID/stat)
+  local t0 t1 me=$BASHPID  # this shell (a command substitution would be another)
+  t0=$(awk '{ print $14 + $15 + $16 + $17 }' "/proc/$me/stat")
   "$@" > /dev/null 2>&1 || { echo "failed: $*" >&2; return 1; }
-  t1=$(awk '{ print $14 + $15 + $16 + $17 }' /proc/$BASHPID/stat)
+  t1=$(awk '{ print $14 + $15 + $16 + $17 }' "/proc/$me/stat")
   awk -v a="$t0" -v b="$t1" -v hz="$(getconf CLK_TCK)" 'BEGIN { printf "%.4f", (b - a) / hz }'
 }
 wall_per_iteration() {  # (wall after the last iteration - wall after the first) / (iterations - 1)
