@@ -36,8 +36,7 @@ MpiCommunicator::MpiCommunicator(const graph::Graph& graph, const Eigen::MatrixX
     throw std::invalid_argument("mpi: mixing matrix size differs from the graph's");
   if (!(options_.timeout_seconds > 0)) throw std::invalid_argument("mpi: timeout must be positive");
   if (!(options_.spin_seconds >= 0)) throw std::invalid_argument("mpi: spin time must not be negative");
-  spin_ = std::chrono::duration_cast<Clock::duration>(
-      std::chrono::duration<double>(std::min(options_.spin_seconds, options_.timeout_seconds)));
+  spin_ = std::chrono::duration<double>(options_.spin_seconds);
   local_ = {rank_};
   nbrs_ = graph.neighbours[rank_];
   std::sort(nbrs_.begin(), nbrs_.end());
@@ -104,14 +103,13 @@ void MpiCommunicator::pause_between_polls(Clock::duration waited, std::chrono::m
 void MpiCommunicator::wait_all(std::vector<MPI_Request>& requests, const std::vector<int>& peer_of, const char* what,
                                const char* what2) {
   const auto start = Clock::now();
-  const auto deadline =
-      start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options_.timeout_seconds));
+  const auto deadline = start + std::chrono::duration<double>(options_.timeout_seconds);  // double: no overflow
   if (wait_done_.size() < requests.size()) wait_done_.resize(requests.size());  // only the first call of a size
   int* done = wait_done_.data();
   auto sleep = kFirstSleep;
   for (;;) {
     int count = 0;
-    // Each test drives Open MPI's progress engine (shared-memory and TCP transfers advance only here).
+    // Each test drives Open MPI's progress engine: a transfer advances only inside MPI calls.
     MPI_Testsome(static_cast<int>(requests.size()), requests.data(), &count, done, MPI_STATUSES_IGNORE);
     if (count == MPI_UNDEFINED) return;  // every request has completed
     const auto now = Clock::now();

@@ -142,8 +142,8 @@ class MpiCommunicator : public Communicator {
   int iteration_ = 0;
   std::size_t floats_sent_ = 0, logging_doubles_sent_ = 0;
   LinkModel link_;
-  std::size_t link_len_ = 0;  // message length the per-link buffers hold (0: not sized yet)
-  Clock::duration spin_{};    // options_.spin_seconds (at most the timeout)
+  std::size_t link_len_ = 0;              // message length the per-link buffers hold (0: not sized yet)
+  std::chrono::duration<double> spin_{};  // options_.spin_seconds
 
  private:
   bool in_tracking_ = true;     // tracking comes first in every iteration
