@@ -78,6 +78,8 @@ class Batch {
     episodes_.resize(num_envs_, config_.problem.horizon);
     states_.resize(dim_, num_envs_);
     out_.resize(num_envs_, n_);
+    for (const auto& f : shape_.step_figures) figure_infos_.push_back(f.name);
+    if (env::figure_index(shape_.step_figures, "capture_count") < 0) figure_infos_.push_back("capture_count");
   }
 
   // Start new episodes in every copy. With a seed: copy b starts from the
@@ -135,7 +137,12 @@ class Batch {
     auto truncated = new_array<bool>({num_envs_, n_});
     auto at_goal = new_array<bool>({num_envs_, n_});
     auto alive = new_array<bool>({num_envs_});
-    auto captures = new_array<double>({num_envs_});
+    const std::size_t nf = task_->step_figures().size();
+    std::vector<py::array_t<double>> figure_values;  // as figure_infos_, (B,) each
+    for (std::size_t f = 0; f < figure_infos_.size(); ++f) {
+      figure_values.push_back(new_array<double>({num_envs_}));
+      if (f >= nf) std::fill_n(figure_values.back().mutable_data(), num_envs_, 0.0);
+    }
     double* r = reward.mutable_data();
     double* u = utility.mutable_data();
     double* pm = margin.mutable_data();
@@ -144,7 +151,6 @@ class Batch {
     bool* trunc = truncated.mutable_data();
     bool* goal = at_goal.mutable_data();
     bool* live = alive.mutable_data();
-    double* cap = captures.mutable_data();
     const std::size_t nb = static_cast<std::size_t>(num_envs_) * n_;
     episodes_.mask(out_.reward, n_, {r, nb});
     episodes_.mask(out_.utility, n_, {u, nb});
@@ -154,7 +160,8 @@ class Batch {
       const bool done = episodes_.terminated()[b];
       const bool cut = episodes_.truncated()[b];
       live[b] = running;
-      cap[b] = episodes_.masked(b, out_.capture_count[b]);
+      for (std::size_t f = 0; f < nf; ++f)
+        figure_values[f].mutable_data()[b] = episodes_.masked(b, out_.figures[static_cast<std::size_t>(b) * nf + f]);
       for (int i = 0; i < n_; ++i) {
         const std::size_t k = static_cast<std::size_t>(b) * n_ + i;
         c[k] = running && out_.peak_margin[k] < peak_threshold_[i] ? 1.0 : 0.0;
@@ -170,7 +177,7 @@ class Batch {
     infos["cost"] = cost;
     infos["at_goal"] = at_goal;
     infos["alive"] = alive;
-    infos["capture_count"] = captures;
+    for (std::size_t f = 0; f < figure_infos_.size(); ++f) infos[figure_infos_[f].c_str()] = figure_values[f];
     return py::make_tuple(observations(), reward, terminated, truncated, infos);
   }
 
@@ -222,6 +229,7 @@ class Batch {
   }
   const std::vector<double>& peak_thresholds() const { return peak_threshold_; }
   std::string config_toml() const { return io::to_toml(config_); }
+  const std::vector<std::string>& figure_infos() const { return figure_infos_; }
 
  private:
   void make(std::uint64_t seed) {
@@ -266,7 +274,8 @@ class Batch {
     }
     s.episode_done = done;
     s.truncated = cut;
-    s.capture_count = out_.capture_count[0];
+    if (const int f = env::figure_index(task_->step_figures(), "capture_count"); f >= 0)
+      s.capture_count = out_.figures[static_cast<std::size_t>(f)];
     s.state = viz::world_state(*task_, 0);
     rollout_.episodes[0].steps.push_back(std::move(s));
   }
@@ -278,6 +287,9 @@ class Batch {
   std::uint64_t seed_ = 0;
   int n_ = 0, dim_ = 0;
   env::TaskShape shape_;  // the task's layout: actions, each agent's own slice of the state
+  // Names of the infos holding one step figure per copy: the task's step figures, then
+  // "capture_count" (zeros), an info of every task (docs/python.md), when it has none of that name.
+  std::vector<std::string> figure_infos_;
   bool fresh_ = true, started_ = false;
   mutable Eigen::MatrixXf states_;
   env::EpisodeStepper episodes_;
@@ -503,7 +515,9 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   const auto* margin = static_cast<const double*>(data(info["peak_margin"]));
   const auto* cost = static_cast<const double*>(data(info["cost"]));
   const auto* at_goal = static_cast<const bool*>(data(info["at_goal"]));
-  const py::float_ captures(static_cast<const double*>(data(info["capture_count"]))[0]);
+  std::vector<std::pair<py::str, py::float_>> figures;  // copy 0's step figures, shared by its agents
+  for (const auto& f : batch.figure_infos())
+    figures.emplace_back(f, py::float_(static_cast<const double*>(data(info[f.c_str()]))[0]));
   const auto obs = py::reinterpret_borrow<py::array>(r[0]);
   const int dim = batch.state_dim();
   py::array_t<float> state({static_cast<py::ssize_t>(dim)}, {static_cast<py::ssize_t>(sizeof(float))},
@@ -524,7 +538,7 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
     d["peak_margin"] = py::float_(margin[k]);
     d["cost"] = py::float_(cost[k]);
     d["at_goal"] = py::bool_(at_goal[k]);
-    d["capture_count"] = captures;
+    for (const auto& [key, value] : figures) d[key] = value;
     infos[name] = d;
     if (!te && !tr) still.append(name);
   }
@@ -670,7 +684,8 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("has_average", &Batch::has_average)
       .def_property_readonly("average_thresholds", &Batch::average_thresholds)
       .def_property_readonly("peak_thresholds", &Batch::peak_thresholds)
-      .def_property_readonly("config_toml", &Batch::config_toml);
+      .def_property_readonly("config_toml", &Batch::config_toml)
+      .def_property_readonly("figure_infos", &Batch::figure_infos);
 
 #ifdef DEPAINT_HAVE_TRAINER
   bind_trainer(m);

@@ -86,7 +86,6 @@ class PythonTask final : public env::BatchedTask {
       copy_into<double>(r[3], out.peak_margin, nb, "peak margins");
       copy_into<std::uint8_t>(r[4], out.agent_done, nb, "agent_done");
       copy_into<std::uint8_t>(r[5], out.episode_done, static_cast<std::size_t>(num_envs_), "episode_done");
-      std::fill(out.capture_count.begin(), out.capture_count.end(), 0.0);
     });
   }
 

@@ -29,14 +29,15 @@ class CountdownTask final : public env::BatchedTask {
   int state_dim() const override { return 1; }
   const env::AgentConstraint& constraint(int) const override { return constraint_; }
   std::string agent_type(int) const override { return "agent"; }
+  const std::vector<env::StepFigure>& step_figures() const override { return figures_; }
   void reset() override { t_ = 0; }
   void observe(Eigen::Ref<Eigen::MatrixXf> states) const override { states.setConstant(static_cast<float>(t_)); }
   void step(const int*, env::StepOutput& out) override {
-    if (out.episode_done.size() != static_cast<std::size_t>(b_)) out.resize(b_, n_);
+    if (out.episode_done.size() != static_cast<std::size_t>(b_)) out.resize(b_, n_, 1);
     ++t_;
     for (int b = 0; b < b_; ++b) {
       out.episode_done[b] = b + 1 <= t_ && b < b_ - 1;
-      out.capture_count[b] = 1;
+      out.figures[b] = 1;
       for (int i = 0; i < n_; ++i) {
         const std::size_t k = static_cast<std::size_t>(b) * n_ + i;
         out.reward[k] = 1;
@@ -50,6 +51,7 @@ class CountdownTask final : public env::BatchedTask {
  private:
   int b_, n_, t_ = 0;
   env::AgentConstraint constraint_;
+  std::vector<env::StepFigure> figures_{{"ticks", "ticks_per_episode", "steps each copy ran"}};
 };
 
 class NoOp final : public algo::ActionChooser {
@@ -89,7 +91,7 @@ TEST(AlgoEpisodes, StepsAfterAnEpisodeEndsAreMaskedAndTheHorizonCutsTheRest) {
       const bool alive = h <= b;  // copy b runs steps 0..b
       EXPECT_EQ(buf.alive[k], alive) << h << " " << b;
       EXPECT_EQ(buf.terminal[k], h == b && b < B - 1) << h << " " << b;
-      EXPECT_EQ(buf.capture_count[k], alive ? 1.0 : 0.0);
+      EXPECT_EQ(buf.figures[k], alive ? 1.0 : 0.0);  // its one step figure, masked as the rewards
       for (int i = 0; i < n; ++i) {
         EXPECT_EQ(buf.reward[k * n + i], alive ? 1.0 : 0.0);
         EXPECT_EQ(buf.utility[k * n + i], alive ? 2.0 : 0.0);

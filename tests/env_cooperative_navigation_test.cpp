@@ -101,7 +101,7 @@ TEST(EnvTasks, ShapeWithoutAWorldMatchesTheBuiltTaskAndViewDescribesIt) {
     const auto task = make_task(c, 2, 1, 0);
     EXPECT_EQ(shape.num_agents, task->num_agents()) << c.name;
     EXPECT_EQ(shape.state_dim, task->state_dim()) << c.name;
-    EXPECT_EQ(shape.has_captures, task->has_captures()) << c.name;
+    EXPECT_EQ(shape.step_figures, task->step_figures()) << c.name;
     ASSERT_EQ(shape.agent_types.size(), static_cast<std::size_t>(task->num_agents()));
     for (int i = 0; i < task->num_agents(); ++i) EXPECT_EQ(shape.agent_types[i], task->agent_type(i));
     const TaskView view = task->view();
@@ -174,8 +174,7 @@ TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {
   EXPECT_EQ(out.agent_done[1], 0);
   EXPECT_EQ(out.agent_done[2], 0);
   EXPECT_EQ(out.episode_done[0], 0);
-  ASSERT_EQ(out.capture_count.size(), 1u);
-  EXPECT_EQ(out.capture_count[0], 0.0);
+  EXPECT_TRUE(out.figures.empty());  // cooperative navigation has no step figures
 
   // Three agents piled together: each collides with the two others.
   task.set_agent(0, 0, 0.0, 0.0);
@@ -381,7 +380,7 @@ TEST(EnvCoopNav, StepOutputResize) {
   EXPECT_EQ(out.peak_margin.size(), 12u);
   EXPECT_EQ(out.agent_done.size(), 12u);
   EXPECT_EQ(out.episode_done.size(), 4u);
-  EXPECT_EQ(out.capture_count.size(), 4u);
+  EXPECT_TRUE(out.figures.empty());
 }
 
 TEST(EnvCoopNav, StepAndObserveDoNotAllocate) {

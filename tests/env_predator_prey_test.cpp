@@ -43,7 +43,10 @@ TEST(EnvPredatorPrey, ShapesTypesAndBodies) {
   EXPECT_EQ(full.num_agents(), 5);
   EXPECT_EQ(full.num_envs(), 4);
   EXPECT_EQ(full.state_dim(), 20);
-  EXPECT_TRUE(full.has_captures());
+  // One step figure, the captures, logged as capture_rate.
+  ASSERT_EQ(full.step_figures().size(), 1u);
+  EXPECT_EQ(full.step_figures()[0].name, "capture_count");
+  EXPECT_EQ(full.step_figures()[0].column, "capture_rate");
   for (int i = 0; i < 3; ++i) EXPECT_EQ(full.agent_type(i), "predator");
   for (int i = 3; i < 5; ++i) EXPECT_EQ(full.agent_type(i), "prey");
   EXPECT_THROW(full.agent_type(5), std::out_of_range);
@@ -174,7 +177,7 @@ TEST(EnvPredatorPrey, InterTypeContactIsEqualAndOppositePerFormula) {
   EXPECT_NEAR(task.body_position(0, 1)[0], 0.06 + 0.6 * f * 0.01, 1e-12);
   EXPECT_NEAR(speed({vp[0], vp[1]}), 0.25, 1e-12);
   // Measured on the state after the step: each moved 0.025 apart, 0.15 > 0.125, so no capture.
-  EXPECT_EQ(out.capture_count[0], 0.0);
+  EXPECT_EQ(out.figures[0], 0.0);
   EXPECT_EQ(out.reward[0], 0.0);
 }
 
@@ -195,7 +198,7 @@ TEST(EnvPredatorPrey, RewardsUtilitiesAndMarginsOnAHandBuiltState) {
   EXPECT_EQ(r[3], -2.0);
   EXPECT_EQ(r[4], -1.0);
   EXPECT_EQ(r[0] + r[1] + r[2] + r[3] + r[4], 0.0);  // zero-sum, as the spec notes
-  EXPECT_EQ(out.capture_count[b], 3.0);
+  EXPECT_EQ(out.figures[b], 3.0);
   // Closest teammate of the same type; the much closer bodies of the other type do not count.
   const double* c = &out.utility[b * 5];
   const double d01 = std::hypot(0.1, 0.05), d02 = std::hypot(0.5, 1.25), d12 = std::hypot(0.6, 1.2);
@@ -423,7 +426,7 @@ TEST(EnvPredatorPrey, PursuitShapingSubtractsTheDistanceToTheNearestPrey) {
       EXPECT_EQ(a.reward[3], b.reward[3]);
     }
     // Captures, utilities and margins do not see the shaping.
-    EXPECT_EQ(a.capture_count, b.capture_count);
+    EXPECT_EQ(a.figures, b.figures);
     EXPECT_EQ(a.utility, b.utility);
     EXPECT_EQ(a.peak_margin, b.peak_margin);
   }
@@ -497,7 +500,7 @@ TEST(EnvPredatorPrey, CapturesCountEveryCollidingPredatorPreyPair) {
   task.set_body(0, 3, 0.0, -0.126);  // prey 1: just outside predator 0's reach (0.126)
   StepOutput out;
   task.measure(out);
-  EXPECT_EQ(out.capture_count[0], 1.0);
+  EXPECT_EQ(out.figures[0], 1.0);
   EXPECT_EQ(out.reward[0], 1.0);
   EXPECT_EQ(out.reward[1], 0.0);
   // Both prey inside both predators' reach: 4 pairs.
@@ -505,13 +508,13 @@ TEST(EnvPredatorPrey, CapturesCountEveryCollidingPredatorPreyPair) {
   task.set_body(0, 2, 0.01, 0.05);
   task.set_body(0, 3, 0.01, -0.05);
   task.measure(out);
-  EXPECT_EQ(out.capture_count[0], 4.0);
+  EXPECT_EQ(out.figures[0], 4.0);
   EXPECT_EQ(out.reward[0], 2.0);
   EXPECT_EQ(out.reward[1], 2.0);
   // Far apart: nothing.
   spread_out(task, 0);
   task.measure(out);
-  EXPECT_EQ(out.capture_count[0], 0.0);
+  EXPECT_EQ(out.figures[0], 0.0);
 }
 
 namespace {
@@ -530,7 +533,7 @@ std::vector<double> rollout(const TaskConfig& cfg, std::uint64_t seed, int steps
     trace.insert(trace.end(), task.world_data().vel.begin(), task.world_data().vel.end());
     trace.insert(trace.end(), out.reward.begin(), out.reward.end());
     trace.insert(trace.end(), out.utility.begin(), out.utility.end());
-    trace.insert(trace.end(), out.capture_count.begin(), out.capture_count.end());
+    trace.insert(trace.end(), out.figures.begin(), out.figures.end());
   }
   return trace;
 }
@@ -560,7 +563,7 @@ TEST(EnvPredatorPrey, LongRandomRolloutsStayFinite) {
   task.step(none, out);
   for (double x : task.world_data().pos) EXPECT_TRUE(std::isfinite(x));
   for (double x : out.utility) EXPECT_TRUE(std::isfinite(x));
-  EXPECT_TRUE(std::isfinite(out.capture_count[0]));
+  EXPECT_TRUE(std::isfinite(out.figures[0]));
   // One step: the two predators (lower indices) move +x, the prey -x; both
   // predators hit their speed clamp and so still share a point, which the
   // next step's contact pulls apart as well.

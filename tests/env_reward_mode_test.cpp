@@ -66,7 +66,7 @@ TEST(EnvRewardMode, SparsePredatorPreyPaysOnlyCaptures) {
   EXPECT_EQ(out.reward[0], 1.0);
   EXPECT_EQ(out.reward[1], 0.0);  // no pursuit term when sparse
   EXPECT_EQ(out.reward[2], -1.0);
-  EXPECT_EQ(out.capture_count[0], 1.0);
+  EXPECT_EQ(out.figures[0], 1.0);
 }
 
 TEST(EnvRewardMode, SparseMultiGoalPaysOnlyTheBonus) {

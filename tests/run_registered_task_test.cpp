@@ -145,7 +145,7 @@ env::TaskSpec reach_target_spec() {
     return env::TaskShape{n,
                           2 * n,
                           std::vector<std::string>(static_cast<std::size_t>(n), "walker"),
-                          false,
+                          {},                             // no step figures
                           3,                              // 0: left, 1: right, 2: stay
                           env::consecutive_slices(n, 2),  // walker i: its position and its target's
                           {.checkpoints = false, .rollouts = true}};
@@ -172,7 +172,7 @@ TEST(RegisteredTask, IsKnownAndSizedWithoutBuildingAWorld) {
   EXPECT_EQ(shape.num_agents, 3);
   EXPECT_EQ(shape.state_dim, 6);
   EXPECT_EQ(shape.agent_types, std::vector<std::string>(3, "walker"));
-  EXPECT_FALSE(shape.has_captures);
+  EXPECT_TRUE(shape.step_figures.empty());
   // Taken names and a shared key of another type are refused.
   EXPECT_THROW(env::register_task(reach_target_spec()), std::logic_error);
   env::TaskSpec clash = reach_target_spec();

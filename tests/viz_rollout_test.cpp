@@ -149,7 +149,7 @@ TEST(VizRollout, ReplayingPredatorPreyWithScriptedPreyReproducesItExactly) {
           EXPECT_EQ(task.body_velocity(0, e), s.state.vel[e]);
         }
         for (int i = 0; i < 2; ++i) EXPECT_EQ(out.reward[i], s.reward[i]);
-        EXPECT_EQ(out.capture_count[0], s.capture_count);
+        EXPECT_EQ(out.figures[0], s.capture_count);
       }
     }
   }

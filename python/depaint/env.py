@@ -214,7 +214,7 @@ class ParallelEnv(_ParallelBase):
         reward, term, trunc = reward[0].tolist(), term[0].tolist(), trunc[0].tolist()
         utility, margin = info["utility"][0].tolist(), info["peak_margin"][0].tolist()
         cost, at_goal = info["cost"][0].tolist(), info["at_goal"][0].tolist()
-        captures = float(info["capture_count"][0])
+        figures = {name: float(info[name][0]) for name in self._batch.figure_infos}  # copy 0's, shared by its agents
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
         for a in live:
             i = self._index[a]
@@ -227,7 +227,7 @@ class ParallelEnv(_ParallelBase):
             d["peak_margin"] = margin[i]
             d["cost"] = cost[i]
             d["at_goal"] = at_goal[i]
-            d["capture_count"] = captures
+            d.update(figures)
             infos[a] = d
         self.agents = [a for a in live if not (term[self._index[a]] or trunc[self._index[a]])]
         return observations, rewards, terminations, truncations, infos
@@ -377,7 +377,8 @@ class BatchedEnv:
     ``step(actions [B, n] int) -> (observations [B, n, D], rewards [B, n],
     terminations [B, n], truncations [B, n], infos)``, where infos holds arrays
     ``utility``, ``peak_margin``, ``cost`` [B, n], ``at_goal`` [B, n], ``alive``
-    [B] (the copy was still running in this step) and ``capture_count`` [B].
+    [B] (the copy was still running in this step), ``capture_count`` [B] and
+    each of the task's other step figures by name [B] (multi_goal: ``goals_reached``).
     Episodes of all copies start together and last at most H steps (the
     training layout): a copy that terminates early is stepped on but masked
     (rewards, utilities, margins and costs read 0, ``alive`` False) until the

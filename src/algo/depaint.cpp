@@ -482,12 +482,14 @@ VectorXf Depaint::adam_direction(Agent& a, double limit_x) const {
 
 IterationStats Depaint::gather_stats() {
   // Logging only: team sums of private figures. Never fed back into learning.
-  constexpr std::size_t kFields = 7;
-  std::vector<std::vector<double>> local(agents_.size(), std::vector<double>(kFields));
+  const std::vector<env::StepFigure>& step_figures = agents_.front()->task->step_figures();
+  const std::size_t kFields = 6 + step_figures.size();  // then the task's step figures
+  std::vector<std::vector<double>> local(agents_.size());
   std::vector<const double*> local_ptrs;
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     const AgentFigures f = own_figures(static_cast<int>(k));
-    local[k] = {f.objective, f.utility, f.constraint_violation, f.peak_violations, f.alive_steps, f.lambda, f.captures};
+    local[k] = {f.objective, f.utility, f.constraint_violation, f.peak_violations, f.alive_steps, f.lambda};
+    local[k].insert(local[k].end(), f.figures.begin(), f.figures.end());
     local_ptrs.push_back(local[k].data());
   }
   std::vector<double> all(static_cast<std::size_t>(num_agents_) * kFields);
@@ -498,10 +500,11 @@ IterationStats Depaint::gather_stats() {
     const double* f = all.data() + static_cast<std::size_t>(i) * kFields;
     AgentFigures& t = team[i];
     t.objective = f[0], t.utility = f[1], t.constraint_violation = f[2], t.peak_violations = f[3];
-    t.alive_steps = f[4], t.lambda = f[5], t.captures = f[6];
+    t.alive_steps = f[4], t.lambda = f[5];
+    t.figures.assign(f + 6, f + kFields);
     types[i] = agents_.front()->task->agent_type(i);
   }
-  const TeamFigures figures = combine_team_figures(team, types, agents_.front()->task->has_captures(), false);
+  const TeamFigures figures = combine_team_figures(team, types, step_figures, false);
 
   IterationStats s;
   s.iteration = iteration_;

@@ -29,7 +29,8 @@ void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentCo
 AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
                            std::span<const double> chat) {
   AgentFigures f;
-  const int n = batch.num_agents;
+  const int n = batch.num_agents, nf = batch.num_figures;
+  f.figures.assign(static_cast<std::size_t>(nf), 0.0);
   double discount = 1.0;
   for (int h = 0; h < batch.horizon; ++h) {
     for (int b = 0; b < batch.batch; ++b) {
@@ -40,7 +41,7 @@ AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::Age
       f.utility += constraint.has_average ? batch.utility[idx] : 0.0;
       f.discounted_c += discount * chat[k];
       f.alive_steps += 1;
-      f.captures += batch.capture_count[k];  // a property of the copy, not of the agent
+      for (int g = 0; g < nf; ++g) f.figures[g] += batch.figures[k * nf + g];  // of the copy, not of the agent
       if (batch.peak_margin[idx] < constraint.peak_threshold) f.peak_violations += 1;
     }
     discount *= gamma;
@@ -48,19 +49,20 @@ AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::Age
   f.objective /= batch.batch;
   f.utility /= batch.batch;
   f.discounted_c /= batch.batch;
-  f.captures /= batch.batch;
+  for (double& g : f.figures) g /= batch.batch;
   const double threshold = constraint.has_average ? constraint.average_threshold : 0.0;
   f.constraint_violation = std::max(0.0, threshold - f.discounted_c);
   return f;
 }
 
 TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span<const std::string> types,
-                                 bool has_captures, bool shared_environment) {
+                                 std::span<const env::StepFigure> figures, bool shared_environment) {
   TeamFigures t;
   const int n = static_cast<int>(agents.size());
   std::map<std::string, double> by_type;
   std::vector<std::string> type_order;
-  double peak = 0, captures = 0;
+  double peak = 0;
+  std::vector<double> step_figures(figures.size(), 0.0);
   for (int i = 0; i < n; ++i) {
     const AgentFigures& f = agents[i];
     t.objective_return += f.objective;
@@ -69,10 +71,16 @@ TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span
     peak += f.peak_violations;
     t.alive_steps += f.alive_steps;
     t.lambda_mean += f.lambda / n;
-    if (shared_environment) {
-      if (i == 0) captures = f.captures;
-    } else {
-      captures += f.captures / n;  // each agent's own copies, averaged
+    if (f.figures.size() != figures.size())
+      throw std::logic_error("combine_team_figures: agent " + std::to_string(i) + " has " +
+                             std::to_string(f.figures.size()) + " step figures, the task " +
+                             std::to_string(figures.size()));
+    for (std::size_t g = 0; g < figures.size(); ++g) {
+      if (shared_environment) {
+        if (i == 0) step_figures[g] = f.figures[g];
+      } else {
+        step_figures[g] += f.figures[g] / n;  // each agent's own copies, averaged
+      }
     }
     const std::string& type = types[i];
     if (!by_type.count(type)) type_order.push_back(type);
@@ -81,7 +89,7 @@ TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span
   t.peak_violation_rate = t.alive_steps > 0 ? peak / t.alive_steps : 0.0;
   if (type_order.size() > 1)
     for (const auto& name : type_order) t.per_type.emplace_back(name + "_return", by_type[name]);
-  if (has_captures) t.per_type.emplace_back("capture_rate", captures);
+  for (std::size_t g = 0; g < figures.size(); ++g) t.per_type.emplace_back(figures[g].column, step_figures[g]);
   return t;
 }
 
@@ -97,7 +105,7 @@ TeamFigures team_figures_of_batch(const RolloutBuffer& batch, const env::Batched
     agents.push_back(agent_figures(batch, i, constraint, gamma, chat));
     types.push_back(task.agent_type(i));
   }
-  return combine_team_figures(agents, types, task.has_captures(), true);
+  return combine_team_figures(agents, types, task.step_figures(), true);
 }
 
 namespace {
@@ -123,9 +131,10 @@ EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTa
   assign_team_figures(team, r);
 
   // Per-episode values whose means are the figures (or their linearisation).
-  const int n = batch.num_agents, episodes = batch.batch;
+  const int n = batch.num_agents, episodes = batch.batch, nf = batch.num_figures;
   std::vector<double> objective(episodes, 0.0), utility(episodes, 0.0), violation(episodes, 0.0);
-  std::vector<double> peak(episodes, 0.0), steps(episodes, 0.0), captures(episodes, 0.0);
+  std::vector<double> peak(episodes, 0.0), steps(episodes, 0.0);
+  std::vector<std::vector<double>> step_figures(static_cast<std::size_t>(nf), std::vector<double>(episodes, 0.0));
   std::map<std::string, std::vector<double>> by_type;
   std::vector<double> chat(static_cast<std::size_t>(batch.horizon) * episodes);
   for (int i = 0; i < n; ++i) {
@@ -148,7 +157,8 @@ EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTa
         if (binding) violation[b] -= discount * chat[k] / n;
         steps[b] += 1;
         if (batch.peak_margin[idx] < constraint.peak_threshold) peak[b] += 1;
-        if (i == 0) captures[b] += batch.capture_count[k];
+        if (i == 0)
+          for (int g = 0; g < nf; ++g) step_figures[g][b] += batch.figures[k * nf + g];
       }
       discount *= gamma;
     }
@@ -163,10 +173,14 @@ EvaluationResult evaluate_batch(const RolloutBuffer& batch, const env::BatchedTa
   for (int b = 0; b < episodes; ++b)
     residual[b] = mean_steps > 0 ? (peak[b] - r.peak_violation_rate * steps[b]) / mean_steps : 0.0;
   r.standard_error.peak_violation_rate = standard_error(residual);
+  // In per_type's order: the type returns, then the step figures.
+  const std::vector<env::StepFigure>& figures = task.step_figures();
   for (const auto& [name, value] : r.per_type) {
     const std::string type = name.size() > 7 ? name.substr(0, name.size() - 7) : "";  // "<type>_return"
-    if (name == "capture_rate")
-      r.standard_error.per_type.emplace_back(name, standard_error(captures));
+    std::size_t g = 0;
+    while (g < figures.size() && figures[g].column != name) ++g;
+    if (g < figures.size())
+      r.standard_error.per_type.emplace_back(name, standard_error(step_figures[g]));
     else if (by_type.count(type))
       r.standard_error.per_type.emplace_back(name, standard_error(by_type[type]));
   }

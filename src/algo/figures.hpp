@@ -15,8 +15,9 @@
 
 namespace depaint::algo {
 
-// Extra columns: "<type>_return" when a task has several agent types, then
-// "capture_rate" (captures per episode) when it has captures.
+// Extra columns: "<type>_return" when a task has several agent types, then the
+// column of each of the task's step figures (env::StepFigure::column, e.g.
+// predator-prey's "capture_rate"), in the task's order.
 using NamedFigures = std::vector<std::pair<std::string, double>>;
 
 // Team-level numbers of one iteration, measured on the batches sampled in it.
@@ -55,9 +56,9 @@ struct AgentFigures {
   double utility = 0;               // mean over trajectories of sum_h C_i (before the peak penalty)
   double constraint_violation = 0;  // max(0, c_i - Jhat_i^C), Jhat^C with the peak penalty
   double peak_violations = 0, alive_steps = 0;
-  double lambda = 0;        // the agent's multiplier (0 for learners without one)
-  double captures = 0;      // mean over trajectories of the captures (a property of the copy)
-  double discounted_c = 0;  // Jhat_i^C (eq. lagrange_grad_lambda_est), the violation's input
+  double lambda = 0;            // the agent's multiplier (0 for learners without one)
+  std::vector<double> figures;  // per step figure: mean over trajectories of its sum (a property of the copy)
+  double discounted_c = 0;      // Jhat_i^C (eq. lagrange_grad_lambda_est), the violation's input
 };
 
 // Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
@@ -75,11 +76,12 @@ struct TeamFigures {
   double alive_steps = 0;  // summed over agents
   NamedFigures per_type;
 };
-// `types[i]` is agent i's type. `shared_environment`: every agent's figures come
-// from the same copies (evaluation, CMIX), so the capture rate is agent 0's;
+// `types[i]` is agent i's type; `figures` the task's step figures (each agent's
+// AgentFigures::figures in that order). `shared_environment`: every agent's figures
+// come from the same copies (evaluation, CMIX), so a step figure is agent 0's;
 // otherwise (DePAint training: each agent its own copies) it is their mean.
 TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span<const std::string> types,
-                                 bool has_captures, bool shared_environment);
+                                 std::span<const env::StepFigure> figures, bool shared_environment);
 
 // The team figures into an IterationStats or an EvaluationResult (same field names).
 template <class Out>

@@ -19,7 +19,7 @@ void RolloutBuffer::resize(int h, int b, int n, int state_dim) {
   peak_margin.assign(steps * n, 0.0);
   alive.assign(steps, 0);
   terminal.assign(steps, 0);
-  capture_count.assign(steps, 0.0);
+  figures.assign(steps * num_figures, 0.0);
 }
 
 int sample_action(const Eigen::MatrixXf& log_probs, int col, std::mt19937_64& rng) {
@@ -70,10 +70,16 @@ void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuff
   const int horizon = out.horizon;
   const std::size_t row = static_cast<std::size_t>(num_envs) * n;  // one step's B x n values
   env::EpisodeStepper& episodes = scratch.episodes;
-  if (episodes.num_envs() != num_envs || episodes.horizon() != horizon || scratch.step_actions.size() != row) {
+  const int nf = static_cast<int>(task.step_figures().size());
+  if (episodes.num_envs() != num_envs || episodes.horizon() != horizon || scratch.step_actions.size() != row ||
+      scratch.step_out.figures.size() != static_cast<std::size_t>(num_envs) * nf) {
     scratch.step_actions.assign(row, 0);
     episodes.resize(num_envs, horizon);
-    scratch.step_out.resize(num_envs, n);
+    scratch.step_out.resize(num_envs, n, nf);
+  }
+  if (out.num_figures != nf) {  // first use with this task: the figures' width is the task's
+    out.num_figures = nf;
+    out.figures.assign(static_cast<std::size_t>(horizon) * num_envs * nf, 0.0);
   }
   task.reset();
   episodes.start();
@@ -99,7 +105,8 @@ void sample_episodes(env::BatchedTask& task, ActionChooser& chooser, RolloutBuff
       const std::size_t k = out.index(h, b);
       out.alive[k] = episodes.alive()[b];
       out.terminal[k] = episodes.terminated()[b];
-      out.capture_count[k] = episodes.masked(b, step.capture_count[b]);
+      for (int f = 0; f < nf; ++f)
+        out.figures[k * nf + f] = episodes.masked(b, step.figures[static_cast<std::size_t>(b) * nf + f]);
     }
     out.steps_taken += episodes.alive_count();
   }

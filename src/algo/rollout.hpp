@@ -26,6 +26,7 @@ using util::uniform01;
 // One batch, time-major (column / index h * B + b). Sized once, refilled each iteration.
 struct RolloutBuffer {
   int horizon = 0, batch = 0, num_agents = 0;
+  int num_figures = 0;                 // F: the task's step figures (sized by sample_episodes)
   Eigen::MatrixXf states;              // state_dim x (H+1)*B; block H = state after the last step
   std::vector<int> actions;            // H*B x n row-major
   std::vector<double> reward;          // H*B x n row-major: R_i
@@ -33,7 +34,7 @@ struct RolloutBuffer {
   std::vector<double> peak_margin;     // H*B x n: K_i
   std::vector<std::uint8_t> alive;     // H*B: step happened (episode not over before it)
   std::vector<std::uint8_t> terminal;  // H*B: episode ended at this step
-  std::vector<double> capture_count;   // H*B
+  std::vector<double> figures;         // H*B x F row-major: the task's step figures, 0 where not alive
   long long steps_taken = 0;           // alive steps in this batch
 
   void resize(int horizon, int batch, int num_agents, int state_dim);

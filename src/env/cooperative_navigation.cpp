@@ -49,7 +49,7 @@ TaskSpec cooperative_navigation_spec() {
     return TaskShape{n,
                      4 * n,
                      std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
-                     false,
+                     {},  // no step figures
                      kParticleActions,
                      consecutive_slices(n, 4),  // agent i: its own position and velocity
                      CooperativeNavigation::kCapabilities};
@@ -175,7 +175,6 @@ void CooperativeNavigation::measure_copy(int b, const CopyMeasures& out) const {
       out.utility[j] = std::min(out.utility[j], d);
     }
   out.episode_done = all_done ? 1 : 0;
-  out.capture_count = 0.0;
 }
 
 void CooperativeNavigation::sparse_reward_copy(int b, double* reward) const {

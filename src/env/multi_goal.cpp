@@ -72,6 +72,9 @@ void check_placement(const TaskOptions& o) {
                                 " of the square's area 4 (at most 3 is allowed); use fewer or smaller hazards");
 }
 
+// Its one step figure: agents within the goal radius of their goal (each such goal then moves on).
+std::vector<StepFigure> figures() { return {{"goals_reached", "goals_per_episode", "goals reached per episode"}}; }
+
 }  // namespace
 
 TaskSpec multi_goal_spec() {
@@ -96,7 +99,7 @@ TaskSpec multi_goal_spec() {
     return TaskShape{n,
                      stride * n,
                      std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
-                     false,
+                     figures(),
                      kParticleActions,
                      consecutive_slices(n, stride),
                      MultiGoal::kCapabilities};
@@ -160,6 +163,7 @@ MultiGoal::MultiGoal(const TaskOptions& options, int num_envs, std::uint64_t see
   s.state_dim = stride_ * n_;
   s.box = options.number("box");
   s.reward_mode = reward_mode_of(options);
+  s.figures = figures();
   s.state_sizes = {n_, hazards_};
   s.state_size_names = {"agents", "hazards"};
   init(std::move(s));
@@ -245,9 +249,11 @@ void MultiGoal::observe_copy(int b, float* col) const {
 
 void MultiGoal::measure_copy(int b, const CopyMeasures& out) const {
   const double* last = memory_.data() + static_cast<std::size_t>(b) * n_;
+  double reached = 0.0;
   for (int i = 0; i < n_; ++i) {
     const double* p = pos(b, i);
     const double d = distance(p, pos(b, goal_entity(i)));
+    if (d < kGoalRadius) reached += 1.0;
     out.reward[i] = kProgressScale * (last[i] - d) + (d < kGoalRadius ? bonus_ : 0.0);
     int h = -1;
     const double inside = hazard_margin(b, p, h);  // +inf without hazards
@@ -265,7 +271,7 @@ void MultiGoal::measure_copy(int b, const CopyMeasures& out) const {
   if (!constraint(0).has_average)
     for (int i = 0; i < n_; ++i) out.utility[i] = 0.0;
   out.episode_done = 0;
-  out.capture_count = 0.0;
+  out.figures[0] = reached;  // goals_reached
 }
 
 void MultiGoal::sparse_reward_copy(int b, double* reward) const {

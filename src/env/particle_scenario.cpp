@@ -1,6 +1,7 @@
 // The particle scenario base: the loops, checkpoints and views every particle task shares.
 #include "env/particle_scenario.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "env/state_bytes.hpp"
@@ -41,6 +42,7 @@ void ParticleScenario::init(Bodies bodies) {
   reward_mode_ = bodies.reward_mode;
   types_ = std::move(bodies.types);
   constraints_ = std::move(bodies.constraints);
+  figures_ = std::move(bodies.figures);
   state_sizes_ = std::move(bodies.state_sizes);
   state_size_names_ = std::move(bodies.state_size_names);
   if (model_.num_agents > learners_)
@@ -105,16 +107,17 @@ void ParticleScenario::step(const int* actions, StepOutput& out) {
 }
 
 void ParticleScenario::measure(StepOutput& out) const {
-  const int envs = data_.num_envs, n = learners_;
+  const int envs = data_.num_envs, n = learners_, nf = static_cast<int>(figures_.size());
   const std::size_t nb = static_cast<std::size_t>(envs) * n;
   if (out.reward.size() != nb || out.episode_done.size() != static_cast<std::size_t>(envs) ||
-      out.capture_count.size() != static_cast<std::size_t>(envs))
-    out.resize(envs, n);  // only on first use: the hot loop reuses the buffers
+      out.figures.size() != static_cast<std::size_t>(envs) * nf)
+    out.resize(envs, n, nf);  // only on first use: the hot loop reuses the buffers
   for (int b = 0; b < envs; ++b) {
     const std::size_t row = static_cast<std::size_t>(b) * n;
+    double* figures = out.figures.data() + static_cast<std::size_t>(b) * nf;
+    std::fill(figures, figures + nf, 0.0);
     measure_copy(b, CopyMeasures{out.reward.data() + row, out.utility.data() + row, out.peak_margin.data() + row,
-                                 out.agent_done.data() + row, out.episode_done[static_cast<std::size_t>(b)],
-                                 out.capture_count[static_cast<std::size_t>(b)]});
+                                 out.agent_done.data() + row, out.episode_done[static_cast<std::size_t>(b)], figures});
     if (reward_mode_ == RewardMode::kSparse) sparse_reward_copy(b, out.reward.data() + row);
   }
 }

@@ -32,7 +32,7 @@ struct CopyMeasures {
   double* peak_margin;       // n: K_i
   std::uint8_t* agent_done;  // n
   std::uint8_t& episode_done;
-  double& capture_count;  // the copy's named per-step figure (0 for tasks without captures)
+  double* figures;  // F: the copy's step figures this step, in the order of Bodies::figures (0 unless written)
 };
 
 class ParticleScenario : public BatchedTask {
@@ -47,6 +47,7 @@ class ParticleScenario : public BatchedTask {
   std::string agent_type(int agent) const override;
   TaskCapabilities capabilities() const override { return kCapabilities; }
   RewardMode reward_mode() const override { return reward_mode_; }
+  const std::vector<StepFigure>& step_figures() const override { return figures_; }
 
   void reset() override;
   void observe(Eigen::Ref<Eigen::MatrixXf> states) const override;
@@ -84,6 +85,7 @@ class ParticleScenario : public BatchedTask {
     int state_dim = 0;
     double box = 1;                               // the peak constraint's half-width
     RewardMode reward_mode = RewardMode::kDense;  // env.reward_mode
+    std::vector<StepFigure> figures;              // the task's step figures (its TaskShape's)
     // save_state's leading integers (the scenario's sizes) and what they count, for the mismatch error.
     std::vector<std::int32_t> state_sizes;
     std::vector<std::string> state_size_names;
@@ -134,6 +136,7 @@ class ParticleScenario : public BatchedTask {
   RewardMode reward_mode_ = RewardMode::kDense;
   std::vector<std::string> types_;
   std::vector<AgentConstraint> constraints_;
+  std::vector<StepFigure> figures_;
   std::vector<std::int32_t> state_sizes_;
   std::vector<std::string> state_size_names_;
   std::vector<std::mt19937_64> rng_;

@@ -21,6 +21,9 @@ void check_options(const TaskOptions& o) {
                                 " must be < env.box = " + option_text(box) + " (the prey's square would be empty)");
 }
 
+// Its one step figure: colliding (predator, prey) pairs.
+std::vector<StepFigure> figures() { return {{"capture_count", "capture_rate", "captures per episode"}}; }
+
 TaskShape shape_of(const TaskOptions& o) {
   const int predators = o.integer("predators"), prey = o.integer("prey");
   const bool scripted = o.boolean("scripted_prey");
@@ -29,7 +32,7 @@ TaskShape shape_of(const TaskOptions& o) {
   s.state_dim = 4 * (predators + prey);  // the global state holds every body, scripted or not
   s.agent_types.assign(static_cast<std::size_t>(predators), "predator");
   s.agent_types.resize(static_cast<std::size_t>(s.num_agents), "prey");
-  s.has_captures = true;
+  s.step_figures = figures();
   s.capabilities = PredatorPrey::kCapabilities;
   s.num_actions = kParticleActions;
   s.local_observation = consecutive_slices(s.num_agents, 4);  // learner i: its own body's 4 numbers
@@ -167,6 +170,7 @@ PredatorPrey::PredatorPrey(const TaskOptions& options, int num_envs, std::uint64
   s.state_dim = 4 * ne;  // the global state holds every body, scripted or not
   s.box = options.number("box");
   s.reward_mode = reward_mode_of(options);
+  s.figures = figures();
   s.state_sizes = {predators_, prey_};
   s.state_size_names = {"predators", "prey"};
   init(std::move(s));
@@ -283,7 +287,7 @@ void PredatorPrey::measure_copy(int b, const CopyMeasures& out) const {
     }
   }
   out.episode_done = 0;
-  out.capture_count = captures;
+  out.figures[0] = captures;  // capture_count
 }
 
 void PredatorPrey::sparse_reward_copy(int b, double* reward) const {

@@ -33,8 +33,6 @@ class PredatorPrey : public ParticleScenario {
   // Throws std::invalid_argument for predators < 1, prey < 1 or num_envs < 1. Resets every copy.
   PredatorPrey(const TaskConfig& config, int num_envs, std::uint64_t seed, std::uint64_t stream);
 
-  bool has_captures() const override { return true; }
-
   // --- Beyond BatchedTask: state access for tests. ---
   int num_predators() const { return predators_; }
   int num_prey() const { return prey_; }

@@ -15,15 +15,19 @@
 
 namespace depaint::env {
 
-void StepOutput::resize(int num_envs, int num_agents) {
+void StepOutput::resize(int num_envs, int num_agents, int num_figures) {
   const std::size_t nb = static_cast<std::size_t>(num_envs) * num_agents;
   reward.assign(nb, 0.0);
   utility.assign(nb, 0.0);
   peak_margin.assign(nb, 0.0);
   agent_done.assign(nb, 0);
   episode_done.assign(static_cast<std::size_t>(num_envs), 0);
-  // Every task fills it (zeros when it has no captures), so per-type logs need no special case.
-  capture_count.assign(static_cast<std::size_t>(num_envs), 0.0);
+  figures.assign(static_cast<std::size_t>(num_envs) * num_figures, 0.0);
+}
+
+const std::vector<StepFigure>& BatchedTask::step_figures() const {
+  static const std::vector<StepFigure> none;
+  return none;
 }
 
 // --- Options ---
@@ -261,6 +265,9 @@ TaskShape task_shape(const TaskConfig& config) {
   // The layout is the task's declaration; a wrong one is the task's bug, not the user's.
   if (shape.num_actions < 1)
     throw std::logic_error(config.name + ": the task's shape declares no actions (TaskShape::num_actions)");
+  for (const StepFigure& f : shape.step_figures)
+    if (f.name.empty() || f.column.empty())
+      throw std::logic_error(config.name + ": a step figure of the task's shape has no name or no column");
   if (!shape.local_observation.empty()) {
     if (static_cast<int>(shape.local_observation.size()) != shape.num_agents)
       throw std::logic_error(config.name + ": the task's shape declares " +

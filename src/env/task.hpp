@@ -23,6 +23,22 @@
 
 namespace depaint::env {
 
+// A number a task reports per copy and step for logging only (nothing learns
+// from it), e.g. predator-prey's captures. The learners log its per-episode
+// sum, averaged over the episodes, as the column `column`.
+struct StepFigure {
+  std::string name;     // per step: the key in rollout files and Python infos ("capture_count")
+  std::string column;   // per episode: the metrics.csv / summary.json / eval key ("capture_rate")
+  std::string meaning;  // of the column ("captures per episode")
+  bool operator==(const StepFigure&) const = default;
+};
+// Index of the figure called `name` in `figures`, or -1.
+inline int figure_index(const std::vector<StepFigure>& figures, std::string_view name) {
+  for (std::size_t f = 0; f < figures.size(); ++f)
+    if (figures[f].name == name) return static_cast<int>(f);
+  return -1;
+}
+
 // What a step produces, for all B copies at once. Sized by the task; reused
 // every step so the hot loop does not allocate.
 struct StepOutput {
@@ -31,10 +47,8 @@ struct StepOutput {
   std::vector<double> peak_margin;         // B x n: K_i, instantaneous utility; violated when K_i < k_i
   std::vector<std::uint8_t> agent_done;    // B x n: agent i reached its goal (termination)
   std::vector<std::uint8_t> episode_done;  // B: copy ended (all agents done); truncation at H is the caller's
-  // Shared quantity for logging only (predator-prey).
-  std::vector<double>
-      capture_count;  // B: predator-prey collisions this step (always sized B; 0 for tasks without captures)
-  void resize(int num_envs, int num_agents);
+  std::vector<double> figures;             // B x F: the task's step figures (BatchedTask::step_figures) this step
+  void resize(int num_envs, int num_agents, int num_figures = 0);
 };
 
 // What a step's reward R_i pays (env.reward_mode of the particle tasks,
@@ -92,9 +106,8 @@ class BatchedTask {
   virtual const AgentConstraint& constraint(int agent) const = 0;
   // Short type label per agent ("agent", "predator", "prey") for per-type logs.
   virtual std::string agent_type(int agent) const = 0;
-  // True for tasks whose StepOutput::capture_count means something (predator-prey):
-  // the learners then log a `capture_rate` column (captures per episode).
-  virtual bool has_captures() const { return false; }
+  // The figures StepOutput::figures holds, in its order (the TaskShape's step_figures); default none.
+  virtual const std::vector<StepFigure>& step_figures() const;
   // What its reward pays (sparse is applied by the task, delayed by env::EpisodeStepper).
   virtual RewardMode reward_mode() const { return RewardMode::kDense; }
 
@@ -188,8 +201,8 @@ struct TaskShape {
   int num_agents = 0;  // learners
   int state_dim = 0;
   std::vector<std::string> agent_types;  // per learner, as BatchedTask::agent_type
-  bool has_captures = false;
-  int num_actions = 0;  // every learner picks one of [0, num_actions) per step
+  std::vector<StepFigure> step_figures;  // as BatchedTask::step_figures
+  int num_actions = 0;                   // every learner picks one of [0, num_actions) per step
   // Per learner (n entries), its own slice of the state; empty: the task declares none.
   std::vector<ObservationSlice> local_observation;
   TaskCapabilities capabilities;  // as BatchedTask::capabilities

@@ -78,6 +78,8 @@ class Recorder final : public algo::StepObserver {
   void after_step(int, const env::BatchedTask& task, std::span<const int> actions, const env::StepOutput& out,
                   const env::EpisodeStepper& episodes) override {
     const int n = task.num_agents();
+    const auto& figures = task.step_figures();
+    const int captures = env::figure_index(figures, "capture_count");
     for (int b = 0; b < task.num_envs(); ++b) {
       if (!episodes.alive()[b]) continue;  // the episode is over: later steps are not part of it
       RolloutStep s;
@@ -95,7 +97,7 @@ class Recorder final : public algo::StepObserver {
       }
       s.episode_done = episodes.terminated()[b] != 0;
       s.truncated = episodes.truncated()[b] != 0;
-      s.capture_count = out.capture_count[b];
+      if (captures >= 0) s.capture_count = out.figures[static_cast<std::size_t>(b) * figures.size() + captures];
       s.state = snapshot(task, b);
       rollout_.episodes[b].steps.push_back(std::move(s));
     }

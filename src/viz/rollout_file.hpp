@@ -63,7 +63,7 @@ struct RolloutStep {
   std::vector<std::uint8_t> agent_done;              // per learner
   bool episode_done = false;                         // termination (every agent done)
   bool truncated = false;                            // last step of the horizon without termination
-  double capture_count = 0;                          // predator-prey captures this step
+  double capture_count = 0;                          // the step figure "capture_count" (predator-prey); else 0
   WorldState state;                                  // after the step
 };
 
