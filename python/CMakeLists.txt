@@ -5,7 +5,7 @@ set(DEPAINT_PYTHON_DIR ${CMAKE_BINARY_DIR}/python CACHE INTERNAL "")
 
 # NO_EXTRAS: no link-time optimisation (a long serial link of the module for no measured gain;
 # the libraries it links are not LTO objects anyway); the wheel is stripped at install.
-pybind11_add_module(depaint_python MODULE NO_EXTRAS core.cpp build_record.cpp protocol.cpp)
+pybind11_add_module(depaint_python MODULE NO_EXTRAS core.cpp build_record.cpp protocol.cpp saved_task.cpp)
 target_link_libraries(depaint_python PRIVATE depaint_viz)
 # depaint.build_info(): what the build record says about how the module was compiled.
 target_compile_definitions(depaint_python PRIVATE

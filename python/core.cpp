@@ -21,7 +21,6 @@
 #include <string>
 #include <vector>
 
-#include "algo/cmix.hpp"
 #include "algo/depaint.hpp"
 #include "algo/team_policy.hpp"
 #include "env/episodes.hpp"
@@ -29,8 +28,7 @@
 #include "io/config.hpp"
 #include "io/footprint.hpp"
 #include "io/policy_file.hpp"
-#include "nn/categorical.hpp"
-#include "nn/mlp.hpp"
+#include "saved_task.hpp"
 #include "viz/render.hpp"
 #include "viz/rollout.hpp"
 
@@ -299,38 +297,6 @@ class Batch {
   viz::Rollout rollout_;
 };
 
-// One network's output for a batch of inputs: (N, in) float32 -> (N, out).
-// kind "policy": log-probabilities (log-softmax of the logits); "q": raw outputs.
-py::array_t<float> mlp_forward(const std::vector<int>& sizes,
-                               const py::array_t<float, py::array::c_style | py::array::forcecast>& params,
-                               const py::array_t<float, py::array::c_style | py::array::forcecast>& inputs,
-                               bool log_softmax) {
-  if (sizes.size() < 2) throw py::value_error("layer sizes need at least an input and an output size");
-  const nn::Mlp<float> net(sizes);
-  if (params.ndim() != 1 || params.shape(0) != net.num_params())
-    throw py::value_error("the network needs " + std::to_string(net.num_params()) + " parameters, got an array of " +
-                          std::to_string(params.size()));
-  if (inputs.ndim() != 2 || inputs.shape(1) != net.input_dim())
-    throw py::value_error("inputs must have shape (N, " + std::to_string(net.input_dim()) + ")");
-  const Eigen::Index cols = inputs.shape(0);
-  auto result = new_array<float>({static_cast<py::ssize_t>(cols), net.output_dim()});
-  if (cols == 0) return result;
-  // (N, in) row-major is (in x N) column-major: one sample per column, as the nets take them.
-  const Eigen::Map<const nn::Matrix<float>> x(inputs.data(), net.input_dim(), cols);
-  nn::MlpWorkspace<float> ws;
-  net.prepare(ws, cols);
-  net.forward(params.data(), x, ws);
-  Eigen::Map<nn::Matrix<float>> out(result.mutable_data(), net.output_dim(), cols);
-  if (log_softmax) {
-    nn::Matrix<float> lp(net.output_dim(), cols);
-    nn::log_softmax<float>(net.output(ws), lp);
-    out = lp;
-  } else {
-    out = net.output(ws);
-  }
-  return result;
-}
-
 // A saved team acting as `depaint eval` has it act: its learner's algo::TeamPolicy
 // (member j from block j of copy j), on global states.
 class SavedTeamPolicy {
@@ -338,7 +304,8 @@ class SavedTeamPolicy {
   // actions: "" (the saved config's rule), "sample" or "mode" (learners that sample only).
   SavedTeamPolicy(const std::string& path, const std::string& actions)
       : policy_(io::read_policy_file(path)),
-        config_(io::parse_config(policy_.config_toml, path + " (embedded config)", {})) {
+        config_(io::parse_config(policy_.config_toml, path + " (embedded config)",
+                                 python::saved_python_task(policy_, path))) {
     const algo::LearnerSpec& spec = config_.learner_spec();
     if (!actions.empty()) {
       if (spec.action_key.empty())
@@ -417,33 +384,10 @@ py::dict read_policy(const std::string& path) {
     thetas.append(a);
   }
   d["theta"] = thetas;
-  // What the embedded config says about the team: learner, task shape, agent types.
-  io::RunConfig config;
-  try {
-    config = io::parse_config(p.config_toml, path + " (embedded config)", {});
-  } catch (const io::ConfigError&) {
-    // A team trained on a Python environment (depaint.train(env=...)) names a
-    // task registered only in the process that trained it: elsewhere the file
-    // still gives the learner and the sizes; the agents are then agent_0, ...
-    const std::string marker = "name = \"python_env_";
-    if (p.config_toml.find(marker) == std::string::npos || p.layer_sizes.empty()) throw;
-    const std::string algorithm = io::algorithm_in(p.config_toml);
-    d["algorithm"] = algorithm;
-    // A member reads the whole state, or (a learner of local observations) its own equal share of it.
-    const bool local = algo::find_learner(algorithm).local_observations;
-    d["state_dim"] = local ? p.layer_sizes.front() * p.num_agents : p.layer_sizes.front();
-    d["agent_types"] = std::vector<std::string>(static_cast<std::size_t>(p.num_agents), "agent");
-    // The environment's action count, which its run wrote as [env] actions (python/py_task.cpp);
-    // files from before that key had 5, the only count depaint.train accepted then.
-    const auto actions = io::task_integer_in(p.config_toml, "actions").value_or(env::kParticleActions);
-    if (actions < 1 || p.layer_sizes.back() % actions != 0)
-      throw py::value_error(path +
-                            ": a team trained on a Python environment, but its embedded config has no valid "
-                            "[env] actions for its " +
-                            std::to_string(p.layer_sizes.back()) + " outputs");
-    d["num_actions"] = actions;
-    return d;
-  }
+  // What the embedded config says about the team: learner, task shape, agent types (a Python
+  // environment's task that this process does not have: from its saved layout, saved_task.hpp).
+  const io::RunConfig config =
+      io::parse_config(p.config_toml, path + " (embedded config)", python::saved_python_task(p, path));
   const env::TaskShape shape = env::task_shape(config.task);
   d["algorithm"] = config.algorithm;
   d["state_dim"] = shape.state_dim;
@@ -595,21 +539,6 @@ PYBIND11_MODULE(_core, m) {
       py::arg("state_dim"));
   m.def("policy_layer_sizes", &algo::policy_layer_sizes, py::arg("state_dim"),
         py::arg("num_actions") = env::kParticleActions);
-  m.def(
-      "cmix_greedy_actions",
-      [](const py::array_t<float, py::array::c_style | py::array::forcecast>& q, int components, int num_actions) {
-        const int A = num_actions;
-        if (A < 1 || components < 1) throw py::value_error("components and num_actions must be at least 1");
-        if (q.ndim() != 2 || q.shape(1) != components * A)
-          throw py::value_error("Q values must have shape (N, " + std::to_string(components * A) + ")");
-        auto a = new_array<std::int64_t>({q.shape(0)});
-        for (py::ssize_t r = 0; r < q.shape(0); ++r)
-          a.mutable_data()[r] = algo::cmix_greedy_action(q.data() + r * q.shape(1), components, A);
-        return a;
-      },
-      py::arg("q"), py::arg("components"), py::arg("num_actions"));
-  m.def("mlp_forward", &mlp_forward, py::arg("layer_sizes"), py::arg("params"), py::arg("inputs"),
-        py::arg("log_softmax"));
   m.def("read_policy", &read_policy, py::arg("path"));
   m.def(
       "learner_facts",

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "env/registry.hpp"
+#include "saved_task.hpp"
 #include "util/random.hpp"
 
 namespace py = pybind11;
@@ -197,7 +198,7 @@ void bind_python_task(py::module_& m) {
          const std::vector<std::pair<int, int>>& local_observation) {
         static std::atomic<int> counter{0};
         auto ctx = std::make_shared<Context>();
-        ctx->name = "python_env_" + std::to_string(++counter);
+        ctx->name = std::string(python::kPythonTaskPrefix) + std::to_string(++counter);
         ctx->make_streams = std::move(make_streams);
         ctx->shape.num_agents = static_cast<int>(agent_types.size());
         ctx->shape.state_dim = state_dim;
@@ -221,12 +222,9 @@ void bind_python_task(py::module_& m) {
           ctx->constraints.push_back({has_average.at(i), average_threshold.at(i), peak_threshold.at(i)});
         env::TaskSpec spec;
         spec.name = ctx->name;
-        // Written into config.toml and policy.bin's embedded config ([env] actions), so a process that
-        // does not know this task can still read the team's action count (depaint.load_policy).
-        const double k = num_actions;
-        spec.options.push_back(
-            env::int_option("actions", num_actions, env::OptionRange{k, k, false, false},
-                            "the environment's discrete actions per agent (its action_space; fixed)"));
+        // Its layout, written into config.toml and policy.bin's embedded config ([env]), so that a
+        // process that does not have this task still builds the team's policy (saved_task.hpp).
+        spec.options = python::layout_options(ctx->shape);
         const env::TaskShape shape = ctx->shape;
         spec.shape = [shape](const env::TaskOptions&) { return shape; };
         spec.make = [ctx](const env::TaskConfig&, int num_envs, std::uint64_t seed, std::uint64_t stream) {

@@ -3,8 +3,9 @@
 A policy file holds every agent's local copy of the whole team's parameters.
 Execution is decentralized, as in ``depaint eval``: member j acts from block j
 of agent j's own copy, through the learner's own team policy
-(``_core.TeamPolicy``, algo/team_policy.hpp) whenever the observations are
-global states and this process knows the file's task. Weights are shown in
+(``_core.TeamPolicy``, algo/team_policy.hpp), for every file: a team trained
+on a Python environment that this process never registered gets its task's
+layout from the [env] section the file saved (python/saved_task.hpp). Weights are shown in
 PyTorch's layout (``weight`` [out, in], ``bias`` [out]) with the names of an
 ``nn.Sequential(Linear, ReLU, Linear, ReLU, Linear)``; the forward pass itself
 runs in the C++ network code (nn::Mlp), so probabilities are those of the C++
@@ -55,7 +56,7 @@ class Member:
 
     def forward(self, inputs):
         """Raw network output (logits or Q values) for inputs [N, in], in numpy
-        (reference implementation of the layout; ``Team`` uses the C++ pass)."""
+        (reference implementation of the layout; ``Team`` acts through the C++ team policy)."""
         x = np.asarray(inputs, dtype=np.float32)
         for layer, (w, b) in enumerate(zip(self.weights, self.biases)):
             x = x @ w.T + b
@@ -88,26 +89,19 @@ class Team:
         p = self.copies[0].size // self.num_agents
         self.params_per_member = p
         facts = _core.learner_facts(self.algorithm)
-        # A greedy learner's members are Q networks over K components x the actions (CMIX);
-        # a learner of local observations reads each agent's own slice of the state.
+        # A greedy learner's members are Q networks (CMIX); a learner of local observations
+        # reads each agent's own slice of the state (the task's layout).
         self.is_cmix = facts["acts_greedily"]
         self.local_observations = facts["local_observations"]
         output = "linear" if self.is_cmix else "log_softmax"
         self.members = [Member(self.layer_sizes, self.copies[j][j * p:(j + 1) * p], output)
                         for j in range(self.num_agents)]
-        # The task's layout; a file whose task this process does not know (a Python environment's)
-        # gives its action count ([env] actions), and its agents' observations fill the state in order.
         self.num_actions = int(data["num_actions"])
-        w = self.layer_sizes[0]
-        self.layout = ([tuple(s) for s in data["local_observation"]] if data.get("local_observation")
-                       else [(j * w, w) for j in range(self.num_agents)])
-        self.components = self.layer_sizes[-1] // self.num_actions if self.is_cmix else 1
+        self.layout = [tuple(s) for s in data["local_observation"]]
+        self.components = self.layer_sizes[-1] // self.num_actions if self.is_cmix else 1  # CMIX's K
         self._rng = np.random.default_rng()
-        # The learner's own team policy (the C++ evaluation's), when this process knows the file's task.
-        try:
-            self._policy = _core.TeamPolicy(self.path)
-        except (ValueError, RuntimeError, OSError):
-            self._policy = None
+        # The learner's own team policy (the C++ evaluation's).
+        self._policy = _core.TeamPolicy(self.path)
 
     def __repr__(self):
         return f"Team({self.algorithm}, {self.num_agents} agents, layers {self.layer_sizes}, from {self.path})"
@@ -145,18 +139,6 @@ class Team:
         _check_finite_observations(x, self.agents)
         return x
 
-    def _inputs(self, x, j):
-        """Member j's input [B, in] from observations [B, n, D]."""
-        d = x.shape[2]
-        want = self.layer_sizes[0]
-        if d == want:
-            return np.ascontiguousarray(x[:, j, :])
-        if self.local_observations and d == self.state_dim:  # its own slice of the global state
-            offset, size = self.layout[j]
-            return np.ascontiguousarray(x[:, j, offset:offset + size])
-        raise ValueError(f"observations have {d} numbers per agent, the team's networks take {want}"
-                         + (f" (or the {self.state_dim}-number global state)" if self.local_observations else ""))
-
     def _give_back(self, values, how):
         kind, present = how
         if kind == "dict":
@@ -165,7 +147,8 @@ class Team:
 
     def _probabilities(self, x):
         """[B, n, A] float64 probabilities of every member's action."""
-        if self._policy is not None and x.shape[2] == self.state_dim:
+        d = x.shape[2]
+        if d == self.state_dim:
             # Global states: the learner's team policy, member j on its own row.
             if np.all(x == x[:, :1]):
                 return self._policy.act(np.ascontiguousarray(x[:, 0, :]))[1]
@@ -173,23 +156,15 @@ class Team:
             for j in range(self.num_agents):
                 out[:, j, :] = self._policy.act(np.ascontiguousarray(x[:, j, :]))[1][:, j, :]
             return out
-        if self._policy is not None and self.local_observations and x.shape[2] == self.layer_sizes[0]:
+        if self.local_observations and self.layout and d == self.layer_sizes[0]:
             # Own observations: each in its declared slice of a state; member j reads only its slice.
             states = np.zeros((x.shape[0], self.state_dim), np.float32)
             for j, (offset, size) in enumerate(self.layout):
                 states[:, offset:offset + size] = x[:, j, :]
             return self._policy.act(states)[1]
-        # A file whose task this process does not know (a Python environment's): no team
-        # policy can be built for it (the task is not registered here), so the networks directly.
-        out = np.zeros((x.shape[0], self.num_agents, self.num_actions))
-        for j, m in enumerate(self.members):
-            inp = self._inputs(x, j)
-            if self.is_cmix:
-                q = _core.mlp_forward(m.layer_sizes, m.params, inp, False)
-                out[np.arange(x.shape[0]), j, _core.cmix_greedy_actions(q, self.components, self.num_actions)] = 1.0
-            else:
-                out[:, j, :] = np.exp(_core.mlp_forward(m.layer_sizes, m.params, inp, True))
-        return out
+        raise ValueError(f"observations have {d} numbers per agent, the team takes the {self.state_dim}-number "
+                         f"global state" + (f" (or each agent's own {self.layer_sizes[0]} numbers)"
+                                            if self.local_observations else ""))
 
     def probabilities(self, observations):
         """pi(a | observation) of every agent's 5 actions."""

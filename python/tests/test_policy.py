@@ -153,3 +153,35 @@ def test_a_cmix_team_from_the_cli(tmp_path):
     obs, _ = env.reset(seed=0)
     while env.agents:
         obs, *_ = env.step(team.act(obs))
+
+
+def test_a_python_environment_team_loads_where_its_task_is_unknown(tmp_path):
+    """A file naming a Python environment's task that this process never registered gets the
+    learner's own team policy from the layout its [env] section saved; a file written before the
+    layout keys (only [env] actions) gets the layout from its networks, as it was read then."""
+    import subprocess
+    import sys
+    algorithm, layer_sizes = "depaint", [8, 128, 64, 3]  # CMIX's files: test_custom_env's subprocess loads
+    env = ('[env]\nname = "python_env_7"\nagents = 2\nstate_dim = 8\nactions = 3\n'
+           'observation_layout = "0:4,4:4"\n')
+    legacy = '[env]\nname = "python_env_7"\nactions = 3\n'
+    states = np.random.default_rng(2).normal(0, 1, (5, 2, 8)).astype(np.float32)
+    np.save(tmp_path / "states.npy", states)
+    code = ("import depaint, numpy as np, sys; t = depaint.load_policy(sys.argv[1]); "
+            "np.save(sys.argv[2], t.probabilities(np.load(sys.argv[3])))")
+    got = {}
+    for name, section in (("new", env), ("legacy", legacy)):
+        path = tmp_path / f"{name}.bin"
+        write_policy(path, f'algorithm = "{algorithm}"\n' + section, layer_sizes, 2, seed=4)
+        subprocess.run([sys.executable, "-c", code, str(path), str(tmp_path / f"{name}.npy"),
+                        str(tmp_path / "states.npy")], check=True, capture_output=True, text=True)
+        got[name] = np.load(tmp_path / f"{name}.npy")
+    assert got["new"].shape == (5, 2, 3)
+    np.testing.assert_array_equal(got["new"], got["legacy"])
+    np.testing.assert_allclose(got["new"].sum(axis=-1), 1.0, rtol=1e-6)
+    # A layout that does not fit the networks is refused naming the file.
+    bad = tmp_path / "bad.bin"
+    write_policy(bad, f'algorithm = "{algorithm}"\n' + env.replace("actions = 3", "actions = 7"), layer_sizes, 2)
+    r = subprocess.run([sys.executable, "-c", code, str(bad), str(tmp_path / "x.npy"), str(tmp_path / "states.npy")],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "bad.bin" in r.stderr and "actions" in r.stderr, r.stderr

@@ -813,13 +813,30 @@ std::string algorithm_in(const std::string& toml_text) {
   return algo::default_learner();
 }
 
-std::optional<long long> task_integer_in(const std::string& toml_text, const std::string& key) {
+env::TaskConfig saved_task_in(const std::string& toml_text) {
+  env::TaskConfig task{"", {}};
   try {
     const toml::table t = toml::parse(toml_text);
-    if (const auto v = t["env"][key].value<long long>()) return *v;
+    const toml::table* section = t["env"].as_table();
+    if (section == nullptr) return task;
+    for (const auto& [k, v] : *section) {
+      const std::string key(k.str());
+      if (key == "name") {
+        task.name = v.value<std::string>().value_or("");
+      } else if (const auto* i = v.as_integer(); i && i->get() >= INT_MIN && i->get() <= INT_MAX) {
+        task.set(key, static_cast<int>(i->get()));
+      } else if (const auto* f = v.as_floating_point()) {
+        task.set(key, f->get());
+      } else if (const auto* b = v.as_boolean()) {
+        task.set(key, b->get());
+      } else if (const auto* s = v.as_string()) {
+        task.set(key, s->get());
+      }
+    }
   } catch (const toml::parse_error&) {
+    // not TOML: no task, as for a file without [env]
   }
-  return std::nullopt;
+  return task;
 }
 
 bool is_file_key(const std::string& key) { return find_spec(key, false) != nullptr; }

@@ -83,8 +83,10 @@ bool is_option_of_other_algorithm(const std::string& override_text, const std::s
 // The `algorithm` a config's TOML text names (the default when it names none),
 // without resolving the rest (whose task may not be registered in this process).
 std::string algorithm_in(const std::string& toml_text);
-// The integer `[env] KEY` of a config's TOML text, without resolving it; nullopt when absent.
-std::optional<long long> task_integer_in(const std::string& toml_text, const std::string& key);
+// The [env] section of a config's TOML text as written (env.name, then each key with its TOML
+// type: integer, float, boolean or string), checked against no task, for a saved config whose
+// task this process may not have. An empty name when it names none or the text is not TOML.
+env::TaskConfig saved_task_in(const std::string& toml_text);
 
 // Whether a config file may hold `key` (a full dotted key in its canonical place,
 // or a problem key in a learner's section, where older files have it).
