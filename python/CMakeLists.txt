@@ -37,6 +37,14 @@ install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/depaint/ DESTINATION depaint COMPO
         FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
 
 if(DEPAINT_BUILD_TESTS)
+  # A learner compiled outside the module (tests/random_search_learner.cpp), registered into it by a
+  # pytest through _core's registration hook: a test-only module beside the package, never installed.
+  pybind11_add_module(depaint_toy_learner MODULE NO_EXTRAS ${PROJECT_SOURCE_DIR}/tests/python_toy_learner.cpp
+                      ${PROJECT_SOURCE_DIR}/tests/random_search_learner.cpp)
+  target_link_libraries(depaint_toy_learner PRIVATE depaint_algo)
+  set_target_properties(depaint_toy_learner PROPERTIES
+    OUTPUT_NAME _depaint_toy_learner
+    LIBRARY_OUTPUT_DIRECTORY ${DEPAINT_PYTHON_DIR})
   # pytest under the same interpreter, importing the build tree (not an installed copy).
   add_test(NAME python_pytest
     COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)

@@ -561,6 +561,11 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("state_dim", &SavedTeamPolicy::state_dim)
       .def_property_readonly("num_actions", &SavedTeamPolicy::num_actions)
       .def_property_readonly("local_observation", &SavedTeamPolicy::local_observation);
+  // The registration hook for learners compiled outside this module, which have their own
+  // copy of the libraries (the test-only module of tests/python_toy_learner.cpp): this
+  // module's algo::register_learner, as a void (*)(algo::LearnerSpec) in a capsule.
+  m.attr("_learner_registration") =
+      py::capsule(reinterpret_cast<void*>(&algo::register_learner), "depaint._core._learner_registration");
   m.attr("NUM_ACTIONS") = env::kParticleActions;  // the built-in (particle-world) tasks'; a task's own: its shape
 
   // The episode bookkeeping of env/episodes.hpp, for the Python environment protocol

@@ -23,6 +23,8 @@ foreach(src IN LISTS test_sources)
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
+# The toy learner outside src/ (also built into the test-only Python module, python/CMakeLists.txt).
+target_sources(run_registered_learner_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/random_search_learner.cpp)
 
 # MPI backend: mpirun-driven end-to-end tests (tests/mpi), only when MPI was found.
 if(MPI_FOUND)

@@ -1,0 +1,165 @@
+// The toy learner (random_search_learner.hpp): each iteration tries a perturbation
+// of the team's parameters and keeps it when its episodes score better.
+#include "random_search_learner.hpp"
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "algo/figures.hpp"
+#include "algo/rollout.hpp"
+#include "algo/team_policy.hpp"
+#include "env/task.hpp"
+#include "nn/mlp.hpp"
+
+namespace depaint::toy {
+namespace {
+
+std::vector<int> member_sizes(const algo::LearnerSettings& s) {
+  const env::TaskShape shape = env::task_shape(s.task);
+  return {shape.state_dim, shape.num_actions};
+}
+
+// Member j acts from block j of copy j, sampling from its softmax or taking its mode.
+class LinearTeam final : public algo::TeamPolicy {
+ public:
+  LinearTeam(const algo::LearnerSettings& s, std::span<const std::vector<float>> thetas, bool mode,
+             std::mt19937_64& rng)
+      : net_(member_sizes(s)), chooser_(net_, rng) {
+    const int n = env::task_shape(s.task).num_agents;
+    if (static_cast<int>(thetas.size()) != n) throw std::invalid_argument("random_search: wrong team size");
+    for (int j = 0; j < n; ++j) {
+      if (static_cast<Eigen::Index>(thetas[j].size()) != net_.num_params() * n)
+        throw std::invalid_argument("random_search: wrong copy size");
+      members_.push_back(thetas[j].data() + j * net_.num_params());
+    }
+    chooser_.set_mode_actions(mode);
+    chooser_.set_members(members_);
+  }
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
+    chooser_.choose(states, actions);
+  }
+  void probabilities(int member, int copy, std::span<double> out) const override {
+    for (std::size_t a = 0; a < out.size(); ++a)
+      out[a] = std::exp(static_cast<double>(chooser_.log_probs(member)(static_cast<Eigen::Index>(a), copy)));
+  }
+
+ private:
+  nn::Mlp<float> net_;
+  algo::SoftmaxPolicyChooser chooser_;
+  std::vector<const float*> members_;
+};
+
+class RandomSearch final : public algo::Learner {
+ public:
+  explicit RandomSearch(const algo::LearnerSettings& s)
+      : settings_(s), options_(s.options.as<SearchOptions>()), rng_(algo::mix_seed(s.problem.seed, 0x5ea4c)) {
+    const int n = env::task_shape(s.task).num_agents;
+    for (int i = 0; i < n; ++i) agents_.push_back(i);
+    params_ = initial(s);
+  }
+  static std::vector<float> initial(const algo::LearnerSettings& s) {
+    const nn::Mlp<float> net(member_sizes(s));
+    const int n = env::task_shape(s.task).num_agents;
+    std::vector<float> p(static_cast<std::size_t>(net.num_params()) * n);
+    std::mt19937_64 rng(algo::mix_seed(s.problem.seed, 0x1417));
+    for (int i = 0; i < n; ++i) net.init(p.data() + i * net.num_params(), rng);
+    return p;
+  }
+  algo::IterationStats initialise() override {
+    iteration_ = 0;
+    best_ = score(params_);
+    return stats(best_);
+  }
+  algo::IterationStats iterate() override {
+    ++iteration_;
+    std::vector<float> candidate = params_;
+    std::normal_distribution<float> noise(0.0f, static_cast<float>(options_.step_size));
+    for (float& x : candidate) x += noise(rng_);
+    const algo::EvaluationResult r = score(candidate);
+    if (r.objective_return > best_.objective_return) params_ = candidate, best_ = r;
+    return stats(r);
+  }
+  int iterations_done() const override { return iteration_; }
+  int num_agents() const override { return static_cast<int>(agents_.size()); }
+  const std::vector<int>& local_agents() const override { return agents_; }
+  std::vector<int> member_layer_sizes() const override { return member_sizes(settings_); }
+  std::vector<float> policy_copy(int) const override { return params_; }
+  algo::AgentFigures own_figures(int) const override {
+    algo::AgentFigures f;
+    f.objective = best_.objective_return;
+    return f;
+  }
+
+ private:
+  algo::EvaluationResult score(const std::vector<float>& params) {
+    const std::vector<std::vector<float>> team(agents_.size(), params);
+    algo::EvaluationBatch batch(settings_.task, settings_.problem, options_.candidates,
+                                algo::mix_seed(settings_.problem.seed, static_cast<std::uint64_t>(iteration_)));
+    LinearTeam policy(settings_, team, false, batch.action_rng());
+    env_steps_ += static_cast<long long>(options_.candidates) * settings_.problem.horizon;
+    return batch.run(policy);
+  }
+  algo::IterationStats stats(const algo::EvaluationResult& r) const {
+    algo::IterationStats s;
+    s.iteration = iteration_;
+    s.env_steps = env_steps_;
+    s.objective_return = r.objective_return;
+    s.utility_return = r.utility_return;
+    s.constraint_violation = r.constraint_violation;
+    s.peak_violation_rate = r.peak_violation_rate;
+    s.per_type = r.per_type;
+    return s;
+  }
+
+  algo::LearnerSettings settings_;
+  SearchOptions options_;
+  std::mt19937_64 rng_;
+  std::vector<int> agents_;
+  std::vector<float> params_;
+  algo::EvaluationResult best_;
+  int iteration_ = -1;
+  long long env_steps_ = 0;
+};
+
+}  // namespace
+
+algo::LearnerSpec random_search_spec() {
+  using O = SearchOptions;
+  algo::LearnerSpec spec;
+  spec.name = "random_search";
+  spec.label = "random search";
+  spec.options = {
+      algo::int_option("candidates", &O::candidates, env::at_least(1), "episodes that score a candidate"),
+      algo::float_option("step_size", &O::step_size, env::above(0), "standard deviation of the perturbation"),
+  };
+  spec.default_options = [] { return algo::LearnerOptions(O{}); };
+  spec.make = [](const algo::LearnerSettings& s, comm::Communicator*) -> std::unique_ptr<algo::Learner> {
+    return std::make_unique<RandomSearch>(s);
+  };
+  spec.member_layer_sizes = member_sizes;
+  spec.initial_team = [](const algo::LearnerSettings& s) {
+    return std::vector<std::vector<float>>(static_cast<std::size_t>(env::task_shape(s.task).num_agents),
+                                           RandomSearch::initial(s));
+  };
+  spec.team_policy = [](const algo::LearnerSettings& s, std::span<const std::vector<float>> thetas,
+                        algo::ActionRule rule, std::mt19937_64& rng) -> std::unique_ptr<algo::TeamPolicy> {
+    return std::make_unique<LinearTeam>(s, thetas, rule != algo::ActionRule::kSample, rng);
+  };
+  spec.memory = [](const algo::LearnerSettings& s) {
+    const env::TaskShape shape = env::task_shape(s.task);
+    const double n = shape.num_agents, sd = shape.state_dim, a = shape.num_actions;
+    return std::vector<algo::MemoryTerm>{{"random search parameters (agents x agents x state x actions floats)",
+                                          "env.agents", n * n * sd * a * sizeof(float)}};
+  };
+  spec.env_steps_per_iteration = [](const algo::LearnerSettings& s) {
+    return double(s.options.as<O>().candidates) * s.problem.horizon;
+  };
+  return spec;
+}
+
+std::vector<float> random_search_initial(const algo::LearnerSettings& s) { return RandomSearch::initial(s); }
+
+}  // namespace depaint::toy
