@@ -21,7 +21,6 @@
 #include <string>
 #include <vector>
 
-#include "algo/cmix.hpp"
 #include "algo/depaint.hpp"
 #include "algo/team_policy.hpp"
 #include "env/episodes.hpp"
@@ -29,8 +28,7 @@
 #include "io/config.hpp"
 #include "io/footprint.hpp"
 #include "io/policy_file.hpp"
-#include "nn/categorical.hpp"
-#include "nn/mlp.hpp"
+#include "saved_task.hpp"
 #include "viz/render.hpp"
 #include "viz/rollout.hpp"
 
@@ -78,6 +76,8 @@ class Batch {
     episodes_.resize(num_envs_, config_.problem.horizon);
     states_.resize(dim_, num_envs_);
     out_.resize(num_envs_, n_);
+    for (const auto& f : shape_.step_figures) figure_infos_.push_back(f.name);
+    if (env::figure_index(shape_.step_figures, "capture_count") < 0) figure_infos_.push_back("capture_count");
   }
 
   // Start new episodes in every copy. With a seed: copy b starts from the
@@ -129,7 +129,12 @@ class Batch {
     auto truncated = new_array<bool>({num_envs_, n_});
     auto at_goal = new_array<bool>({num_envs_, n_});
     auto alive = new_array<bool>({num_envs_});
-    auto captures = new_array<double>({num_envs_});
+    const std::size_t nf = task_->step_figures().size();
+    std::vector<py::array_t<double>> figure_values;  // as figure_infos_, (B,) each
+    for (std::size_t f = 0; f < figure_infos_.size(); ++f) {
+      figure_values.push_back(new_array<double>({num_envs_}));
+      if (f >= nf) std::fill_n(figure_values.back().mutable_data(), num_envs_, 0.0);
+    }
     double* r = reward.mutable_data();
     double* u = utility.mutable_data();
     double* pm = margin.mutable_data();
@@ -138,7 +143,6 @@ class Batch {
     bool* trunc = truncated.mutable_data();
     bool* goal = at_goal.mutable_data();
     bool* live = alive.mutable_data();
-    double* cap = captures.mutable_data();
     const std::size_t nb = static_cast<std::size_t>(num_envs_) * n_;
     episodes_.mask(out_.reward, n_, {r, nb});
     episodes_.mask(out_.utility, n_, {u, nb});
@@ -148,7 +152,8 @@ class Batch {
       const bool done = episodes_.terminated()[b];
       const bool cut = episodes_.truncated()[b];
       live[b] = running;
-      cap[b] = episodes_.masked(b, out_.capture_count[b]);
+      for (std::size_t f = 0; f < nf; ++f)
+        figure_values[f].mutable_data()[b] = episodes_.masked(b, out_.figures[static_cast<std::size_t>(b) * nf + f]);
       for (int i = 0; i < n_; ++i) {
         const std::size_t k = static_cast<std::size_t>(b) * n_ + i;
         c[k] = running && out_.peak_margin[k] < peak_threshold_[i] ? 1.0 : 0.0;
@@ -163,7 +168,7 @@ class Batch {
     infos["cost"] = cost;
     infos["at_goal"] = at_goal;
     infos["alive"] = alive;
-    infos["capture_count"] = captures;
+    for (std::size_t f = 0; f < figure_infos_.size(); ++f) infos[figure_infos_[f].c_str()] = figure_values[f];
     return py::make_tuple(observations(), reward, terminated, truncated, infos);
   }
 
@@ -243,6 +248,8 @@ class Batch {
   }
   const std::vector<double>& peak_thresholds() const { return peak_threshold_; }
   std::string config_toml() const { return io::to_toml(config_); }
+  const std::vector<std::string>& figure_infos() const { return figure_infos_; }
+  std::size_t task_figures() const { return task_->step_figures().size(); }  // the first of figure_infos()
 
  private:
   void make(std::uint64_t seed) {
@@ -286,7 +293,8 @@ class Batch {
     }
     s.episode_done = done;
     s.truncated = cut;
-    s.capture_count = out_.capture_count[0];
+    if (const int f = env::figure_index(task_->step_figures(), "capture_count"); f >= 0)
+      s.capture_count = out_.figures[static_cast<std::size_t>(f)];
     s.state = viz::world_state(*task_, 0);
     rollout_.episodes[0].steps.push_back(std::move(s));
   }
@@ -298,6 +306,9 @@ class Batch {
   std::uint64_t seed_ = 0;
   int n_ = 0, dim_ = 0;
   env::TaskShape shape_;  // the task's layout: actions, each agent's own slice of the state
+  // Names of the infos holding one step figure per copy: the task's step figures, then
+  // "capture_count" (zeros), an info of every task (docs/python.md), when it has none of that name.
+  std::vector<std::string> figure_infos_;
   bool fresh_ = true, started_ = false;
   mutable Eigen::MatrixXf states_;
   env::EpisodeStepper episodes_;
@@ -307,38 +318,6 @@ class Batch {
   viz::Rollout rollout_;
 };
 
-// One network's output for a batch of inputs: (N, in) float32 -> (N, out).
-// kind "policy": log-probabilities (log-softmax of the logits); "q": raw outputs.
-py::array_t<float> mlp_forward(const std::vector<int>& sizes,
-                               const py::array_t<float, py::array::c_style | py::array::forcecast>& params,
-                               const py::array_t<float, py::array::c_style | py::array::forcecast>& inputs,
-                               bool log_softmax) {
-  if (sizes.size() < 2) throw py::value_error("layer sizes need at least an input and an output size");
-  const nn::Mlp<float> net(sizes);
-  if (params.ndim() != 1 || params.shape(0) != net.num_params())
-    throw py::value_error("the network needs " + std::to_string(net.num_params()) + " parameters, got an array of " +
-                          std::to_string(params.size()));
-  if (inputs.ndim() != 2 || inputs.shape(1) != net.input_dim())
-    throw py::value_error("inputs must have shape (N, " + std::to_string(net.input_dim()) + ")");
-  const Eigen::Index cols = inputs.shape(0);
-  auto result = new_array<float>({static_cast<py::ssize_t>(cols), net.output_dim()});
-  if (cols == 0) return result;
-  // (N, in) row-major is (in x N) column-major: one sample per column, as the nets take them.
-  const Eigen::Map<const nn::Matrix<float>> x(inputs.data(), net.input_dim(), cols);
-  nn::MlpWorkspace<float> ws;
-  net.prepare(ws, cols);
-  net.forward(params.data(), x, ws);
-  Eigen::Map<nn::Matrix<float>> out(result.mutable_data(), net.output_dim(), cols);
-  if (log_softmax) {
-    nn::Matrix<float> lp(net.output_dim(), cols);
-    nn::log_softmax<float>(net.output(ws), lp);
-    out = lp;
-  } else {
-    out = net.output(ws);
-  }
-  return result;
-}
-
 // A saved team acting as `depaint eval` has it act: its learner's algo::TeamPolicy
 // (member j from block j of copy j), on global states.
 class SavedTeamPolicy {
@@ -346,7 +325,8 @@ class SavedTeamPolicy {
   // actions: "" (the saved config's rule), "sample" or "mode" (learners that sample only).
   SavedTeamPolicy(const std::string& path, const std::string& actions)
       : policy_(io::read_policy_file(path)),
-        config_(io::parse_config(policy_.config_toml, path + " (embedded config)", {})) {
+        config_(io::parse_config(policy_.config_toml, path + " (embedded config)",
+                                 python::saved_python_task(policy_, path))) {
     const algo::LearnerSpec& spec = config_.learner_spec();
     if (!actions.empty()) {
       if (spec.action_key.empty())
@@ -425,33 +405,10 @@ py::dict read_policy(const std::string& path) {
     thetas.append(a);
   }
   d["theta"] = thetas;
-  // What the embedded config says about the team: learner, task shape, agent types.
-  io::RunConfig config;
-  try {
-    config = io::parse_config(p.config_toml, path + " (embedded config)", {});
-  } catch (const io::ConfigError&) {
-    // A team trained on a Python environment (depaint.train(env=...)) names a
-    // task registered only in the process that trained it: elsewhere the file
-    // still gives the learner and the sizes; the agents are then agent_0, ...
-    const std::string marker = "name = \"python_env_";
-    if (p.config_toml.find(marker) == std::string::npos || p.layer_sizes.empty()) throw;
-    const std::string algorithm = io::algorithm_in(p.config_toml);
-    d["algorithm"] = algorithm;
-    // A member reads the whole state, or (a learner of local observations) its own equal share of it.
-    const bool local = algo::find_learner(algorithm).local_observations;
-    d["state_dim"] = local ? p.layer_sizes.front() * p.num_agents : p.layer_sizes.front();
-    d["agent_types"] = std::vector<std::string>(static_cast<std::size_t>(p.num_agents), "agent");
-    // The environment's action count, which its run wrote as [env] actions (python/py_task.cpp);
-    // files from before that key had 5, the only count depaint.train accepted then.
-    const auto actions = io::task_integer_in(p.config_toml, "actions").value_or(env::kParticleActions);
-    if (actions < 1 || p.layer_sizes.back() % actions != 0)
-      throw py::value_error(path +
-                            ": a team trained on a Python environment, but its embedded config has no valid "
-                            "[env] actions for its " +
-                            std::to_string(p.layer_sizes.back()) + " outputs");
-    d["num_actions"] = actions;
-    return d;
-  }
+  // What the embedded config says about the team: learner, task shape, agent types (a Python
+  // environment's task that this process does not have: from its saved layout, saved_task.hpp).
+  const io::RunConfig config =
+      io::parse_config(p.config_toml, path + " (embedded config)", python::saved_python_task(p, path));
   const env::TaskShape shape = env::task_shape(config.task);
   d["algorithm"] = config.algorithm;
   d["state_dim"] = shape.state_dim;
@@ -524,7 +481,12 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   const env::EpisodeStepper& episodes = batch.episodes();
   const bool running = episodes.alive()[0], te = episodes.terminated()[0], tr = episodes.truncated()[0];
   const std::vector<double>& peak_threshold = batch.peak_thresholds();
-  const py::float_ captures(episodes.masked(0, out.capture_count[0]));
+  // Copy 0's step figures, shared by its agents (a padded capture_count is 0).
+  const std::vector<std::string>& figure_names = batch.figure_infos();
+  const std::size_t nf = batch.task_figures();
+  std::vector<std::pair<py::str, py::float_>> figures;
+  for (std::size_t f = 0; f < figure_names.size(); ++f)
+    figures.emplace_back(figure_names[f], py::float_(f < nf ? episodes.masked(0, out.figures[f]) : 0.0));
   // Shape and strides spelled out: pybind11 2.10 (Debian's) gave `array_t<float>({n})` a zero stride.
   py::array_t<float> state(std::vector<py::ssize_t>{static_cast<py::ssize_t>(batch.state_dim())},
                            std::vector<py::ssize_t>{static_cast<py::ssize_t>(sizeof(float))});
@@ -535,7 +497,6 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   static PyObject* const margin_key = PyUnicode_InternFromString("peak_margin");
   static PyObject* const cost_key = PyUnicode_InternFromString("cost");
   static PyObject* const at_goal_key = PyUnicode_InternFromString("at_goal");
-  static PyObject* const captures_key = PyUnicode_InternFromString("capture_count");
   const auto set = [](const py::dict& d, PyObject* key, const py::object& value) {
     if (PyDict_SetItem(d.ptr(), key, value.ptr()) < 0) throw py::error_already_set();
   };
@@ -555,7 +516,7 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
     set(d, margin_key, py::float_(episodes.masked(0, out.peak_margin[k])));
     set(d, cost_key, py::float_(running && out.peak_margin[k] < peak_threshold[k] ? 1.0 : 0.0));
     set(d, at_goal_key, py::bool_(running && out.agent_done[k]));
-    set(d, captures_key, captures);
+    for (const auto& [key, value] : figures) set(d, key.ptr(), value);
     infos[name] = d;
     if (!te && !tr) still.append(name);
   }
@@ -612,21 +573,6 @@ PYBIND11_MODULE(_core, m) {
       py::arg("state_dim"));
   m.def("policy_layer_sizes", &algo::policy_layer_sizes, py::arg("state_dim"),
         py::arg("num_actions") = env::kParticleActions);
-  m.def(
-      "cmix_greedy_actions",
-      [](const py::array_t<float, py::array::c_style | py::array::forcecast>& q, int components, int num_actions) {
-        const int A = num_actions;
-        if (A < 1 || components < 1) throw py::value_error("components and num_actions must be at least 1");
-        if (q.ndim() != 2 || q.shape(1) != components * A)
-          throw py::value_error("Q values must have shape (N, " + std::to_string(components * A) + ")");
-        auto a = new_array<std::int64_t>({q.shape(0)});
-        for (py::ssize_t r = 0; r < q.shape(0); ++r)
-          a.mutable_data()[r] = algo::cmix_greedy_action(q.data() + r * q.shape(1), components, A);
-        return a;
-      },
-      py::arg("q"), py::arg("components"), py::arg("num_actions"));
-  m.def("mlp_forward", &mlp_forward, py::arg("layer_sizes"), py::arg("params"), py::arg("inputs"),
-        py::arg("log_softmax"));
   m.def("read_policy", &read_policy, py::arg("path"));
   m.def(
       "learner_facts",
@@ -649,6 +595,11 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("state_dim", &SavedTeamPolicy::state_dim)
       .def_property_readonly("num_actions", &SavedTeamPolicy::num_actions)
       .def_property_readonly("local_observation", &SavedTeamPolicy::local_observation);
+  // The registration hook for learners compiled outside this module, which have their own
+  // copy of the libraries (the test-only module of tests/python_toy_learner.cpp): this
+  // module's algo::register_learner, as a void (*)(algo::LearnerSpec) in a capsule.
+  m.attr("_learner_registration") =
+      py::capsule(reinterpret_cast<void*>(&algo::register_learner), "depaint._core._learner_registration");
   m.attr("NUM_ACTIONS") = env::kParticleActions;  // the built-in (particle-world) tasks'; a task's own: its shape
 
   // The episode bookkeeping of env/episodes.hpp, for the Python environment protocol
@@ -701,7 +652,8 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("has_average", &Batch::has_average)
       .def_property_readonly("average_thresholds", &Batch::average_thresholds)
       .def_property_readonly("peak_thresholds", &Batch::peak_thresholds)
-      .def_property_readonly("config_toml", &Batch::config_toml);
+      .def_property_readonly("config_toml", &Batch::config_toml)
+      .def_property_readonly("figure_infos", &Batch::figure_infos);
 
 #ifdef DEPAINT_HAVE_TRAINER
   bind_trainer(m);
