@@ -31,9 +31,7 @@ TEST(DepaintLearning, ThreeAgentsOnARingImproveTheObjectiveAndStopViolating) {
   for (int t = 1; t <= 300; ++t) stats.push_back(learner.iterate());
 
   auto mean = [&](std::size_t first, std::size_t count, double IterationStats::*field) {
-    double sum = 0;
-    for (std::size_t k = first; k < first + count; ++k) sum += stats[k].*field;
-    return sum / static_cast<double>(count);
+    return testing::window_mean(stats, first, count, field);
   };
   const std::size_t window = 50, last = stats.size() - window;
   const double objective_start = mean(0, window, &IterationStats::objective_return);

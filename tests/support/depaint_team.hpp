@@ -34,6 +34,15 @@ inline DepaintSetup small_options() {
   return o;
 }
 
+// Mean of one figure over iterations first .. first + count - 1 of a run's stats: the learning
+// tests compare a window at the start with one at the end.
+inline double window_mean(const std::vector<algo::IterationStats>& stats, std::size_t first, std::size_t count,
+                          double algo::IterationStats::*field) {
+  double sum = 0;
+  for (std::size_t k = first; k < first + count; ++k) sum += stats[k].*field;
+  return sum / static_cast<double>(count);
+}
+
 // The team of `task` on `topology`, initialised.
 inline TeamRun start_team(const DepaintSetup& o, const env::TaskConfig& task, const std::string& topology,
                           const comm::LinkOptions& link = {}) {
