@@ -129,12 +129,8 @@ class Batch {
     auto truncated = new_array<bool>({num_envs_, n_});
     auto at_goal = new_array<bool>({num_envs_, n_});
     auto alive = new_array<bool>({num_envs_});
-    const std::size_t nf = task_->step_figures().size();
     std::vector<py::array_t<double>> figure_values;  // as figure_infos_, (B,) each
-    for (std::size_t f = 0; f < figure_infos_.size(); ++f) {
-      figure_values.push_back(new_array<double>({num_envs_}));
-      if (f >= nf) std::fill_n(figure_values.back().mutable_data(), num_envs_, 0.0);
-    }
+    for (std::size_t f = 0; f < figure_infos_.size(); ++f) figure_values.push_back(new_array<double>({num_envs_}));
     double* r = reward.mutable_data();
     double* u = utility.mutable_data();
     double* pm = margin.mutable_data();
@@ -152,8 +148,7 @@ class Batch {
       const bool done = episodes_.terminated()[b];
       const bool cut = episodes_.truncated()[b];
       live[b] = running;
-      for (std::size_t f = 0; f < nf; ++f)
-        figure_values[f].mutable_data()[b] = episodes_.masked(b, out_.figures[static_cast<std::size_t>(b) * nf + f]);
+      for (std::size_t f = 0; f < figure_infos_.size(); ++f) figure_values[f].mutable_data()[b] = figure_info(b, f);
       for (int i = 0; i < n_; ++i) {
         const std::size_t k = static_cast<std::size_t>(b) * n_ + i;
         c[k] = running && out_.peak_margin[k] < peak_threshold_[i] ? 1.0 : 0.0;
@@ -249,7 +244,12 @@ class Batch {
   const std::vector<double>& peak_thresholds() const { return peak_threshold_; }
   std::string config_toml() const { return io::to_toml(config_); }
   const std::vector<std::string>& figure_infos() const { return figure_infos_; }
-  std::size_t task_figures() const { return task_->step_figures().size(); }  // the first of figure_infos()
+  // Info figure_infos()[f] of copy b for the step last taken: the task's step figure, masked as the
+  // other infos are, or 0 for the padded capture_count.
+  double figure_info(int b, std::size_t f) const {
+    const std::size_t nf = task_->step_figures().size();
+    return f < nf ? episodes_.masked(b, out_.figures[static_cast<std::size_t>(b) * nf + f]) : 0.0;
+  }
 
  private:
   void make(std::uint64_t seed) {
@@ -483,10 +483,9 @@ py::object step_dicts(Batch& batch, const py::dict& actions, const py::list& liv
   const std::vector<double>& peak_threshold = batch.peak_thresholds();
   // Copy 0's step figures, shared by its agents (a padded capture_count is 0).
   const std::vector<std::string>& figure_names = batch.figure_infos();
-  const std::size_t nf = batch.task_figures();
   std::vector<std::pair<py::str, py::float_>> figures;
   for (std::size_t f = 0; f < figure_names.size(); ++f)
-    figures.emplace_back(figure_names[f], py::float_(f < nf ? episodes.masked(0, out.figures[f]) : 0.0));
+    figures.emplace_back(figure_names[f], py::float_(batch.figure_info(0, f)));
   // Shape and strides spelled out: pybind11 2.10 (Debian's) gave `array_t<float>({n})` a zero stride.
   py::array_t<float> state(std::vector<py::ssize_t>{static_cast<py::ssize_t>(batch.state_dim())},
                            std::vector<py::ssize_t>{static_cast<py::ssize_t>(sizeof(float))});

@@ -63,12 +63,8 @@ bool flag(PyObject* dict, PyObject* key, bool& out) {
   return true;
 }
 
-bool finite(const double* v, int count) {
-  for (int k = 0; k < count; ++k)
-    if (!std::isfinite(v[k])) return false;
-  return true;
-}
-bool finite(const float* v, int count) {
+template <class T>
+bool finite(const T* v, int count) {
   for (int k = 0; k < count; ++k)
     if (!std::isfinite(v[k])) return false;
   return true;

@@ -27,6 +27,13 @@ std::string train(const fs::path& out, const std::string& extra) {
   return r.output;
 }
 
+// `depaint eval --json --policy POLICY ARGS`, which must succeed, parsed.
+nlohmann::json eval_json(const std::string& policy, const std::string& args) {
+  const auto r = run_command(DEPAINT_BIN, "eval --json --policy " + policy + " " + args);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  return nlohmann::json::parse(r.output);
+}
+
 TEST(CliLearn, DiagnosticsOnlyAppendColumns) {
   depaint::testing::TempDir dir("learn-diag");
   const fs::path a = fs::path(dir.path()) / "a", b = fs::path(dir.path()) / "b";
@@ -101,11 +108,7 @@ TEST(CliLearn, EvalWithModeActions) {
   const fs::path run = fs::path(dir.path()) / "run";
   train(run, "--set iterations=30 --set seed=5 --set step_rule=adam --set eta1=0.001");
   const std::string policy = (run / "policy.bin").string();
-  auto eval = [&](const std::string& extra) {
-    const auto r = run_command(DEPAINT_BIN, "eval --json --episodes 200 --policy " + policy + extra);
-    EXPECT_EQ(r.exit_code, 0) << r.output;
-    return nlohmann::json::parse(r.output);
-  };
+  auto eval = [&](const std::string& extra) { return eval_json(policy, "--episodes 200" + extra); };
   const auto sampled = eval(""), mode = eval(" --actions mode"), mode_again = eval(" --actions mode");
   EXPECT_EQ(sampled["actions"], "sample");
   EXPECT_EQ(mode["actions"], "mode");
@@ -131,11 +134,7 @@ TEST(CliLearn, EvalRescoresUnderAnotherRewardMode) {
   const fs::path run = fs::path(dir.path()) / "run";
   train(run, "--set iterations=2 --set seed=5");
   const std::string policy = (run / "policy.bin").string();
-  auto eval = [&](const std::string& extra) {
-    const auto r = run_command(DEPAINT_BIN, "eval --json --episodes 50 --seed 3 --policy " + policy + extra);
-    EXPECT_EQ(r.exit_code, 0) << r.output;
-    return nlohmann::json::parse(r.output);
-  };
+  auto eval = [&](const std::string& extra) { return eval_json(policy, "--episodes 50 --seed 3" + extra); };
   const auto plain = eval(""), dense = eval(" --reward-mode dense"), sparse = eval(" --reward-mode sparse");
   EXPECT_FALSE(plain.contains("reward_mode"));
   EXPECT_EQ(sparse["reward_mode"], "sparse");

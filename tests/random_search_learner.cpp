@@ -27,14 +27,9 @@ class LinearTeam final : public algo::TeamPolicy {
  public:
   LinearTeam(const algo::LearnerSettings& s, std::span<const std::vector<float>> thetas, bool mode,
              std::mt19937_64& rng)
-      : net_(member_sizes(s)), chooser_(net_, rng) {
-    const int n = env::task_shape(s.task).num_agents;
-    if (static_cast<int>(thetas.size()) != n) throw std::invalid_argument("random_search: wrong team size");
-    for (int j = 0; j < n; ++j) {
-      if (static_cast<Eigen::Index>(thetas[j].size()) != net_.num_params() * n)
-        throw std::invalid_argument("random_search: wrong copy size");
-      members_.push_back(thetas[j].data() + j * net_.num_params());
-    }
+      : net_(member_sizes(s)),
+        chooser_(net_, rng),
+        members_(algo::member_blocks(thetas, env::task_shape(s.task).num_agents, net_.num_params())) {
     chooser_.set_mode_actions(mode);
     chooser_.set_members(members_);
   }

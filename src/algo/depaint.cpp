@@ -403,13 +403,17 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
 // fuses depends on the code's shape, so a hand-written loop could round otherwise (measured: the
 // seeded digests moved). The message is additions only, the same bits in any loop.
 bool Depaint::momentum_and_tracking_message(Agent& a, bool momentum) const {
-  const Index d = a.theta.size();
   if (momentum) {
     const float beta = static_cast<float>(estimator_weight(options_, iteration_));  // beta, or storm's a_t
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
   } else {
     a.uhat = a.u;
   }
+  return tracking_message(a);
+}
+
+bool Depaint::tracking_message(Agent& a) const {
+  const Index d = a.theta.size();
   const float *uhat = a.uhat.data(), *uhat_prev = a.uhat_prev.data(), *x = a.x.data();
   float* message = a.message.data();
   std::uint32_t bad = 0;
@@ -470,7 +474,7 @@ void Depaint::exchange_and_update(double primal_lr) {
           message[e] = theta[e] + lr * xe;
         }
     } else {
-      a.x_next = a.mixed.head(d);
+      if (options_.step_rule != StepRule::kNatural) a.x_next = a.mixed.head(d);  // natural: taken out above
       bad = all_finite(a.x_next) ? 0 : 1;
     }
     if (a.failure < 0 && bad != 0) a.failure = 3;
@@ -668,8 +672,7 @@ IterationStats Depaint::iterate() {
       a.uhat = a.uhat_prev;
       a.vhat = a.vhat_prev;
       a.failure = -1;
-      a.message.head(a.x.size()) = a.x + a.uhat - a.uhat_prev;
-      if (!options_.private_dual) a.message[a.x.size()] = static_cast<float>(a.y + a.vhat - a.vhat_prev);
+      tracking_message(a);  // x itself: uhat^(t-1) was finite, or the run had stopped
     }
   });
   exchange_and_update(options_.eta1 * schedule_factor(options_.eta1_schedule, iteration_, problem_.iterations));

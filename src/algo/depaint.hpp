@@ -87,6 +87,7 @@ class Depaint final : public Learner {
   void sample_and_estimate(Agent& agent, bool with_previous);
   void record_gradient_diagnostics(Agent& agent) const;  // depaint_diagnostics.cpp
   bool momentum_and_tracking_message(Agent& agent, bool momentum) const;
+  bool tracking_message(Agent& agent) const;  // round (a)'s message from uhat, vhat; false: uhat not finite
   void exchange_and_update(double primal_lr);
   Eigen::VectorXf adam_direction(Agent& agent, double limit_x) const;
   void prepare_natural_step(Agent& agent) const;  // depaint_natural.cpp (step_rule = natural)
