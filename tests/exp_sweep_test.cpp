@@ -143,6 +143,30 @@ TEST_F(SweepTest, BaseKeysOfAnotherTaskAreLeftOutOfRunsThatSwitchTask) {
   }
 }
 
+TEST_F(SweepTest, TeamSizeTablesOfTheBaseReachEachRunAtItsSize) {
+  const auto spec = exp::parse_sweep(
+      "[depaint]\nlambda_max = 2.0\n[team_size.5]\ndepaint.lambda_max = 10.0\n[sweep]\nname = \"s\"\n"
+      "seeds = [0]\n[[sweep.axis]]\nname = \"n\"\nkey = \"env.agents\"\nvalues = [3, 5]\n"
+      "[[sweep.axis]]\nname = \"a\"\nvalues = [ { label = \"d\", set = { algorithm = \"depaint\" } },\n"
+      "  { label = \"c\", set = { algorithm = \"cmix\" } },\n"
+      "  { label = \"d5\", set = { algorithm = \"depaint\", depaint.lambda_max = 5.0 } } ]\n",
+      "s.toml");
+  exp::PlanOptions options;
+  options.out_dir = dir_.string();
+  const auto runs = exp::plan_runs(spec, options);
+  ASSERT_EQ(runs.size(), 6u);
+  auto lambda_max = [&](std::size_t k) { return depaint_of(io::load_config("", runs[k].overrides)).lambda_max; };
+  EXPECT_EQ(lambda_max(0), 2.0);   // n = 3
+  EXPECT_EQ(lambda_max(2), 5.0);   // the point's own value
+  EXPECT_EQ(lambda_max(3), 10.0);  // n = 5: the sized value
+  EXPECT_EQ(lambda_max(5), 5.0);   // the point's value comes after the base's sized one
+  for (const auto& o : runs[4].overrides) EXPECT_EQ(o.find("lambda_max"), std::string::npos) << o;  // CMIX
+  EXPECT_NE(error_of("[team_size.5]\ndepaint.nokey = 1\n[sweep]\nname = \"s\"\n"
+                     "[[sweep.axis]]\nname = \"a\"\nkey = \"seed\"\nvalues = [1]\n")
+                .find("unknown key team_size.5.depaint.nokey"),
+            std::string::npos);
+}
+
 TEST_F(SweepTest, CmixBudgetMatchesDepaintEnvSteps) {
   const auto spec = exp::parse_sweep(R"(
 iterations = 9

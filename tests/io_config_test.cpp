@@ -253,6 +253,59 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u);
 }
 
+TEST(Config, TeamSizeTablesApplyAtTheirSizeOnly) {
+  const std::string file =
+      "[env]\nagents = 3\n[depaint]\nlambda_max = 2.0\nbatch = 4\n"
+      "[team_size.5]\ndepaint.lambda_max = 10.0\neval_episodes = 7\n[team_size.3.env]\nbox = 1.5\n";
+  const RunConfig three = parse_config(file, "f.toml", {});
+  EXPECT_EQ(depaint_of(three).lambda_max, 2.0);
+  EXPECT_EQ(three.eval_episodes, 100);
+  EXPECT_EQ(three.task.options.number("box"), 1.5);
+  const RunConfig five = parse_config(file, "f.toml", {"agents=5"});
+  EXPECT_EQ(depaint_of(five).lambda_max, 10.0);
+  EXPECT_EQ(depaint_of(five).batch, 4);  // the keys without a size stay
+  EXPECT_EQ(five.eval_episodes, 7);
+  EXPECT_EQ(five.task.options.number("box"), 1.0);
+  // --set without a size comes after the file and wins; in a file the sized value wins
+  // wherever the two stand.
+  EXPECT_EQ(depaint_of(parse_config(file, "f.toml", {"agents=5", "lambda_max=3"})).lambda_max, 3.0);
+  EXPECT_EQ(depaint_of(parse_config("[team_size.5]\ndepaint.lambda_max = 10.0\n[depaint]\nlambda_max = 4.0\n"
+                                    "[env]\nagents = 5\n",
+                                    "f.toml", {}))
+                .lambda_max,
+            10.0);
+  EXPECT_EQ(parse_config("topology = \"dense\"\n[team_size.3]\ntopology = \"ring\"\n", "f.toml", {}).topology, "ring");
+  // --set takes sizes too, and the last value for a size wins.
+  EXPECT_EQ(depaint_of(parse_config(file, "f.toml", {"team_size.5.lambda_max=6", "agents=5"})).lambda_max, 6.0);
+  EXPECT_EQ(depaint_of(parse_config(file, "f.toml", {"team_size.3.lambda_max=6"})).lambda_max, 6.0);
+  // The team size is the task's number of agents, whatever decides it.
+  const RunConfig pp = parse_config(
+      "[env]\nname = \"predator_prey\"\npredators = 2\nprey = 1\n"
+      "[team_size.3]\ndepaint.beta = 0.5\n",
+      "f.toml", {});
+  EXPECT_EQ(depaint_of(pp).beta, 0.5);
+}
+
+TEST(Config, TeamSizeErrorsNameTheKey) {
+  EXPECT_CONTAINS(
+      set_error("team_size.x.lambda_max=4"),
+      "--set team_size.x.lambda_max=4: expected a team size (a whole number of agents, at least 1), got \"x\"");
+  EXPECT_CONTAINS(set_error("team_size.0.lambda_max=4"), "got \"0\"");
+  EXPECT_CONTAINS(set_error("team_size.5=4"), "expected team_size.N.key=value");
+  EXPECT_CONTAINS(set_error("team_size.5.lambda_mx=4"), "unknown key lambda_mx");
+  EXPECT_CONTAINS(set_error("team_size.5.algorithm=\"cmix\""),
+                  "algorithm cannot depend on the team size (team_size.5)");
+  EXPECT_CONTAINS(set_error("team_size.3.env.agents=4"), "env.agents for team_size.3 changes the team size (to 4)");
+  EXPECT_CONTAINS(set_error("team_size.3.lambda_max=-1"), "lambda_max");
+  // Another learner's key is refused at any size, as without one.
+  EXPECT_CONTAINS(error_of([] { parse_config("[team_size.9]\ndepaint.beta = 0.5\n", "f.toml", {"algorithm=cmix"}); }),
+                  "f.toml:2: depaint.beta belongs to algorithm = \"depaint\", not \"cmix\"");
+  EXPECT_CONTAINS(text_error("[team_size.5]\nbeta = 0.5\n"), "test.toml:2: team_size.5: unknown key beta");
+  EXPECT_CONTAINS(text_error("team_size = 3\n"), "team_size: expected tables [team_size.N], got");
+  EXPECT_CONTAINS(text_error("[team_size]\nfive = { }\n"), "team_size.five: expected a team size");
+  EXPECT_CONTAINS(text_error("[team_size]\n5 = 1\n"), "team_size.5: expected a table ([team_size.5]), got");
+}
+
 TEST(Config, SetOverridesTheFile) {
   const RunConfig c = parse_config("[depaint]\nbeta = 0.5\n", "f.toml", {"beta=0.7"});
   EXPECT_EQ(depaint_of(c).beta, 0.7);

@@ -534,12 +534,27 @@ struct PendingLearnerOption {
   const toml::node* node;
   std::string where;
 };
+// A key given for one team size only ([team_size.N] in a file, --set team_size.N.key=value):
+// applied once the task, and so its number of agents, is known, unless the same key is
+// given again later (in the file after the table, or in --set) without a size.
+struct SizedOption {
+  int agents;
+  const Spec* spec;
+  const toml::node* node;
+  std::string where;
+  std::size_t order;  // position among every key given: the file's, then --set's
+};
 struct PendingOptions {
   std::vector<PendingOption> items;
   std::vector<PendingLearnerOption> learner_items;
+  std::vector<SizedOption> sized;
+  std::map<std::string, std::size_t> last_plain;  // key -> order of its last plain (size-free) value
+  std::size_t next_order = 0;
   std::deque<toml::table> holders;  // --set values (file nodes live in the parsed file)
   bool legacy_file = false;
 };
+
+constexpr std::string_view kSizedSection = "team_size";
 
 // A legacy resolved file's key of another task is skipped when it holds that
 // task's default (it was written, not chosen); any other value is still refused.
@@ -622,11 +637,85 @@ void resolve_learner(RunConfig& c, const PendingOptions& pending) {
 }
 
 // Walk the parsed file; every leaf must be a known key in its canonical place.
-void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c,
-                 PendingOptions& pending) {
+// N of team_size.N: a whole number of agents, at least 1.
+int team_size_of(const std::string& text, const std::string& where) {
+  long long n = 0;
+  const bool digits = !text.empty() && text.size() <= 6 &&
+                      std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+  if (digits) n = std::stoll(text);
+  if (!digits || n < 1)
+    throw ConfigError(where + ": expected a team size (a whole number of agents, at least 1), got \"" +
+                      shortened(text) + "\"");
+  return static_cast<int>(n);
+}
+
+// A sized key may set anything but what decides the task and the learner.
+void record_sized(const Spec& s, int agents, const toml::node* node, std::string where, PendingOptions& pending) {
+  if (s.key == "env.name" || s.key == "algorithm")
+    throw ConfigError(where + s.key + " cannot depend on the team size (" + std::string(kSizedSection) + "." +
+                      std::to_string(agents) + ")");
+  pending.sized.push_back({agents, &s, node, std::move(where), pending.next_order++});
+}
+
+void apply_sized_table(const toml::table& table, int agents, const std::string& prefix, const std::string& source,
+                       PendingOptions& pending) {
   for (auto&& [k, node] : table) {
     const std::string key = prefix + std::string(k.str());
     if (const Spec* s = find_spec(key, false)) {
+      record_sized(*s, agents, &node, location(source, node), pending);
+      continue;
+    }
+    if (prefix.empty() && (key == "env" || is_learner_section(key))) {
+      auto sub = node.as_table();
+      if (!sub) throw ConfigError(location(source, node) + key + ": expected a table, got " + describe(node));
+      apply_sized_table(*sub, agents, key + ".", source, pending);
+      continue;
+    }
+    throw ConfigError(location(source, node) + std::string(kSizedSection) + "." + std::to_string(agents) +
+                      ": unknown key " + key + suggestion(key));
+  }
+}
+
+// The sized keys of this run's team size, once the task is resolved (which tells the size);
+// a sized task option resolves the task again and must not change its size. Every sized
+// learner key must be the run's learner's, whatever its size (as a plain one must).
+void apply_sized(RunConfig& c, PendingOptions& pending) {
+  if (pending.sized.empty()) return;
+  const int agents = env::task_shape(c.task).num_agents;
+  for (const auto& o : pending.sized) {
+    if (!o.spec->learner.empty() && o.spec->learner != c.algorithm && !pending.legacy_file)
+      throw ConfigError(o.where + o.spec->key + " belongs to algorithm = \"" + o.spec->learner + "\", not \"" +
+                        c.algorithm + "\" (this run's learner does not use it)");
+    if (o.agents != agents) continue;
+    const auto later = pending.last_plain.find(o.spec->key);
+    if (later != pending.last_plain.end() && later->second > o.order) continue;  // given again without a size
+    if (o.spec->task_option) {
+      pending.items.push_back({o.spec->key.substr(4), o.node, o.where});
+      resolve_task(c, pending);  // one at a time, so that the error names the key
+      if (const int now = env::task_shape(c.task).num_agents; now != agents)
+        throw ConfigError(o.where + o.spec->key + " for " + std::string(kSizedSection) + "." + std::to_string(agents) +
+                          " changes the team size (to " + std::to_string(now) + ")");
+    } else if (!o.spec->learner.empty()) {
+      pending.learner_items.push_back({o.spec, o.node, o.where});
+    } else {
+      assign(*o.spec, *o.node, c, o.where);
+    }
+  }
+}
+
+void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c,
+                 PendingOptions& pending) {
+  // [team_size.N] last: a file's sized value replaces its value without a size wherever
+  // the two stand (the TOML reader gives a table's keys sorted, not in file order).
+  const toml::node* sized = nullptr;
+  for (auto&& [k, node] : table) {
+    const std::string key = prefix + std::string(k.str());
+    if (prefix.empty() && key == kSizedSection) {
+      sized = &node;
+      continue;
+    }
+    if (const Spec* s = find_spec(key, false)) {
+      pending.last_plain[s->key] = pending.next_order++;
       if (s->task_option)
         pending.items.push_back({s->key.substr(4), &node, location(source, node), pending.legacy_file});
       else if (!s->learner.empty())
@@ -645,10 +734,24 @@ void apply_table(const toml::table& table, const std::string& prefix, const std:
     }
     throw ConfigError(location(source, node) + "unknown key " + key + suggestion(key));
   }
+  if (sized == nullptr) return;
+  const auto* sizes = sized->as_table();
+  if (!sizes)
+    throw ConfigError(location(source, *sized) + std::string(kSizedSection) + ": expected tables [team_size.N], got " +
+                      describe(*sized));
+  for (auto&& [n, sub] : *sizes) {
+    const std::string where = std::string(kSizedSection) + "." + std::string(n.str());
+    const int agents = team_size_of(std::string(n.str()), location(source, sub) + where);
+    const auto* keys = sub.as_table();
+    if (!keys)
+      throw ConfigError(location(source, sub) + where + ": expected a table ([" + where + "]), got " + describe(sub));
+    apply_sized_table(*keys, agents, "", source, pending);
+  }
 }
 
-// The key of "key=value" (full or alias) and the value text.
-const Spec& override_key(const std::string& text, std::string& value) {
+// The key of "key=value" (full or alias) and the value text; for "team_size.N.key=value"
+// the key's and, in `agents` if given, N (0 for a key without a size).
+const Spec& override_key(const std::string& text, std::string& value, int* agents = nullptr) {
   const auto eq = text.find('=');
   auto trim = [](std::string s) {
     const auto b = s.find_first_not_of(" \t");
@@ -659,15 +762,28 @@ const Spec& override_key(const std::string& text, std::string& value) {
   const std::string name = trim(text.substr(0, eq));
   value = trim(text.substr(eq + 1));
   if (name.empty()) throw ConfigError("--set " + shortened(text) + ": expected key=value");
-  const Spec* s = find_spec(name, true);
-  if (s == nullptr)
-    throw ConfigError("--set " + shortened(text) + ": unknown key " + shortened(name) + suggestion(name));
+  std::string key = name;
+  if (agents != nullptr) *agents = 0;
+  const std::string sized_prefix = std::string(kSizedSection) + ".";
+  if (name.rfind(sized_prefix, 0) == 0) {
+    const auto dot = name.find('.', sized_prefix.size());
+    const int n = team_size_of(
+        name.substr(sized_prefix.size(), dot == std::string::npos ? std::string::npos : dot - sized_prefix.size()),
+        "--set " + shortened(text));
+    if (dot == std::string::npos || dot + 1 == name.size())
+      throw ConfigError("--set " + shortened(text) + ": expected team_size.N.key=value");
+    key = name.substr(dot + 1);
+    if (agents != nullptr) *agents = n;
+  }
+  const Spec* s = find_spec(key, true);
+  if (s == nullptr) throw ConfigError("--set " + shortened(text) + ": unknown key " + shortened(key) + suggestion(key));
   return *s;
 }
 
 void apply_override(const std::string& text, RunConfig& c, PendingOptions& pending) {
   std::string value;
-  const Spec* s = &override_key(text, value);
+  int agents = 0;
+  const Spec* s = &override_key(text, value, &agents);
 
   // Read the value as TOML (1, 0.5, true, "x"); anything that is not a single TOML
   // value (e.g. dense, file:graph.txt) is taken as a bare string.
@@ -686,6 +802,12 @@ void apply_override(const std::string& text, RunConfig& c, PendingOptions& pendi
     holder.insert_or_assign("v", value);
   }
   const std::string where = "--set " + shortened(text) + ": ";
+  if (agents > 0) {
+    pending.holders.push_back(std::move(holder));
+    record_sized(*s, agents, pending.holders.back().get("v"), where, pending);
+    return;
+  }
+  pending.last_plain[s->key] = pending.next_order++;
   if (s->task_option) {
     pending.holders.push_back(std::move(holder));
     pending.items.push_back({s->key.substr(4), pending.holders.back().get("v"), where});
@@ -778,6 +900,7 @@ RunConfig parse_config(const std::string& toml_text, const std::string& source_n
   apply_table(table, "", source_name, config, pending);
   for (const auto& o : overrides) apply_override(o, config, pending);
   resolve_task(config, pending);
+  apply_sized(config, pending);
   resolve_learner(config, pending);
   validate(config);
   check_key_combinations(config);  // io/config_checks.cpp: the table of nonsense combinations
@@ -843,7 +966,19 @@ env::TaskConfig saved_task_in(const std::string& toml_text) {
   return task;
 }
 
-bool is_file_key(const std::string& key) { return find_spec(key, false) != nullptr; }
+bool is_file_key(const std::string& key) {
+  const std::string sized_prefix = std::string(kSizedSection) + ".";
+  if (key.rfind(sized_prefix, 0) == 0) {  // team_size.N.key: N a size, key a file key
+    const auto dot = key.find('.', sized_prefix.size());
+    if (dot == std::string::npos) return false;
+    const std::string n = key.substr(sized_prefix.size(), dot - sized_prefix.size());
+    if (n.empty() || n.size() > 6 || !std::all_of(n.begin(), n.end(), [](char ch) { return ch >= '0' && ch <= '9'; }) ||
+        std::stoll(n) < 1)
+      return false;
+    return find_spec(key.substr(dot + 1), false) != nullptr;
+  }
+  return find_spec(key, false) != nullptr;
+}
 
 std::string algorithm_chosen_by(const std::vector<std::string>& overrides) {
   return applying_only(overrides, "algorithm").algorithm;

@@ -90,7 +90,8 @@ std::string algorithm_in(const std::string& toml_text);
 env::TaskConfig saved_task_in(const std::string& toml_text);
 
 // Whether a config file may hold `key` (a full dotted key in its canonical place,
-// or a problem key in a learner's section, where older files have it).
+// or a problem key in a learner's section, where older files have it), alone or
+// after team_size.N. (a value for one team size, docs/config.md).
 bool is_file_key(const std::string& key);
 
 // The resolved configuration as TOML, every key present (of [env], the chosen task's); parse_config(to_toml(c)) == c.
