@@ -637,16 +637,18 @@ void resolve_learner(RunConfig& c, const PendingOptions& pending) {
 }
 
 // Walk the parsed file; every leaf must be a known key in its canonical place.
-// N of team_size.N: a whole number of agents, at least 1.
-int team_size_of(const std::string& text, const std::string& where) {
-  long long n = 0;
+// N of team_size.N, if `text` is one: a whole number of agents, at least 1.
+std::optional<int> parsed_team_size(const std::string& text) {
   const bool digits = !text.empty() && text.size() <= 6 &&
                       std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-  if (digits) n = std::stoll(text);
-  if (!digits || n < 1)
-    throw ConfigError(where + ": expected a team size (a whole number of agents, at least 1), got \"" +
-                      shortened(text) + "\"");
-  return static_cast<int>(n);
+  if (!digits || std::stoi(text) < 1) return std::nullopt;
+  return std::stoi(text);
+}
+
+int team_size_of(const std::string& text, const std::string& where) {
+  if (const auto n = parsed_team_size(text)) return *n;
+  throw ConfigError(where + ": expected a team size (a whole number of agents, at least 1), got \"" + shortened(text) +
+                    "\"");
 }
 
 // A sized key may set anything but what decides the task and the learner.
@@ -971,11 +973,8 @@ bool is_file_key(const std::string& key) {
   if (key.rfind(sized_prefix, 0) == 0) {  // team_size.N.key: N a size, key a file key
     const auto dot = key.find('.', sized_prefix.size());
     if (dot == std::string::npos) return false;
-    const std::string n = key.substr(sized_prefix.size(), dot - sized_prefix.size());
-    if (n.empty() || n.size() > 6 || !std::all_of(n.begin(), n.end(), [](char ch) { return ch >= '0' && ch <= '9'; }) ||
-        std::stoll(n) < 1)
-      return false;
-    return find_spec(key.substr(dot + 1), false) != nullptr;
+    return parsed_team_size(key.substr(sized_prefix.size(), dot - sized_prefix.size())) &&
+           find_spec(key.substr(dot + 1), false) != nullptr;
   }
   return find_spec(key, false) != nullptr;
 }
