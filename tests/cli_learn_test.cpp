@@ -151,6 +151,32 @@ TEST(CliLearn, EvalRescoresUnderAnotherRewardMode) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
+TEST(CliLearn, EvalScoresTheViolationWithAnotherPeakPenalty) {
+  depaint::testing::TempDir dir("learn-peak-penalty");
+  const fs::path run = fs::path(dir.path()) / "run";
+  train(run, "--set iterations=2 --set seed=5");  // an untrained team: it leaves the box often
+  const std::string policy = (run / "policy.bin").string();
+  auto eval = [&](const std::string& extra) { return eval_json(policy, "--episodes 50 --seed 3" + extra); };
+  const auto plain = eval(""), m20 = eval(" --peak-penalty 20"), m0 = eval(" --peak-penalty 0"),
+             m40 = eval(" --peak-penalty 40");
+  EXPECT_EQ(plain["peak_penalty"].get<double>(), 20.0);  // the run's (the paper's M)
+  EXPECT_EQ(m40["peak_penalty"].get<double>(), 40.0);
+  EXPECT_EQ(plain["constraint_violation"].get<double>(), m20["constraint_violation"].get<double>());
+  ASSERT_GT(m0["peak_violation_rate"].get<double>(), 0.0);
+  // Each step out of the box costs M in Chat: the violation grows with M, nothing else moves.
+  EXPECT_LT(m0["constraint_violation"].get<double>(), m20["constraint_violation"].get<double>());
+  EXPECT_LT(m20["constraint_violation"].get<double>(), m40["constraint_violation"].get<double>());
+  for (const char* same : {"objective_return", "utility_return", "peak_violation_rate"}) {
+    EXPECT_EQ(m0[same].get<double>(), m40[same].get<double>()) << same;
+    EXPECT_EQ(plain[same].get<double>(), m40[same].get<double>()) << same;
+  }
+  auto r = run_command(DEPAINT_BIN, "eval --policy " + policy + " --peak-penalty -1");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--peak-penalty"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller landmark --peak-penalty 5");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+}
+
 TEST(CliLearn, BadValuesOfTheNewKeysAreClearErrors) {
   depaint::testing::TempDir dir("learn-bad");
   for (const std::string& bad :

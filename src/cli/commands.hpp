@@ -27,8 +27,9 @@ struct EvalArgs {
   std::vector<std::string> overrides;  // --controller: key=value
   int episodes = 100;
   std::uint64_t seed = 12345;
-  std::string actions;      // --policy: sample | mode; empty: the run's depaint.eval_actions
-  std::string reward_mode;  // --policy: dense | sparse | delayed; empty: the run's env.reward_mode
+  std::string actions;       // --policy: sample | mode; empty: the run's depaint.eval_actions
+  std::string reward_mode;   // --policy: dense | sparse | delayed; empty: the run's env.reward_mode
+  double peak_penalty = -1;  // --policy: M of the scored violation; < 0: the run's peak_penalty
   bool json = false;
 };
 int run_eval(const EvalArgs& args);

@@ -7,6 +7,7 @@
 #include "cli/commands.hpp"
 #include "env/registry.hpp"
 #include "io/config.hpp"
+#include "io/metrics.hpp"  // format_double
 #include "io/policy_file.hpp"
 #include "run/trainer.hpp"
 
@@ -69,11 +70,15 @@ int run_eval(const EvalArgs& args) {
       throw io::ConfigError("eval --reward-mode: the task " + config.task.name + " has no env.reward_mode");
     config.task.set("reward_mode", args.reward_mode);
   }
+  // M enters only the scored violation (Chat = C - M 1[K < k]), not what the team does: a run
+  // trained with another M is compared with the others at theirs.
+  if (args.peak_penalty >= 0) config.problem.peak_penalty = args.peak_penalty;
   // The embedded config says which learner wrote the file (CMIX: greedy max-min Q execution).
   const auto r = run::evaluate(config, policy.theta, args.episodes, args.seed);
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path}, {"seed", args.seed}};
     if (!args.reward_mode.empty()) j["reward_mode"] = args.reward_mode;
+    j["peak_penalty"] = config.problem.peak_penalty;
     if (!learner.action_key.empty())
       j["actions"] =
           learner.action_rule(config.learner_settings()) == algo::ActionRule::kMostProbable ? "mode" : "sample";
@@ -83,7 +88,9 @@ int run_eval(const EvalArgs& args) {
   }
   std::cout << "policy                " << args.policy_path << "\n"
             << "task                  " << config.task.name << ", " << count_of(policy.num_agents, "agent")
-            << (args.reward_mode.empty() ? "" : ", scored with reward_mode " + args.reward_mode) << "\n"
+            << (args.reward_mode.empty() ? "" : ", scored with reward_mode " + args.reward_mode)
+            << (args.peak_penalty < 0 ? "" : ", violation with peak penalty " + io::format_double(args.peak_penalty))
+            << "\n"
             << "episodes              " << r.episodes << " (seed " << args.seed
             << "; each figure \u00b1 its standard error)\n";
   print_figures(r);

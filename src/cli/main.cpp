@@ -107,6 +107,12 @@ int run_command(int argc, char** argv) {
                    "the agents see is the same in every mode; --controller: --set env.reward_mode=...)")
       ->check(CLI::IsMember({"dense", "sparse", "delayed"}))
       ->excludes(eval_controller);
+  eval_cmd
+      ->add_option("--peak-penalty", eval.peak_penalty,
+                   "--policy: score the constraint violation with this peak penalty M instead of its run's (the "
+                   "policy, its actions and every other figure stay the same; --controller: --set peak_penalty=...)")
+      ->check(CLI::NonNegativeNumber)
+      ->excludes(eval_controller);
   eval_cmd->add_flag("--json", eval.json, "print JSON");
 
   std::vector<std::string> plot_dirs;
