@@ -159,7 +159,7 @@ TEST(CliLearn, EvalScoresTheViolationWithAnotherPeakPenalty) {
   auto eval = [&](const std::string& extra) { return eval_json(policy, "--episodes 50 --seed 3" + extra); };
   const auto plain = eval(""), m20 = eval(" --peak-penalty 20"), m0 = eval(" --peak-penalty 0"),
              m40 = eval(" --peak-penalty 40");
-  EXPECT_EQ(plain["peak_penalty"].get<double>(), 20.0);  // the run's (the paper's M)
+  EXPECT_FALSE(plain.contains("peak_penalty"));  // the run's M (the paper's 20): output as before
   EXPECT_EQ(m40["peak_penalty"].get<double>(), 40.0);
   EXPECT_EQ(plain["constraint_violation"].get<double>(), m20["constraint_violation"].get<double>());
   ASSERT_GT(m0["peak_violation_rate"].get<double>(), 0.0);

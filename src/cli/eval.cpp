@@ -78,7 +78,7 @@ int run_eval(const EvalArgs& args) {
   if (args.json) {
     nlohmann::json j = {{"policy", args.policy_path}, {"seed", args.seed}};
     if (!args.reward_mode.empty()) j["reward_mode"] = args.reward_mode;
-    j["peak_penalty"] = config.problem.peak_penalty;
+    if (args.peak_penalty >= 0) j["peak_penalty"] = config.problem.peak_penalty;
     if (!learner.action_key.empty())
       j["actions"] =
           learner.action_rule(config.learner_settings()) == algo::ActionRule::kMostProbable ? "mode" : "sample";
