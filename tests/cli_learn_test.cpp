@@ -211,11 +211,13 @@ double evaluation_objective(const fs::path& run) {
 }
 
 // The shipped best settings against the paper's at the same small budget: 300
-// iterations, 3 agents, ring, seed 1, 300 evaluation episodes (about 15 s for both).
+// iterations, 3 agents, ring, seed 1, 300 evaluation episodes (about 40 s for both: the
+// file's batch at 3 agents is 160, 16x the paper's steps per iteration).
 // Measured (evaluation objective, violation; the schedules span the 300 iterations):
-// seed 1 best -41.9, 2.25 vs paper -57.4, 12.6; seed 2 best -44.1, 1.21 vs paper -57.8,
-// 14.7. Asserted: 10 points of objective and half the violation (smallest measured:
-// 13.8 points, a fifth of the violation).
+// seed 1 best -37.4, 1.12 vs paper -57.4, 12.6; seed 2 best -38.8, 0.16 vs paper -57.8,
+// 14.7 (with the file's batch 40 before issue 24: -41.9, 2.25 and -44.1, 1.21).
+// Asserted: 10 points of objective and half the violation (smallest measured: 19.0
+// points, a tenth of the violation).
 TEST(CliLearn, BestConfigBeatsThePapersSettingsAtASmallBudget) {
   depaint::testing::TempDir dir("learn-best");
   const fs::path best = fs::path(dir.path()) / "best", paper = fs::path(dir.path()) / "paper";
