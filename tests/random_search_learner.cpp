@@ -101,11 +101,7 @@ class RandomSearch final : public algo::Learner {
     algo::IterationStats s;
     s.iteration = iteration_;
     s.env_steps = env_steps_;
-    s.objective_return = r.objective_return;
-    s.utility_return = r.utility_return;
-    s.constraint_violation = r.constraint_violation;
-    s.peak_violation_rate = r.peak_violation_rate;
-    s.per_type = r.per_type;
+    algo::assign_team_figures(r, s);
     return s;
   }
 

@@ -83,9 +83,10 @@ struct TeamFigures {
 TeamFigures combine_team_figures(std::span<const AgentFigures> agents, std::span<const std::string> types,
                                  std::span<const env::StepFigure> figures, bool shared_environment);
 
-// The team figures into an IterationStats or an EvaluationResult (same field names).
-template <class Out>
-void assign_team_figures(const TeamFigures& team, Out& out) {
+// The team figures (TeamFigures, or an EvaluationResult's) into an IterationStats or an
+// EvaluationResult (same field names).
+template <class In, class Out>
+void assign_team_figures(const In& team, Out& out) {
   out.objective_return = team.objective_return;
   out.utility_return = team.utility_return;
   out.constraint_violation = team.constraint_violation;

@@ -535,8 +535,8 @@ struct PendingLearnerOption {
   std::string where;
 };
 // A key given for one team size only ([team_size.N] in a file, --set team_size.N.key=value):
-// applied once the task, and so its number of agents, is known, unless the same key is
-// given again later (in the file after the table, or in --set) without a size.
+// applied once the task, and so its number of agents, is known, unless a later --set gives
+// the same key without a size.
 struct SizedOption {
   int agents;
   const Spec* spec;
@@ -555,6 +555,25 @@ struct PendingOptions {
 };
 
 constexpr std::string_view kSizedSection = "team_size";
+
+// "team_size.N.rest" split into N's text and rest (either may be empty); nullopt without the prefix.
+struct SizedName {
+  std::string size, key;
+};
+std::optional<SizedName> split_sized(const std::string& name) {
+  const std::string prefix = std::string(kSizedSection) + ".";
+  if (name.rfind(prefix, 0) != 0) return std::nullopt;
+  const auto dot = name.find('.', prefix.size());
+  if (dot == std::string::npos) return SizedName{name.substr(prefix.size()), ""};
+  return SizedName{name.substr(prefix.size(), dot - prefix.size()), name.substr(dot + 1)};
+}
+
+// The error for a key of learner `owner`'s section in a run of `algorithm`.
+ConfigError other_learners_key(const std::string& where, const std::string& key, const std::string& owner,
+                               const std::string& algorithm) {
+  return ConfigError(where + key + " belongs to algorithm = \"" + owner + "\", not \"" + algorithm +
+                     "\" (this run's learner does not use it)");
+}
 
 // A legacy resolved file's key of another task is skipped when it holds that
 // task's default (it was written, not chosen); any other value is still refused.
@@ -620,8 +639,7 @@ void resolve_learner(RunConfig& c, const PendingOptions& pending) {
   for (const auto& p : pending.learner_items) {
     if (p.spec->learner != c.algorithm) {
       if (pending.legacy_file) continue;
-      throw ConfigError(p.where + p.spec->key + " belongs to algorithm = \"" + p.spec->learner + "\", not \"" +
-                        c.algorithm + "\" (this run's learner does not use it)");
+      throw other_learners_key(p.where, p.spec->key, p.spec->learner, c.algorithm);
     }
     const Value v = read_value(*p.spec, *p.node, p.where);
     const algo::LearnerOption& o = *learner.option(p.spec->key.substr(learner.name.size() + 1));
@@ -636,7 +654,6 @@ void resolve_learner(RunConfig& c, const PendingOptions& pending) {
   }
 }
 
-// Walk the parsed file; every leaf must be a known key in its canonical place.
 // N of team_size.N, if `text` is one: a whole number of agents, at least 1.
 std::optional<int> parsed_team_size(const std::string& text) {
   const bool digits = !text.empty() && text.size() <= 6 &&
@@ -686,8 +703,7 @@ void apply_sized(RunConfig& c, PendingOptions& pending) {
   const int agents = env::task_shape(c.task).num_agents;
   for (const auto& o : pending.sized) {
     if (!o.spec->learner.empty() && o.spec->learner != c.algorithm && !pending.legacy_file)
-      throw ConfigError(o.where + o.spec->key + " belongs to algorithm = \"" + o.spec->learner + "\", not \"" +
-                        c.algorithm + "\" (this run's learner does not use it)");
+      throw other_learners_key(o.where, o.spec->key, o.spec->learner, c.algorithm);
     if (o.agents != agents) continue;
     const auto later = pending.last_plain.find(o.spec->key);
     if (later != pending.last_plain.end() && later->second > o.order) continue;  // given again without a size
@@ -705,6 +721,7 @@ void apply_sized(RunConfig& c, PendingOptions& pending) {
   }
 }
 
+// Walk the parsed file; every leaf must be a known key in its canonical place.
 void apply_table(const toml::table& table, const std::string& prefix, const std::string& source, RunConfig& c,
                  PendingOptions& pending) {
   // [team_size.N] last: a file's sized value replaces its value without a size wherever
@@ -766,15 +783,10 @@ const Spec& override_key(const std::string& text, std::string& value, int* agent
   if (name.empty()) throw ConfigError("--set " + shortened(text) + ": expected key=value");
   std::string key = name;
   if (agents != nullptr) *agents = 0;
-  const std::string sized_prefix = std::string(kSizedSection) + ".";
-  if (name.rfind(sized_prefix, 0) == 0) {
-    const auto dot = name.find('.', sized_prefix.size());
-    const int n = team_size_of(
-        name.substr(sized_prefix.size(), dot == std::string::npos ? std::string::npos : dot - sized_prefix.size()),
-        "--set " + shortened(text));
-    if (dot == std::string::npos || dot + 1 == name.size())
-      throw ConfigError("--set " + shortened(text) + ": expected team_size.N.key=value");
-    key = name.substr(dot + 1);
+  if (const auto sized = split_sized(name)) {
+    const int n = team_size_of(sized->size, "--set " + shortened(text));
+    if (sized->key.empty()) throw ConfigError("--set " + shortened(text) + ": expected team_size.N.key=value");
+    key = sized->key;
     if (agents != nullptr) *agents = n;
   }
   const Spec* s = find_spec(key, true);
@@ -969,13 +981,8 @@ env::TaskConfig saved_task_in(const std::string& toml_text) {
 }
 
 bool is_file_key(const std::string& key) {
-  const std::string sized_prefix = std::string(kSizedSection) + ".";
-  if (key.rfind(sized_prefix, 0) == 0) {  // team_size.N.key: N a size, key a file key
-    const auto dot = key.find('.', sized_prefix.size());
-    if (dot == std::string::npos) return false;
-    return parsed_team_size(key.substr(sized_prefix.size(), dot - sized_prefix.size())) &&
-           find_spec(key.substr(dot + 1), false) != nullptr;
-  }
+  if (const auto sized = split_sized(key))  // team_size.N.key: N a size, key a file key
+    return parsed_team_size(sized->size) && find_spec(sized->key, false) != nullptr;
   return find_spec(key, false) != nullptr;
 }
 
