@@ -1,6 +1,6 @@
-// DePAint with issue 24's options, step_rule = natural and recursive_estimator = storm: the same seed gives
-// the same bits whatever the thread count, a checkpoint resumes bit for bit, the options do move
-// the numbers, and the defaults are the paper's estimator (its weight is beta).
+// DePAint with issue 24's options, step_rule = natural, recursive_estimator = storm or page and
+// eta2_schedule: the same seed gives the same bits whatever the thread count, a checkpoint resumes bit
+// for bit, the options do move the numbers, and the defaults are the paper's estimator (its weight is beta).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -18,14 +18,26 @@ namespace {
 using testing::DepaintSetup;
 using testing::TeamRun;
 
-DepaintSetup natural_storm(int threads) {
+DepaintSetup natural_storm(int threads, Estimator estimator = Estimator::kStorm) {
   DepaintSetup o = testing::small_options();
   o.threads = threads;
   o.step_rule = StepRule::kNatural;
   o.natural_cg_iterations = 4;
-  o.recursive_estimator = Estimator::kStorm;
-  o.storm_c = 0.8;  // a_1 = 0.8 < 1: the importance-weighted pass runs from the first iteration
+  o.recursive_estimator = estimator;
+  if (estimator == Estimator::kStorm)
+    o.storm_c = 0.8;  // a_1 = 0.8 < 1: the importance-weighted pass runs from the first iteration
+  else
+    o.page_probability = 0.5;  // iterations 1-6 hold both a refresh and a recursion (checked below)
   return o;
+}
+
+// PAGE's coins of iterations 1-6 for this setup: some 1, some 0, so both paths run.
+void expect_both_coins(const DepaintSetup& o) {
+  if (o.recursive_estimator != Estimator::kPage) return;
+  int ones = 0;
+  for (int t = 1; t <= 6; ++t) ones += estimator_weight(o, o.seed, t) == 1.0 ? 1 : 0;
+  ASSERT_GT(ones, 0);
+  ASSERT_LT(ones, 6);
 }
 
 TeamRun start(const DepaintSetup& o, int agents = 4) {
@@ -39,64 +51,135 @@ bool same_bits(std::span<const float> a, std::span<const float> b) {
 }
 
 TEST(NaturalStorm, SameSeedSameBitsWhateverTheThreadCount) {
-  std::vector<TeamRun> runs;
-  for (int threads : {1, 2, 1}) {
-    runs.push_back(start(natural_storm(threads)));
-    for (int t = 0; t < 3; ++t) runs.back().stats.push_back(runs.back().learner->iterate());
-  }
-  for (std::size_t r = 1; r < runs.size(); ++r) {
-    for (int k = 0; k < 4; ++k) {
-      EXPECT_TRUE(same_bits(runs[0].learner->theta(k), runs[r].learner->theta(k))) << "run " << r << " agent " << k;
-      EXPECT_EQ(runs[0].learner->lambda(k), runs[r].learner->lambda(k));
+  for (Estimator estimator : {Estimator::kStorm, Estimator::kPage}) {
+    SCOPED_TRACE(estimator == Estimator::kStorm ? "storm" : "page");
+    std::vector<TeamRun> runs;
+    for (int threads : {1, 2, 1}) {
+      expect_both_coins(natural_storm(threads, estimator));
+      runs.push_back(start(natural_storm(threads, estimator)));
+      for (int t = 0; t < 6; ++t) runs.back().stats.push_back(runs.back().learner->iterate());
     }
-    for (std::size_t t = 0; t < runs[0].stats.size(); ++t) {
-      EXPECT_EQ(runs[0].stats[t].objective_return, runs[r].stats[t].objective_return);
-      EXPECT_EQ(runs[0].stats[t].consensus_error, runs[r].stats[t].consensus_error);
+    for (std::size_t r = 1; r < runs.size(); ++r) {
+      for (int k = 0; k < 4; ++k) {
+        EXPECT_TRUE(same_bits(runs[0].learner->theta(k), runs[r].learner->theta(k))) << "run " << r << " agent " << k;
+        EXPECT_EQ(runs[0].learner->lambda(k), runs[r].learner->lambda(k));
+      }
+      for (std::size_t t = 0; t < runs[0].stats.size(); ++t) {
+        EXPECT_EQ(runs[0].stats[t].objective_return, runs[r].stats[t].objective_return);
+        EXPECT_EQ(runs[0].stats[t].consensus_error, runs[r].stats[t].consensus_error);
+      }
     }
   }
 }
 
 TEST(NaturalStorm, CheckpointResumesBitForBit) {
-  const DepaintSetup o = natural_storm(1);
-  TeamRun full = start(o);
-  for (int t = 1; t <= 3; ++t) full.learner->iterate();
-  std::vector<std::string> saved;
-  for (int k = 0; k < 4; ++k) saved.push_back(full.learner->save_agent_state(k));
-  std::vector<IterationStats> tail;
-  for (int t = 4; t <= 6; ++t) tail.push_back(full.learner->iterate());
+  for (Estimator estimator : {Estimator::kStorm, Estimator::kPage}) {
+    SCOPED_TRACE(estimator == Estimator::kStorm ? "storm" : "page");
+    const DepaintSetup o = natural_storm(1, estimator);
+    TeamRun full = start(o);
+    for (int t = 1; t <= 3; ++t) full.learner->iterate();
+    std::vector<std::string> saved;
+    for (int k = 0; k < 4; ++k) saved.push_back(full.learner->save_agent_state(k));
+    std::vector<IterationStats> tail;
+    for (int t = 4; t <= 6; ++t) tail.push_back(full.learner->iterate());
 
-  env::TaskConfig task;
-  task.set("agents", 4);
-  const auto topo = graph::make_topology("ring", 4);
-  comm::InProcessCommunicator comm(topo.graph, topo.weights, 1);
-  Depaint resumed(o, o, task, comm);
-  for (int k = 0; k < 4; ++k) resumed.load_agent_state(k, saved[k]);
-  for (int t = 4; t <= 6; ++t) {
-    const IterationStats s = resumed.iterate();
-    EXPECT_EQ(0, std::memcmp(&s.objective_return, &tail[t - 4].objective_return, sizeof(double)));
-    EXPECT_EQ(0, std::memcmp(&s.consensus_error, &tail[t - 4].consensus_error, sizeof(double)));
-  }
-  for (int k = 0; k < 4; ++k) {
-    EXPECT_TRUE(same_bits(full.learner->theta(k), resumed.theta(k))) << "agent " << k;
-    EXPECT_EQ(full.learner->lambda(k), resumed.lambda(k));
+    env::TaskConfig task;
+    task.set("agents", 4);
+    const auto topo = graph::make_topology("ring", 4);
+    comm::InProcessCommunicator comm(topo.graph, topo.weights, 1);
+    Depaint resumed(o, o, task, comm);
+    for (int k = 0; k < 4; ++k) resumed.load_agent_state(k, saved[k]);
+    for (int t = 4; t <= 6; ++t) {
+      const IterationStats s = resumed.iterate();
+      EXPECT_EQ(0, std::memcmp(&s.objective_return, &tail[t - 4].objective_return, sizeof(double)));
+      EXPECT_EQ(0, std::memcmp(&s.consensus_error, &tail[t - 4].consensus_error, sizeof(double)));
+    }
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_TRUE(same_bits(full.learner->theta(k), resumed.theta(k))) << "agent " << k;
+      EXPECT_EQ(full.learner->lambda(k), resumed.lambda(k));
+    }
   }
 }
 
 // Each option alone changes the run (so it is really on), and the step stays finite.
 TEST(NaturalStorm, EachOptionMovesTheNumbers) {
   DepaintSetup base = testing::small_options();
-  DepaintSetup natural = base, storm = base;
+  DepaintSetup natural = base, storm = base, page = base;
   natural.step_rule = StepRule::kNatural;
   storm.recursive_estimator = Estimator::kStorm;
   storm.storm_c = 0.5;
+  page.recursive_estimator = Estimator::kPage;
   std::vector<TeamRun> runs;
-  for (const DepaintSetup& o : {base, natural, storm}) {
+  for (const DepaintSetup& o : {base, natural, storm, page}) {
     runs.push_back(start(o));
     for (int t = 0; t < 3; ++t) runs.back().learner->iterate();
   }
   for (std::size_t r = 1; r < runs.size(); ++r) {
     EXPECT_FALSE(same_bits(runs[0].learner->theta(0), runs[r].learner->theta(0))) << "run " << r;
     for (float x : runs[r].learner->theta(0)) ASSERT_TRUE(std::isfinite(x));
+  }
+}
+
+// eta2_schedule = linear: the initialisation and iteration 1 step the multiplier at eta2 (the same bits
+// as the constant schedule), iteration t at eta2 (1 - (t - 1)/T) (so the multipliers part from then on).
+TEST(NaturalStorm, DualScheduleStartsAtEta2ThenDecays) {
+  DepaintSetup constant = testing::small_options();
+  constant.iterations = 3;
+  constant.eta2 = 1.0;  // a multiplier that moves visibly in 3 iterations
+  constant.lambda_max = 0.0;
+  DepaintSetup linear = constant;
+  linear.eta2_schedule = Schedule::kLinear;
+  TeamRun c = start(constant), l = start(linear);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(c.learner->lambda(k), l.learner->lambda(k)) << "initialisation";
+  c.learner->iterate();
+  l.learner->iterate();
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(c.learner->lambda(k), l.learner->lambda(k)) << "iteration 1";
+  bool parted = false;
+  for (int t = 2; t <= 3; ++t) {
+    c.learner->iterate();
+    l.learner->iterate();
+  }
+  for (int k = 0; k < 4; ++k) parted = parted || c.learner->lambda(k) != l.learner->lambda(k);
+  EXPECT_TRUE(parted) << "the linear dual schedule changed no multiplier by iteration 3";
+}
+
+// PAGE's coin: a_t is 1 or 0; the share of 1s is the probability; the draw depends on the seed and t
+// only; at probability 1 every estimate is the fresh one, the same bits as beta = 1 (no recursion).
+TEST(NaturalStorm, PageCoinIsSeededAndHasItsProbability) {
+  DepaintOptions o;
+  o.recursive_estimator = Estimator::kPage;
+  for (double p : {0.05, 0.2, 0.5}) {
+    o.page_probability = p;
+    int ones = 0;
+    const int draws = 20000;
+    for (int t = 1; t <= draws; ++t) {
+      const double w = estimator_weight(o, 11, t);
+      ASSERT_TRUE(w == 0.0 || w == 1.0) << w;
+      ones += w == 1.0 ? 1 : 0;
+      ASSERT_EQ(w, estimator_weight(o, 11, t));  // a function of (seed, t): the same on every call
+    }
+    // Binomial(20000, p): 5 standard deviations at most 0.018.
+    EXPECT_NEAR(static_cast<double>(ones) / draws, p, 0.018) << "p = " << p;
+  }
+  int differ = 0;  // another seed draws other coins
+  o.page_probability = 0.5;
+  for (int t = 1; t <= 200; ++t) differ += estimator_weight(o, 11, t) != estimator_weight(o, 12, t) ? 1 : 0;
+  EXPECT_GT(differ, 50);
+}
+
+TEST(NaturalStorm, PageAtProbabilityOneIsNoRecursion) {
+  DepaintSetup page = testing::small_options(), fresh = page;
+  page.recursive_estimator = Estimator::kPage;
+  page.page_probability = 1.0;
+  fresh.beta = 1.0;
+  TeamRun a = start(page), b = start(fresh);
+  for (int t = 0; t < 3; ++t) {
+    a.learner->iterate();
+    b.learner->iterate();
+  }
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_TRUE(same_bits(a.learner->theta(k), b.learner->theta(k))) << "agent " << k;
+    EXPECT_EQ(a.learner->lambda(k), b.learner->lambda(k));
   }
 }
 
@@ -155,15 +238,15 @@ TEST(NaturalStorm, DefaultEstimatorWeightIsBeta) {
   DepaintOptions o;
   for (double beta : {0.2, 0.7, 1.0}) {
     o.beta = beta;
-    for (int t : {1, 5, 1000}) EXPECT_EQ(estimator_weight(o, t), beta);
+    for (int t : {1, 5, 1000}) EXPECT_EQ(estimator_weight(o, 7, t), beta);
   }
   o.recursive_estimator = Estimator::kStorm;
   o.storm_c = 1.0;
-  EXPECT_EQ(estimator_weight(o, 1), 1.0);
-  EXPECT_NEAR(estimator_weight(o, 8), 0.25, 1e-15);
-  EXPECT_NEAR(estimator_weight(o, 1000), 0.01, 1e-15);
+  EXPECT_EQ(estimator_weight(o, 7, 1), 1.0);
+  EXPECT_NEAR(estimator_weight(o, 7, 8), 0.25, 1e-15);
+  EXPECT_NEAR(estimator_weight(o, 7, 1000), 0.01, 1e-15);
   o.storm_c = 3.0;
-  EXPECT_EQ(estimator_weight(o, 1), 1.0);  // capped at 1
+  EXPECT_EQ(estimator_weight(o, 7, 1), 1.0);  // capped at 1
 }
 
 }  // namespace

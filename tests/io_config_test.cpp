@@ -52,10 +52,12 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.natural_kl, y.natural_kl);
   EXPECT_EQ(x.recursive_estimator, y.recursive_estimator);
   EXPECT_EQ(x.storm_c, y.storm_c);
+  EXPECT_EQ(x.page_probability, y.page_probability);
   EXPECT_EQ(x.normalize_advantages, y.normalize_advantages);
   EXPECT_EQ(x.entropy_coef, y.entropy_coef);
   EXPECT_EQ(x.eta1_schedule, y.eta1_schedule);
   EXPECT_EQ(x.entropy_schedule, y.entropy_schedule);
+  EXPECT_EQ(x.eta2_schedule, y.eta2_schedule);
   EXPECT_EQ(x.eval_mode_actions, y.eval_mode_actions);
   EXPECT_EQ(x.diagnostics, y.diagnostics);
   EXPECT_EQ(x.consensus_error_every, y.consensus_error_every);
@@ -89,7 +91,7 @@ void expect_same_cmix(const depaint::algo::CmixOptions& x, const depaint::algo::
 
 // A new field without its line above: these sizes change and the check fails (x86-64 layouts).
 static_assert(sizeof(depaint::algo::ProblemSettings) == 40, "compare the new ProblemSettings field in expect_same");
-static_assert(sizeof(depaint::algo::DepaintOptions) == 232, "compare the new DepaintOptions field in expect_same");
+static_assert(sizeof(depaint::algo::DepaintOptions) == 248, "compare the new DepaintOptions field in expect_same");
 static_assert(sizeof(depaint::algo::CmixOptions) == 152, "compare the new CmixOptions field in expect_same");
 
 void expect_same(const RunConfig& a, const RunConfig& b) {
@@ -248,9 +250,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   }
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
-  // 1: [depaint] consensus_error_every (issue 27); 5: issue 24's natural-gradient and STORM keys.
-  // (39 top-level keys: comm_spin_seconds, issue 27, is the 39th.)
-  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u);
+  // 1: [depaint] consensus_error_every (issue 27); 5: issue 24's natural-gradient and STORM keys;
+  // 2: issue 24's page_probability and eta2_schedule. (39 top-level keys: comm_spin_seconds, issue 27, is the 39th.)
+  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u);
 }
 
 TEST(Config, TeamSizeTablesApplyAtTheirSizeOnly) {
@@ -564,16 +566,28 @@ TEST(Config, RoundTripNaturalGradientAndStormKeys) {
   EXPECT_CONTAINS(text, "\nstep_rule = \"natural\"");
   EXPECT_CONTAINS(text, "\nrecursive_estimator = \"storm\"");
   expect_same(parse_config(text, "roundtrip", {}), c);
+  d.recursive_estimator = depaint::algo::Estimator::kPage;
+  d.storm_c = 1.0;
+  d.page_probability = 0.375;
+  d.eta2_schedule = depaint::algo::Schedule::kLinear;
+  const std::string page_text = depaint::io::to_toml(c);
+  EXPECT_CONTAINS(page_text, "\nrecursive_estimator = \"page\"");
+  EXPECT_CONTAINS(page_text, "\neta2_schedule = \"linear\"");
+  expect_same(parse_config(page_text, "roundtrip", {}), c);
 }
 
 // Each of issue 24's keys is refused beside a rule that does not use it, the error naming both keys.
 TEST(Config, NaturalAndStormKeysNeedTheirRule) {
-  const std::vector<std::pair<std::string, std::string>> cases = {{"natural_damping=0.1", "step_rule"},
-                                                                  {"natural_cg_iterations=3", "step_rule"},
-                                                                  {"natural_kl=0.02", "step_rule"},
-                                                                  {"storm_c=2", "depaint.recursive_estimator"},
-                                                                  {"step_rule=natural", ""},
-                                                                  {"recursive_estimator=storm", ""}};
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"natural_damping=0.1", "step_rule"},
+      {"natural_cg_iterations=3", "step_rule"},
+      {"natural_kl=0.02", "step_rule"},
+      {"storm_c=2", "depaint.recursive_estimator"},
+      {"page_probability=0.5", "depaint.recursive_estimator"},
+      {"step_rule=natural", ""},
+      {"recursive_estimator=storm", ""},
+      {"recursive_estimator=page", ""},
+      {"eta2_schedule=linear", ""}};
   for (const auto& [set, other] : cases) {
     if (other.empty()) {
       EXPECT_NO_THROW(parse_config("", "t", {set})) << set;
@@ -593,6 +607,24 @@ TEST(Config, NaturalAndStormKeysNeedTheirRule) {
   } catch (const std::exception& e) {
     EXPECT_CONTAINS(std::string(e.what()), "depaint.beta");
     EXPECT_CONTAINS(std::string(e.what()), "depaint.recursive_estimator");
+  }
+  for (const std::string& other : {std::string("beta=0.5"), std::string("storm_c=2")}) {
+    try {
+      parse_config("", "t", {"recursive_estimator=page", other});
+      ADD_FAILURE() << other << " with recursive_estimator = page was accepted";
+    } catch (const std::exception& e) {
+      EXPECT_CONTAINS(std::string(e.what()), "depaint." + other.substr(0, other.find('=')));
+      EXPECT_CONTAINS(std::string(e.what()), "depaint.recursive_estimator");
+    }
+  }
+  for (const std::string& bad :
+       {std::string("page_probability=0"), std::string("page_probability=1.5"), std::string("eta2_schedule=cosine")}) {
+    try {
+      parse_config("", "t", {"recursive_estimator=page", bad});
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::exception& e) {
+      EXPECT_CONTAINS(std::string(e.what()), bad.substr(0, bad.find('=')));
+    }
   }
 }
 

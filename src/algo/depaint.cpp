@@ -386,7 +386,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    const double weight = estimator_weight(options_, iteration_);  // beta, or recursive_estimator = storm's a_t
+    const double weight = estimator_weight(options_, problem_.seed, iteration_);  // beta, storm's or page's a_t
     a.vhat = weight * a.v + (1.0 - weight) * (a.vhat_prev + a.v - a.vbar);
   }
   const bool uhat_finite = momentum_and_tracking_message(a, with_previous);
@@ -404,7 +404,7 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
 // seeded digests moved). The message is additions only, the same bits in any loop.
 bool Depaint::momentum_and_tracking_message(Agent& a, bool momentum) const {
   if (momentum) {
-    const float beta = static_cast<float>(estimator_weight(options_, iteration_));  // beta, or storm's a_t
+    const float beta = static_cast<float>(estimator_weight(options_, problem_.seed, iteration_));  // or storm/page a_t
     a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
   } else {
     a.uhat = a.u;
@@ -446,6 +446,7 @@ void Depaint::exchange_and_update(double primal_lr) {
   //    theta ascends along the (clipped) tracked step; lambda descends and is projected.
   //    With step_rule = sgd one pass takes x^(t+1) out of the mix, checks it and builds the message.
   const double limit_x = options_.primal_clip, limit_y = options_.dual_clip;
+  const double dual_lr = options_.eta2 * schedule_factor(options_.eta2_schedule, iteration_, problem_.iterations);
   const bool sgd = options_.step_rule == StepRule::kSgd;
   if (options_.step_rule == StepRule::kNatural) {  // its solve reads every agent's x^(t+1) first
     for (auto& a : agents_) a->x_next = a->mixed.head(d);
@@ -488,7 +489,7 @@ void Depaint::exchange_and_update(double primal_lr) {
       a.message.head(d) = a.theta + static_cast<float>(primal_lr) * adam_direction(a, limit_x);
     else if (options_.step_rule == StepRule::kNatural)
       a.message.head(d) = a.theta + a.natural_step;
-    if (share_dual) a.message[d] = static_cast<float>(a.lambda - options_.eta2 * clip(a.y_next, limit_y));
+    if (share_dual) a.message[d] = static_cast<float>(a.lambda - dual_lr * clip(a.y_next, limit_y));
   }
   comm_.mix(comm::Round::kParameters, sends, receives, len);
   if (options_.diagnostics)
@@ -511,8 +512,8 @@ void Depaint::exchange_and_update(double primal_lr) {
   for (std::size_t k = 0; k < agents_.size(); ++k) {
     Agent& a = *agents_[k];
     if (a.skipping) continue;  // a straggler keeps theta, lambda, x, y and its momentum
-    const double lambda_half = share_dual ? static_cast<double>(a.mixed[d])
-                                          : a.lambda - options_.eta2 * clip(a.vhat, limit_y);  // private_dual
+    const double lambda_half =
+        share_dual ? static_cast<double>(a.mixed[d]) : a.lambda - dual_lr * clip(a.vhat, limit_y);  // private_dual
     // Projection onto Lambda (eq. lambda_update): [0, inf), or [0, lambda_max] when bounded.
     double lambda_next = std::max(0.0, lambda_half);
     if (options_.lambda_max > 0) lambda_next = std::min(lambda_next, options_.lambda_max);
@@ -660,7 +661,7 @@ IterationStats Depaint::initialise() {
 IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
-  const bool momentum = estimator_weight(options_, iteration_) < 1.0;
+  const bool momentum = estimator_weight(options_, problem_.seed, iteration_) < 1.0;
   for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) {
     Agent& a = *agents_[k];
     // A straggler (link model, comm/link_model.hpp) skips the iteration: no new

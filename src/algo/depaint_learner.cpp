@@ -68,10 +68,13 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("natural_kl", &O::natural_kl, at_least(0),
                    "step_rule = natural: trust region, mean KL per state of a step at eta1 (0: step eta1 x s)"),
       word_option("recursive_estimator", &O::recursive_estimator,
-                  {{"momentum", Estimator::kMomentum}, {"storm", Estimator::kStorm}},
+                  {{"momentum", Estimator::kMomentum}, {"storm", Estimator::kStorm}, {"page", Estimator::kPage}},
                   "recursive estimator's weight of the fresh estimate: momentum (constant beta, the paper's) | "
-                  "storm (min(1, storm_c t^(-2/3)) at iteration t)"),
+                  "storm (min(1, storm_c t^(-2/3)) at iteration t) | page (1 with probability page_probability, "
+                  "else 0)"),
       float_option("storm_c", &O::storm_c, above(0), "recursive_estimator = storm: a_t = min(1, storm_c t^(-2/3))"),
+      float_option("page_probability", &O::page_probability, half_open_above(0, 1),
+                   "recursive_estimator = page: probability that an iteration's estimate is the fresh one alone"),
       bool_option("normalize_advantages", &O::normalize_advantages,
                   "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"),
       float_option("entropy_coef", &O::entropy_coef, at_least(0),
@@ -80,6 +83,8 @@ std::vector<LearnerOption> depaint_keys() {
                   "eta1 over the run: constant | linear (eta1 x (1 - (t - 1)/T) at iteration t)"),
       word_option("entropy_schedule", &O::entropy_schedule, schedules,
                   "entropy_coef over the run: constant | linear (entropy_coef x (1 - (t - 1)/T) at iteration t)"),
+      word_option("eta2_schedule", &O::eta2_schedule, schedules,
+                  "eta2 over the run: constant | linear (eta2 x (1 - (t - 1)/T) at iteration t)"),
       word_option(
           "eval_actions", &O::eval_mode_actions, {{"sample", false}, {"mode", true}},
           "actions of the final evaluation (and depaint eval): sample from the policy | mode (its most probable)"),
@@ -182,6 +187,16 @@ LearnerSpec depaint_learner_spec() {
           "depaint.eta1, depaint.natural_kl: depaint.natural_kl > 0 scales its steps by "
           "primal rate / depaint.eta1, so depaint.eta1 must be > 0 (got " +
           shortest_text(o.eta1) + ")");
+    if (o.recursive_estimator != Estimator::kPage && o.page_probability != d.page_probability)
+      throw std::invalid_argument(
+          "depaint.page_probability, depaint.recursive_estimator: depaint.page_probability is set but "
+          "depaint.recursive_estimator is not \"page\" and does not use it; set depaint.recursive_estimator = "
+          "\"page\" or leave it at its default");
+    if (o.recursive_estimator == Estimator::kPage && (o.beta != d.beta || o.storm_c != d.storm_c))
+      throw std::invalid_argument(
+          "depaint.beta, depaint.storm_c, depaint.recursive_estimator: depaint.beta or depaint.storm_c is set but "
+          "depaint.recursive_estimator = \"page\" replaces the weight by a coin (1 with probability "
+          "depaint.page_probability, else 0); leave them at their defaults");
     if (o.recursive_estimator == Estimator::kMomentum && o.storm_c != d.storm_c)
       throw std::invalid_argument(
           "depaint.storm_c, depaint.recursive_estimator: depaint.storm_c is set but depaint.recursive_estimator = "
@@ -197,10 +212,12 @@ LearnerSpec depaint_learner_spec() {
   // A linear schedule runs over the run's iterations, so extending the run cannot equal a direct run.
   spec.check_resume = [](const LearnerSettings& own, const LearnerSettings& resumed) {
     const O& o = own.options.as<O>();
-    const bool linear = o.eta1_schedule == Schedule::kLinear || o.entropy_schedule == Schedule::kLinear;
+    const bool linear = o.eta1_schedule == Schedule::kLinear || o.entropy_schedule == Schedule::kLinear ||
+                        o.eta2_schedule == Schedule::kLinear;
     if (linear && resumed.problem.iterations != own.problem.iterations)
       throw std::invalid_argument(
-          "iterations, depaint.eta1_schedule/entropy_schedule: a linear schedule runs over the run's iterations (" +
+          "iterations, depaint.eta1_schedule/entropy_schedule/eta2_schedule: a linear schedule runs over the run's "
+          "iterations (" +
           std::to_string(own.problem.iterations) +
           "), so resuming with iterations = " + std::to_string(resumed.problem.iterations) +
           " would not equal a direct run of that length; resume with the same iterations, or start a new run");

@@ -11,8 +11,8 @@ enum class Advantage { kReinforce, kGae };
 // How theta moves along the (clipped) tracked direction x^(t+1) in round (b).
 enum class StepRule { kSgd, kAdam, kNatural };
 // How the primal and dual estimates are made from this batch and the last estimate
-// (docs/algorithm.md, "recursive_estimator = storm"; algo/recursive_estimator.hpp).
-enum class Estimator { kMomentum, kStorm };
+// (docs/algorithm.md, "recursive_estimator = storm" and "= page"; algo/recursive_estimator.hpp).
+enum class Estimator { kMomentum, kStorm, kPage };
 // How a rate changes over the run: kConstant, or kLinear from its value at
 // iteration 1 down to 1/T of it at iteration T (factor 1 - (t - 1) / T).
 enum class Schedule { kConstant, kLinear };
@@ -49,10 +49,15 @@ struct DepaintOptions {
   // in place of the constant beta (STORM's a_t ~ eta_t^2 with eta_t ~ t^(-1/3)).
   Estimator recursive_estimator = Estimator::kMomentum;
   double storm_c = 1.0;
+  // kPage: at each iteration the fresh estimate replaces the recursion (a_t = 1) with probability
+  // page_probability, else the recursion runs alone (a_t = 0); one coin per iteration for the whole team,
+  // drawn from the run's seed. Its mean weight equals the momentum's at page_probability = beta.
+  double page_probability = 0.2;
   bool normalize_advantages = false;                // A^R and A^C each to mean 0, std 1 over the batch's alive steps
   double entropy_coef = 0.0;                        // + coef * grad of the policies' mean entropy in u (and ubar)
   Schedule eta1_schedule = Schedule::kConstant;     // of eta1 (the initialisation's eta1_init is not scheduled)
   Schedule entropy_schedule = Schedule::kConstant;  // of entropy_coef
+  Schedule eta2_schedule = Schedule::kConstant;     // of eta2, the dual step (the initialisation's too)
   bool eval_mode_actions = false;  // the final evaluation takes each policy's most probable action (no draw)
   bool diagnostics = false;        // extra diag_* columns in metrics.csv (docs/formats.md)
   // Logging only: the consensus error (its n^2/2 passes over d floats; under MPI a gather of every
