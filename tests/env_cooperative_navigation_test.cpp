@@ -16,6 +16,7 @@
 #include "support/count_allocations.hpp"
 
 #include "env/cooperative_navigation.hpp"
+#include "env/registry.hpp"
 #include "env/task.hpp"
 #include "util/random.hpp"
 
@@ -147,6 +148,49 @@ TEST(EnvCoopNav, ObservationLayout) {
   task.observe(big.middleCols(2, 2));
   EXPECT_EQ(big(0, 3), 0.5f);
   EXPECT_EQ(big(0, 5), 0.0f);
+}
+
+// observe_velocity: each agent's 4 floats of the spec's state, then its velocity; the world, the
+// rewards and the margins are the same bits as without it, the shape and the controller follow the stride.
+TEST(EnvCoopNav, ObserveVelocityAddsEachAgentsVelocity) {
+  TaskConfig with = config_with(3);
+  with.set("observe_velocity", true);
+  EXPECT_EQ(task_shape(with).state_dim, 18);
+  EXPECT_EQ(task_shape(with).local_observation[2].offset, 12);
+  EXPECT_EQ(task_shape(with).local_observation[2].size, 6);
+  CooperativeNavigation plain(config_with(3), 4, 9, 0), seen(with, 4, 9, 0);
+  ASSERT_EQ(seen.state_dim(), 18);
+  std::mt19937_64 rng(5);
+  StepOutput out_plain, out_seen;
+  Eigen::MatrixXf s4(12, 4), s6(18, 4);
+  double moving = 0;
+  for (int t = 0; t < 15; ++t) {
+    const std::vector<int> a = random_actions(rng, 4 * 3);
+    plain.step(a.data(), out_plain);
+    seen.step(a.data(), out_seen);
+    EXPECT_EQ(out_plain.reward, out_seen.reward) << "step " << t;
+    EXPECT_EQ(out_plain.peak_margin, out_seen.peak_margin) << "step " << t;
+    plain.observe(s4);
+    seen.observe(s6);
+    for (int b = 0; b < 4; ++b)
+      for (int i = 0; i < 3; ++i) {
+        for (int r = 0; r < 4; ++r) ASSERT_EQ(s6(6 * i + r, b), s4(4 * i + r, b)) << "copy " << b << " agent " << i;
+        const auto v = seen.agent_velocity(b, i);
+        EXPECT_EQ(s6(6 * i + 4, b), static_cast<float>(v[0]));
+        EXPECT_EQ(s6(6 * i + 5, b), static_cast<float>(v[1]));
+        moving += std::abs(v[0]) + std::abs(v[1]);
+      }
+  }
+  EXPECT_GT(moving, 0.0);  // the velocity rows were not all zeros
+  // The landmark controller reads positions at the new stride: the same actions as on the plain state.
+  const TaskSpec spec = cooperative_navigation_spec();
+  ASSERT_EQ(spec.controllers.front().name, "landmark");
+  const auto c4 = spec.controllers.front().make(spec.complete(config_with(3).options));
+  const auto c6 = spec.controllers.front().make(spec.complete(with.options));
+  std::vector<int> a4(12), a6(12);
+  c4->choose(s4, a4);
+  c6->choose(s6, a6);
+  EXPECT_EQ(a4, a6);
 }
 
 TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {

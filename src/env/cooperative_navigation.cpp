@@ -11,8 +11,9 @@ namespace depaint::env {
 
 namespace {
 
-// The "landmark" controller. Agent i reads its position (rows 4i, 4i+1) and its
-// landmark's offset (rows 4i+2, 4i+3) and nothing else: no velocities, no memory.
+// The "landmark" controller. Agent i reads its position (rows s i, s i + 1, s the state's
+// stride per agent) and its landmark's offset (rows s i + 2, s i + 3) and nothing else: no
+// velocities (even where the state holds them), no memory.
 // Within kWallMargin of a wall it pushes inwards; inside kDeadZone of its landmark
 // on both axes it lets the damping stop it; otherwise it pushes along the larger offset.
 class LandmarkController final : public Controller {
@@ -20,38 +21,45 @@ class LandmarkController final : public Controller {
   static constexpr double kDeadZone = 0.05,
                           kWallMargin =
                               0.3;  // margin measured: 0.1 / 0.2 / 0.3 / 0.4 gave violation 4.9 / 2.0 / 0.54 / 0.48
-  LandmarkController(int agents, double box) : n_(agents), box_(box) {}
+  LandmarkController(int agents, int stride, double box) : n_(agents), stride_(stride), box_(box) {}
   void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
     for (Eigen::Index b = 0; b < states.cols(); ++b)
       for (int i = 0; i < n_; ++i) {
-        const double px = states(4 * i, b), py = states(4 * i + 1, b);
-        const double dx = states(4 * i + 2, b), dy = states(4 * i + 3, b);
+        const int r = stride_ * i;
+        const double px = states(r, b), py = states(r + 1, b);
+        const double dx = states(r + 2, b), dy = states(r + 3, b);
         actions[static_cast<std::size_t>(b) * n_ + i] =
             keep_off_walls(px, py, box_ - kWallMargin, push_towards(dx, dy, kDeadZone));
       }
   }
 
  private:
-  int n_;
+  int n_, stride_;
   double box_;
 };
+
+// Floats per agent in the state: position, landmark offset, and the velocity with observe_velocity.
+int stride_of(const TaskOptions& o) { return o.boolean("observe_velocity") ? 6 : 4; }
 
 }  // namespace
 
 TaskSpec cooperative_navigation_spec() {
   TaskSpec spec;
   spec.name = "cooperative_navigation";
-  spec.options = {int_option("agents", 3, closed(2, 100000), "n: agents (and landmarks) of cooperative navigation")};
+  spec.options = {int_option("agents", 3, closed(2, 100000), "n: agents (and landmarks) of cooperative navigation"),
+                  bool_option("observe_velocity", false,
+                              "cooperative_navigation: each agent's velocity joins the state (6 floats per agent, "
+                              "not the spec's 4)")};
   for (auto& o : constraint_options()) spec.options.push_back(std::move(o));
   spec.options.push_back(reward_mode_option());
   spec.shape = [](const TaskOptions& o) {
-    const int n = o.integer("agents");
+    const int n = o.integer("agents"), stride = stride_of(o);
     return TaskShape{n,
-                     4 * n,
+                     stride * n,
                      std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
                      {},  // no step figures
                      kParticleActions,
-                     consecutive_slices(n, 4),  // agent i: its own position and velocity
+                     consecutive_slices(n, stride),  // agent i: its own position, landmark offset (and velocity)
                      CooperativeNavigation::kCapabilities};
   };
   spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
@@ -62,7 +70,7 @@ TaskSpec cooperative_navigation_spec() {
        "positions only (what the policy sees): push towards the own landmark along the larger offset, "
        "stop inside the goal, push inwards near the walls",
        [](const TaskOptions& o) -> std::unique_ptr<Controller> {
-         return std::make_unique<LandmarkController>(o.integer("agents"), o.number("box"));
+         return std::make_unique<LandmarkController>(o.integer("agents"), stride_of(o), o.number("box"));
        }});
   return spec;
 }
@@ -78,7 +86,9 @@ CooperativeNavigation::CooperativeNavigation(const TaskConfig& config, int num_e
 
 CooperativeNavigation::CooperativeNavigation(const TaskOptions& options, int num_envs, std::uint64_t seed,
                                              std::uint64_t stream)
-    : ParticleScenario("cooperative_navigation", num_envs, seed, stream), n_(options.integer("agents")) {
+    : ParticleScenario("cooperative_navigation", num_envs, seed, stream),
+      n_(options.integer("agents")),
+      stride_(stride_of(options)) {
   if (n_ < 1) throw std::invalid_argument("env.agents must be >= 1, got " + std::to_string(n_));
   Bodies s;
   const int ne = 2 * n_;
@@ -103,7 +113,7 @@ CooperativeNavigation::CooperativeNavigation(const TaskOptions& options, int num
   c.average_threshold = n_ > 1 ? options.number("average_threshold") : 0.0;
   c.peak_threshold = options.number("peak_threshold");
   s.constraints.assign(static_cast<std::size_t>(n_), c);
-  s.state_dim = 4 * n_;
+  s.state_dim = stride_ * n_;
   s.box = options.number("box");
   s.reward_mode = reward_mode_of(options);
   s.state_sizes = {n_};
@@ -143,11 +153,17 @@ void CooperativeNavigation::observe_copy(int b, float* col) const {
   for (int i = 0; i < n_; ++i) {
     const double* p = pos(b, i);
     const double* l = pos(b, n_ + i);
+    float* c = col + stride_ * i;
     // Differences in double, then one rounding to float.
-    col[4 * i] = static_cast<float>(p[0]);
-    col[4 * i + 1] = static_cast<float>(p[1]);
-    col[4 * i + 2] = static_cast<float>(l[0] - p[0]);
-    col[4 * i + 3] = static_cast<float>(l[1] - p[1]);
+    c[0] = static_cast<float>(p[0]);
+    c[1] = static_cast<float>(p[1]);
+    c[2] = static_cast<float>(l[0] - p[0]);
+    c[3] = static_cast<float>(l[1] - p[1]);
+    if (stride_ == 6) {
+      const double* v = vel(b, i);
+      c[4] = static_cast<float>(v[0]);
+      c[5] = static_cast<float>(v[1]);
+    }
   }
 }
 

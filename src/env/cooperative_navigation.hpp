@@ -11,7 +11,7 @@
 
 namespace depaint::env {
 
-// Its options ([env] agents, box, average_threshold, peak_threshold), sizes and factory.
+// Its options ([env] agents, observe_velocity, box, average_threshold, peak_threshold), sizes and factory.
 TaskSpec cooperative_navigation_spec();
 
 class CooperativeNavigation : public ParticleScenario {
@@ -44,6 +44,7 @@ class CooperativeNavigation : public ParticleScenario {
   void describe(TaskView& view) const override;
 
   int n_;
+  int stride_;  // floats per agent in the state: 4 (the spec's), 6 with observe_velocity
 };
 
 }  // namespace depaint::env
