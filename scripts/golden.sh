@@ -20,8 +20,9 @@ run() {  # name, then train arguments
   "$BIN" train $S --out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1 || { echo "golden: $name failed" >&2; cat "$OUT/$name.log" >&2; exit 1; }
 }
 run coop --set iterations=60 --set seed=3
-# batch=40: the file's settings before its [team_size.3] batch (issue 24), so the digest stays comparable.
-run coop_best --config configs/cooperative_navigation_best.toml --set iterations=40 --set seed=1 --set batch=40
+# batch=40, observe_velocity=false: the file's settings before its [team_size.3] batch and its velocities
+# (issue 24), so the digest stays comparable.
+run coop_best --config configs/cooperative_navigation_best.toml --set iterations=40 --set seed=1 --set batch=40 --set env.observe_velocity=false
 run pursuit --config configs/predator_prey_pursuit_3v2.toml --set iterations=40 --set seed=1
 run pp3v2 --config configs/predator_prey_3v2.toml --set iterations=40 --set seed=2
 run cmix --set algorithm=cmix --set iterations=40 --set seed=2

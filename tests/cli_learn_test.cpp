@@ -212,12 +212,13 @@ double evaluation_objective(const fs::path& run) {
 
 // The shipped best settings against the paper's at the same small budget: 300
 // iterations, 3 agents, ring, seed 1, 300 evaluation episodes (about 40 s for both: the
-// file's batch at 3 agents is 160, 16x the paper's steps per iteration).
+// file's batch at 3 agents is 160, 16x the paper's steps per iteration). Both on the file's
+// task (velocities in the state): the margin is the learner settings', not the sensors'.
 // Measured (evaluation objective, violation; the schedules span the 300 iterations):
-// seed 1 best -37.4, 1.12 vs paper -57.4, 12.6; seed 2 best -38.8, 0.16 vs paper -57.8,
-// 14.7 (with the file's batch 40 before issue 24: -41.9, 2.25 and -44.1, 1.21).
-// Asserted: 10 points of objective and half the violation (smallest measured: 19.0
-// points, a tenth of the violation).
+// seed 1 best -37.6, 0.41 vs paper -57.2, 16.5; seed 2 best -39.6, 0.15 vs paper -58.2,
+// 15.5 (positions only, before issue 24's velocities: -37.4, 1.12 vs -57.4, 12.6 and
+// -38.8, 0.16 vs -57.8, 14.7). Asserted: 10 points of objective and half the violation
+// (smallest measured: 18.5 points, a fortieth of the violation).
 TEST(CliLearn, BestConfigBeatsThePapersSettingsAtASmallBudget) {
   depaint::testing::TempDir dir("learn-best");
   const fs::path best = fs::path(dir.path()) / "best", paper = fs::path(dir.path()) / "paper";
@@ -227,7 +228,8 @@ TEST(CliLearn, BestConfigBeatsThePapersSettingsAtASmallBudget) {
   auto r = run_command(DEPAINT_BIN, "train --quiet --no-plot --config " + config + " --out " + best.string() + budget +
                                         " --set eval_actions=sample");
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  r = run_command(DEPAINT_BIN, "train --quiet --no-plot --out " + paper.string() + budget);
+  r = run_command(DEPAINT_BIN,
+                  "train --quiet --no-plot --out " + paper.string() + budget + " --set env.observe_velocity=true");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const double b = evaluation_objective(best), p = evaluation_objective(paper);
   EXPECT_GT(b, p + 10.0) << "best " << b << ", paper's settings " << p;
