@@ -21,9 +21,7 @@ namespace depaint::algo {
 // rank) draws the same one without a message, and a resumed run draws what the direct run drew.
 inline bool page_refreshes(std::uint64_t seed, int t, double probability) {
   constexpr std::uint64_t kPageStream = 0x9a6e;
-  const double u = static_cast<double>(util::mix_seed(seed, kPageStream, static_cast<std::uint64_t>(t)) >> 11) *
-                   0x1.0p-53;  // uniform in [0, 1) on the 2^-53 grid
-  return u < probability;
+  return util::unit_interval(util::mix_seed(seed, kPageStream, static_cast<std::uint64_t>(t))) < probability;
 }
 
 // a_t at iteration t >= 1 of the run with this seed (a_t = 1: uhat^t = u^t, the pass at theta^(t-1)

@@ -25,8 +25,11 @@ inline std::uint64_t mix_seed(std::uint64_t a, std::uint64_t b = 0, std::uint64_
   return splitmix64(splitmix64(splitmix64(a) ^ b) ^ c);
 }
 
-// Uniform in [0, 1) on the 2^-53 grid: the top 53 bits scaled exactly.
-inline double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+// A 64-bit word as a uniform in [0, 1) on the 2^-53 grid: its top 53 bits scaled exactly.
+inline double unit_interval(std::uint64_t bits) { return static_cast<double>(bits >> 11) * 0x1.0p-53; }
+
+// Uniform in [0, 1) on the 2^-53 grid.
+inline double uniform01(std::mt19937_64& rng) { return unit_interval(rng()); }
 
 // Uniform in [lo, hi). For [-1, 1) the result is exact (no rounding).
 inline double uniform(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * uniform01(rng); }
