@@ -53,9 +53,9 @@ bool same_bits(std::span<const float> a, std::span<const float> b) {
 TEST(NaturalStorm, SameSeedSameBitsWhateverTheThreadCount) {
   for (Estimator estimator : {Estimator::kStorm, Estimator::kPage}) {
     SCOPED_TRACE(estimator == Estimator::kStorm ? "storm" : "page");
+    expect_both_coins(natural_storm(1, estimator));
     std::vector<TeamRun> runs;
     for (int threads : {1, 2, 1}) {
-      expect_both_coins(natural_storm(threads, estimator));
       runs.push_back(start(natural_storm(threads, estimator)));
       for (int t = 0; t < 6; ++t) runs.back().stats.push_back(runs.back().learner->iterate());
     }

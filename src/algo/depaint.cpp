@@ -229,8 +229,10 @@ AgentFigures Depaint::own_figures(int local_index) const {
 }
 
 // Steps 1-4 at one agent: sample, fit critics, estimate u, v and their momentum
-// versions. `with_previous` adds the importance-weighted estimate at theta^(t-1).
-void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
+// versions with the iteration's weight a_t (algo/recursive_estimator.hpp); a_t < 1 adds
+// the importance-weighted estimate at theta^(t-1), a_t = 1 (and the initialisation) skips it.
+void Depaint::sample_and_estimate(Agent& a, double weight) {
+  const bool with_previous = weight < 1.0;
   const int n = num_agents_;
   const Index p = policy_net_.num_params();
   const int horizon = problem_.horizon, num_traj = options_.batch;
@@ -386,10 +388,9 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
         a.entropy_weight[k] = batch.alive[k] ? static_cast<float>(omega * entropy_coef / num_traj) : 0.0f;
     }
     accumulate_gradient(a.theta_prev, a.lp_old, a.ubar);
-    const double weight = estimator_weight(options_, problem_.seed, iteration_);  // beta, storm's or page's a_t
     a.vhat = weight * a.v + (1.0 - weight) * (a.vhat_prev + a.v - a.vbar);
   }
-  const bool uhat_finite = momentum_and_tracking_message(a, with_previous);
+  const bool uhat_finite = momentum_and_tracking_message(a, weight);
   if (options_.diagnostics) a.diag[kDiagUhatNorm] = a.uhat.norm();
   // Noted, not thrown: under MPI this agent's neighbours wait for its messages,
   // so it still sends them and every agent stops together before the commit.
@@ -397,15 +398,15 @@ void Depaint::sample_and_estimate(Agent& a, bool with_previous) {
   a.failure = !uhat_finite ? (!all_finite(a.u) ? 0 : 1) : !std::isfinite(a.vhat) ? 2 : -1;
 }
 
-// uhat = beta u + (1 - beta)(uhat^(t-1) + u - ubar) (eq. momentum_obj_grad; uhat = u without
-// momentum), then ONE pass builds round (a)'s message x + uhat - uhat^(t-1) and checks uhat.
+// uhat = a_t u + (1 - a_t)(uhat^(t-1) + u - ubar) (eq. momentum_obj_grad with a_t = beta; uhat = u
+// when a_t = 1), then ONE pass builds round (a)'s message x + uhat - uhat^(t-1) and checks uhat.
 // uhat stays one Eigen expression: GCC contracts a * b + c * d into an FMA, and which product it
 // fuses depends on the code's shape, so a hand-written loop could round otherwise (measured: the
 // seeded digests moved). The message is additions only, the same bits in any loop.
-bool Depaint::momentum_and_tracking_message(Agent& a, bool momentum) const {
-  if (momentum) {
-    const float beta = static_cast<float>(estimator_weight(options_, problem_.seed, iteration_));  // or storm/page a_t
-    a.uhat = beta * a.u + (1.0f - beta) * (a.uhat_prev + a.u - a.ubar);
+bool Depaint::momentum_and_tracking_message(Agent& a, double weight) const {
+  if (weight < 1.0) {
+    const float w = static_cast<float>(weight);
+    a.uhat = w * a.u + (1.0f - w) * (a.uhat_prev + a.u - a.ubar);
   } else {
     a.uhat = a.u;
   }
@@ -653,7 +654,7 @@ IterationStats Depaint::initialise() {
   iteration_ = 0;
   // One batch at theta^0: uhat^0 = u^0, vhat^0 = v^0; x^0 = y^0 = 0 and uhat^(-1) = 0,
   // so round (a) sends exactly uhat^0 and gives x^1 = sum_j W_ij uhat_j^0.
-  for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) { sample_and_estimate(*agents_[k], false); });
+  for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) { sample_and_estimate(*agents_[k], 1.0); });
   exchange_and_update(options_.eta1_init);
   return gather_stats();
 }
@@ -661,14 +662,14 @@ IterationStats Depaint::initialise() {
 IterationStats Depaint::iterate() {
   if (iteration_ < 0) throw std::logic_error("Depaint::iterate before initialise");
   ++iteration_;
-  const bool momentum = estimator_weight(options_, problem_.seed, iteration_) < 1.0;
+  const double weight = estimator_weight(options_, problem_.seed, iteration_);  // a_t: beta, storm's or page's
   for_each_agent(static_cast<int>(agents_.size()), *pool_, [&](int k) {
     Agent& a = *agents_[k];
     // A straggler (link model, comm/link_model.hpp) skips the iteration: no new
     // estimate (uhat = uhat^(t-1), so its tracking message is x itself) and no commit.
     a.skipping = comm_.skips_iteration(a.id);
     if (!a.skipping) {
-      sample_and_estimate(a, momentum);
+      sample_and_estimate(a, weight);
     } else {
       a.uhat = a.uhat_prev;
       a.vhat = a.vhat_prev;

@@ -84,9 +84,9 @@ class Depaint final : public Learner {
   struct AgentState;
   struct AgentScratch;
   struct Agent;
-  void sample_and_estimate(Agent& agent, bool with_previous);
+  void sample_and_estimate(Agent& agent, double weight);
   void record_gradient_diagnostics(Agent& agent) const;  // depaint_diagnostics.cpp
-  bool momentum_and_tracking_message(Agent& agent, bool momentum) const;
+  bool momentum_and_tracking_message(Agent& agent, double weight) const;
   bool tracking_message(Agent& agent) const;  // round (a)'s message from uhat, vhat; false: uhat not finite
   void exchange_and_update(double primal_lr);
   Eigen::VectorXf adam_direction(Agent& agent, double limit_x) const;

@@ -38,8 +38,10 @@ class LandmarkController final : public Controller {
   double box_;
 };
 
-// Floats per agent in the state: position, landmark offset, and the velocity with observe_velocity.
-int stride_of(const TaskOptions& o) { return o.boolean("observe_velocity") ? 6 : 4; }
+// Floats per agent in the state: position and landmark offset (the spec's), then the velocity
+// with observe_velocity.
+constexpr int kSpecFloats = 4, kVelocityFloats = 2;
+int stride_of(const TaskOptions& o) { return kSpecFloats + (o.boolean("observe_velocity") ? kVelocityFloats : 0); }
 
 }  // namespace
 
@@ -159,7 +161,7 @@ void CooperativeNavigation::observe_copy(int b, float* col) const {
     c[1] = static_cast<float>(p[1]);
     c[2] = static_cast<float>(l[0] - p[0]);
     c[3] = static_cast<float>(l[1] - p[1]);
-    if (stride_ == 6) {
+    if (stride_ > kSpecFloats) {
       const double* v = vel(b, i);
       c[4] = static_cast<float>(v[0]);
       c[5] = static_cast<float>(v[1]);
