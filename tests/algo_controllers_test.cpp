@@ -25,6 +25,9 @@ TaskConfig coop(int agents) {
 
 TEST(Controllers, EachTaskListsRandomThenItsOwn) {
   EXPECT_EQ(controller_names(coop(3)), (std::vector<std::string>{"random", "landmark"}));
+  TaskConfig with_velocities = coop(3);
+  with_velocities.set("observe_velocity", true);
+  EXPECT_EQ(controller_names(with_velocities), (std::vector<std::string>{"random", "landmark", "spread"}));
   TaskConfig pp;
   pp.name = "predator_prey";
   EXPECT_EQ(controller_names(pp), (std::vector<std::string>{"random", "greedy_pursuit"}));
@@ -46,6 +49,31 @@ TEST(Controllers, LandmarkBeatsRandomOnCooperativeNavigation) {
 
 // docs/predator_prey.md: the greedy chase makes 3.01 captures per episode on 3 vs 2
 // with the prey scripted on the box walls, the random team 0.009.
+// The reference team for issue 24's n = 5 bars (objective >= -77, violation <= 1, peak rate <=
+// 0.5%), which the landmark controller misses, on the issue's fixed episodes (1000, seed 4242):
+// measured spread -55.71 / 0.21 / 0.35%, landmark -69.16 / 3.07 / 0.48%. (On 300 episodes of
+// seed 7 spread reads 0.93 / 0.49%: the bars need the larger sample.)
+TEST(Controllers, SpreadMeetsTheFiveAgentBarsTheLandmarkControllerMisses) {
+  TaskConfig five = coop(5);
+  five.set("observe_velocity", true);
+  const auto s = evaluate_controller(five, "spread", 20, 20.0, 0.99, 1000, 4242);
+  const auto l = evaluate_controller(five, "landmark", 20, 20.0, 0.99, 1000, 4242);
+  EXPECT_GT(s.objective_return, -60.0);
+  EXPECT_GT(s.objective_return, l.objective_return + 10.0);
+  EXPECT_LT(s.constraint_violation, 0.5);
+  EXPECT_GT(l.constraint_violation, 2.5);
+  EXPECT_LT(s.peak_violation_rate, 0.004);
+}
+
+TEST(Controllers, SpreadRefusesAStateWithoutVelocities) {
+  try {
+    evaluate_controller(coop(5), "spread", 20, 20.0, 0.99, 10, 0);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("observe_velocity = true"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Controllers, GreedyPursuitCatchesScriptedPrey) {
   TaskConfig pp;
   pp.name = "predator_prey";

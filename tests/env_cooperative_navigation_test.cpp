@@ -193,6 +193,49 @@ TEST(EnvCoopNav, ObserveVelocityAddsEachAgentsVelocity) {
   EXPECT_EQ(a4, a6);
 }
 
+// observe_nearest_agent: after the spec's 4 floats (and the velocity), p_j - p_i of agent i's
+// nearest other agent; the world and the measures are the same bits as without it.
+TEST(EnvCoopNav, ObserveNearestAgentAddsTheOffsetToTheNearestOtherAgent) {
+  TaskConfig both = config_with(3), nearest_only = config_with(3);
+  both.set("observe_velocity", true).set("observe_nearest_agent", true);
+  nearest_only.set("observe_nearest_agent", true);
+  EXPECT_EQ(task_shape(both).state_dim, 24);
+  EXPECT_EQ(task_shape(both).local_observation[2].offset, 16);
+  EXPECT_EQ(task_shape(both).local_observation[2].size, 8);
+  EXPECT_EQ(task_shape(nearest_only).state_dim, 18);
+  CooperativeNavigation task(both, 1, 0, 0), plain(config_with(3), 1, 0, 0), near(nearest_only, 1, 0, 0);
+  for (CooperativeNavigation* t : {&task, &plain, &near}) {
+    t->set_agent(0, 0, 0.0, 0.0, 0.25, -0.5);
+    t->set_agent(0, 1, 0.3, 0.4);   // 0.5 from agent 0
+    t->set_agent(0, 2, -0.6, 0.0);  // 0.6 from agent 0, 0.9849 from agent 1
+  }
+  Eigen::MatrixXf s(24, 1), s4(12, 1), s6(18, 1);
+  task.observe(s);
+  plain.observe(s4);
+  near.observe(s6);
+  const float expected[3][2] = {{0.3f, 0.4f}, {-0.3f, -0.4f}, {0.6f, 0.0f}};
+  for (int i = 0; i < 3; ++i) {
+    for (int r = 0; r < 4; ++r) EXPECT_EQ(s(8 * i + r, 0), s4(4 * i + r, 0)) << "agent " << i;
+    const auto v = task.agent_velocity(0, i);
+    EXPECT_EQ(s(8 * i + 4, 0), static_cast<float>(v[0]));
+    EXPECT_EQ(s(8 * i + 5, 0), static_cast<float>(v[1]));
+    for (int r = 0; r < 2; ++r) {
+      EXPECT_FLOAT_EQ(s(8 * i + 6 + r, 0), expected[i][r]) << "agent " << i;
+      EXPECT_EQ(s6(6 * i + 4 + r, 0), s(8 * i + 6 + r, 0)) << "agent " << i;  // right after the spec's 4
+    }
+  }
+  std::mt19937_64 rng(3);
+  StepOutput a, b;
+  for (int t = 0; t < 10; ++t) {
+    const std::vector<int> act = random_actions(rng, 3);
+    task.step(act.data(), a);
+    plain.step(act.data(), b);
+    EXPECT_EQ(a.reward, b.reward) << "step " << t;
+    EXPECT_EQ(a.utility, b.utility) << "step " << t;
+    EXPECT_EQ(a.peak_margin, b.peak_margin) << "step " << t;
+  }
+}
+
 TEST(EnvCoopNav, RewardUtilityMarginDoneOnHandBuiltState) {
   CooperativeNavigation task(config_with(3), 1, 0, 0);
   task.set_agent(0, 0, 0.0, 0.0);

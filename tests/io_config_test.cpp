@@ -251,9 +251,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   // 9: the network keys (docs/mpi.md); 10: issue 13's [depaint] options; 24: the [cmix] section;
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
   // 1: [depaint] consensus_error_every (issue 27); 5: issue 24's natural-gradient and STORM keys;
-  // 2: issue 24's page_probability and eta2_schedule; 1: issue 24's env.observe_velocity.
-  // (39 top-level keys: comm_spin_seconds, issue 27, is the 39th.)
-  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 1u);
+  // 2: issue 24's page_probability and eta2_schedule; 2: issue 24's env.observe_velocity and
+  // env.observe_nearest_agent. (39 top-level keys: comm_spin_seconds, issue 27, is the 39th.)
+  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 2u);
 }
 
 TEST(Config, TeamSizeTablesApplyAtTheirSizeOnly) {

@@ -28,8 +28,11 @@ class RandomChooser final : public ActionChooser {
 }  // namespace
 
 std::vector<std::string> controller_names(const env::TaskConfig& task_config) {
+  const env::TaskSpec& spec = env::find_task(task_config.name);
+  const env::TaskOptions options = spec.complete(task_config.options);
   std::vector<std::string> names{"random"};
-  for (const auto& c : env::find_task(task_config.name).controllers) names.push_back(c.name);
+  for (const auto& c : spec.controllers)
+    if (!c.unavailable_because || c.unavailable_because(options).empty()) names.push_back(c.name);
   return names;
 }
 
@@ -41,6 +44,10 @@ EvaluationResult evaluate_controller(const env::TaskConfig& task_config, const s
     std::string known;
     for (const auto& n : controller_names(task_config)) known += (known.empty() ? "" : ", ") + n;
     throw std::invalid_argument("controller \"" + name + "\" is not one of " + task_config.name + "'s: " + known);
+  }
+  if (scripted != nullptr && scripted->unavailable_because) {
+    const std::string why = scripted->unavailable_because(spec.complete(task_config.options));
+    if (!why.empty()) throw std::invalid_argument("controller \"" + name + "\" cannot run here: " + why);
   }
   ProblemSettings problem;
   problem.horizon = horizon;

@@ -29,6 +29,10 @@ struct ControllerSpec {
   std::string meaning;  // one line for --help and docs
   // Built from the task's complete, valid options.
   std::function<std::unique_ptr<Controller>(const TaskOptions&)> make;
+  // Empty (or returning ""): it runs on every configuration of its task. Else why it cannot run
+  // on these complete options (for instance a state without the velocities it reads): such a
+  // configuration's reference teams leave it out, and asking for it is an error with that reason.
+  std::function<std::string(const TaskOptions&)> unavailable_because;
 };
 
 // The discrete action (0:-x 1:+x 2:-y 3:+y 4:none) that pushes along the larger

@@ -38,10 +38,59 @@ class LandmarkController final : public Controller {
   double box_;
 };
 
+// The "spread" controller: what the landmark controller does, plus what a team needs at five
+// agents and more to keep its distance and stay inside the box (issue 24: it meets the n = 5
+// bars the learners miss, docs/results.md). Agent i reads the positions and velocities of the
+// state (observe_velocity = true) and pushes along the larger component of
+//   u = (clamp(l_i) - p_i) - kDamping v_i + kRepulsion (kReach - r) / r (p_i - p_j)   [last term: r < kReach]
+// with j its nearest other agent at distance r and clamp() keeping the target kTargetInset inside
+// the box; `none` inside kDeadZone. Where p_i + kLookahead v_i is beyond box - kWallInset it
+// pushes inwards. The constants were chosen on episodes of seed 1 (n = 5), not on the
+// reported ones (seed 4242).
+class SpreadController final : public Controller {
+ public:
+  static constexpr double kDeadZone = 0.05, kDamping = 0.2, kRepulsion = 2.0, kReach = 0.8, kTargetInset = 0.05,
+                          kWallInset = 0.12, kLookahead = 0.2;
+  SpreadController(int agents, int stride, double box) : n_(agents), stride_(stride), box_(box) {}
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
+    const double target_edge = box_ - kTargetInset, wall = box_ - kWallInset;
+    for (Eigen::Index b = 0; b < states.cols(); ++b)
+      for (int i = 0; i < n_; ++i) {
+        const int r = stride_ * i;
+        const double px = states(r, b), py = states(r + 1, b);
+        const double lx = px + states(r + 2, b), ly = py + states(r + 3, b);
+        const double vx = states(r + 4, b), vy = states(r + 5, b);
+        double ux = std::clamp(lx, -target_edge, target_edge) - px - kDamping * vx;
+        double uy = std::clamp(ly, -target_edge, target_edge) - py - kDamping * vy;
+        double nearest = std::numeric_limits<double>::infinity(), ax = 0, ay = 0;
+        for (int j = 0; j < n_; ++j) {
+          if (j == i) continue;
+          const double ox = px - states(stride_ * j, b), oy = py - states(stride_ * j + 1, b);
+          const double d = std::sqrt(ox * ox + oy * oy);
+          if (d < nearest) nearest = d, ax = ox, ay = oy;
+        }
+        if (nearest < kReach) {
+          const double push = kRepulsion * (kReach - nearest) / std::max(nearest, 1e-3);
+          ux += push * ax;
+          uy += push * ay;
+        }
+        actions[static_cast<std::size_t>(b) * n_ + i] =
+            keep_off_walls(px + kLookahead * vx, py + kLookahead * vy, wall, push_towards(ux, uy, kDeadZone));
+      }
+  }
+
+ private:
+  int n_, stride_;
+  double box_;
+};
+
 // Floats per agent in the state: position and landmark offset (the spec's), then the velocity
-// with observe_velocity.
-constexpr int kSpecFloats = 4, kVelocityFloats = 2;
-int stride_of(const TaskOptions& o) { return kSpecFloats + (o.boolean("observe_velocity") ? kVelocityFloats : 0); }
+// with observe_velocity, then the offset to the nearest other agent with observe_nearest_agent.
+constexpr int kSpecFloats = 4, kVelocityFloats = 2, kNearestFloats = 2;
+int stride_of(const TaskOptions& o) {
+  return kSpecFloats + (o.boolean("observe_velocity") ? kVelocityFloats : 0) +
+         (o.boolean("observe_nearest_agent") ? kNearestFloats : 0);
+}
 
 }  // namespace
 
@@ -51,7 +100,10 @@ TaskSpec cooperative_navigation_spec() {
   spec.options = {int_option("agents", 3, closed(2, 100000), "n: agents (and landmarks) of cooperative navigation"),
                   bool_option("observe_velocity", false,
                               "cooperative_navigation: each agent's velocity joins the state (6 floats per agent, "
-                              "not the spec's 4)")};
+                              "not the spec's 4)"),
+                  bool_option("observe_nearest_agent", false,
+                              "cooperative_navigation: each agent's offset to its nearest other agent joins the state "
+                              "(2 more floats per agent, after the velocity)")};
   for (auto& o : constraint_options()) spec.options.push_back(std::move(o));
   spec.options.push_back(reward_mode_option());
   spec.shape = [](const TaskOptions& o) {
@@ -61,7 +113,7 @@ TaskSpec cooperative_navigation_spec() {
                      std::vector<std::string>(static_cast<std::size_t>(n), "agent"),
                      {},  // no step figures
                      kParticleActions,
-                     consecutive_slices(n, stride),  // agent i: its own position, landmark offset (and velocity)
+                     consecutive_slices(n, stride),  // agent i: its position, landmark offset (velocity, nearest agent)
                      CooperativeNavigation::kCapabilities};
   };
   spec.make = [](const TaskConfig& c, int num_envs, std::uint64_t seed, std::uint64_t stream) {
@@ -73,6 +125,17 @@ TaskSpec cooperative_navigation_spec() {
        "stop inside the goal, push inwards near the walls",
        [](const TaskOptions& o) -> std::unique_ptr<Controller> {
          return std::make_unique<LandmarkController>(o.integer("agents"), stride_of(o), o.number("box"));
+       },
+       nullptr});  // runs on every configuration
+  spec.controllers.push_back(
+      {"spread",
+       "positions and velocities (needs observe_velocity = true): damped push towards the own landmark, "
+       "away from the nearest agent within 0.8, inwards where the velocity carries it near a wall",
+       [](const TaskOptions& o) -> std::unique_ptr<Controller> {
+         return std::make_unique<SpreadController>(o.integer("agents"), stride_of(o), o.number("box"));
+       },
+       [](const TaskOptions& o) -> std::string {
+         return o.boolean("observe_velocity") ? "" : "it reads the agents' velocities: set env.observe_velocity = true";
        }});
   return spec;
 }
@@ -90,7 +153,9 @@ CooperativeNavigation::CooperativeNavigation(const TaskOptions& options, int num
                                              std::uint64_t stream)
     : ParticleScenario("cooperative_navigation", num_envs, seed, stream),
       n_(options.integer("agents")),
-      stride_(stride_of(options)) {
+      stride_(stride_of(options)),
+      velocity_(options.boolean("observe_velocity")),
+      nearest_(options.boolean("observe_nearest_agent")) {
   if (n_ < 1) throw std::invalid_argument("env.agents must be >= 1, got " + std::to_string(n_));
   Bodies s;
   const int ne = 2 * n_;
@@ -161,10 +226,25 @@ void CooperativeNavigation::observe_copy(int b, float* col) const {
     c[1] = static_cast<float>(p[1]);
     c[2] = static_cast<float>(l[0] - p[0]);
     c[3] = static_cast<float>(l[1] - p[1]);
-    if (stride_ > kSpecFloats) {
+    int r = kSpecFloats;
+    if (velocity_) {
       const double* v = vel(b, i);
-      c[4] = static_cast<float>(v[0]);
-      c[5] = static_cast<float>(v[1]);
+      c[r] = static_cast<float>(v[0]);
+      c[r + 1] = static_cast<float>(v[1]);
+      r += kVelocityFloats;
+    }
+    if (nearest_) {
+      // p_j - p_i of the nearest other agent (the lowest index on a tie; zeros when alone),
+      // the agent whose distance is its long-term utility C_i.
+      double best = std::numeric_limits<double>::infinity(), ox = 0, oy = 0;
+      for (int j = 0; j < n_; ++j) {
+        if (j == i) continue;
+        const double* q = pos(b, j);
+        const double d = distance(p, q);
+        if (d < best) best = d, ox = q[0] - p[0], oy = q[1] - p[1];
+      }
+      c[r] = static_cast<float>(ox);
+      c[r + 1] = static_cast<float>(oy);
     }
   }
 }

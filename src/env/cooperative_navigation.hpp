@@ -11,7 +11,8 @@
 
 namespace depaint::env {
 
-// Its options ([env] agents, observe_velocity, box, average_threshold, peak_threshold), sizes and factory.
+// Its options ([env] agents, observe_velocity, observe_nearest_agent, box, average_threshold,
+// peak_threshold), sizes and factory.
 TaskSpec cooperative_navigation_spec();
 
 class CooperativeNavigation : public ParticleScenario {
@@ -44,7 +45,10 @@ class CooperativeNavigation : public ParticleScenario {
   void describe(TaskView& view) const override;
 
   int n_;
-  int stride_;  // floats per agent in the state: 4 (the spec's), 6 with observe_velocity
+  int stride_;     // floats per agent in the state: 4 (the spec's), + 2 with observe_velocity, + 2 with
+                   // observe_nearest_agent
+  bool velocity_;  // observe_velocity: rows s i + 4, s i + 5 hold agent i's velocity
+  bool nearest_;   // observe_nearest_agent: the last two rows of agent i's slice, its nearest other agent's offset
 };
 
 }  // namespace depaint::env

@@ -114,7 +114,8 @@ TaskSpec multi_goal_spec() {
        [](const TaskOptions& o) -> std::unique_ptr<Controller> {
          return std::make_unique<GoalSeeker>(o.integer("agents"), o.integer("hazards"), o.number("hazard_radius"),
                                              o.number("box"));
-       }});
+       },
+       nullptr});  // runs on every configuration
   return spec;
 }
 

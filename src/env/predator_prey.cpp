@@ -116,7 +116,8 @@ TaskSpec predator_prey_spec() {
        [](const TaskOptions& o) -> std::unique_ptr<Controller> {
          return std::make_unique<GreedyPursuit>(o.integer("predators"), o.integer("prey"), !o.boolean("scripted_prey"),
                                                 o.number("box"));
-       }});
+       },
+       nullptr});  // runs on every configuration
   return spec;
 }
 
