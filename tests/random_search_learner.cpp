@@ -22,31 +22,6 @@ std::vector<int> member_sizes(const algo::LearnerSettings& s) {
   return {shape.state_dim, shape.num_actions};
 }
 
-// Member j acts from block j of copy j, sampling from its softmax or taking its mode.
-class LinearTeam final : public algo::TeamPolicy {
- public:
-  LinearTeam(const algo::LearnerSettings& s, std::span<const std::vector<float>> thetas, bool mode,
-             std::mt19937_64& rng)
-      : net_(member_sizes(s)),
-        chooser_(net_, rng),
-        members_(algo::member_blocks(thetas, env::task_shape(s.task).num_agents, net_.num_params())) {
-    chooser_.set_mode_actions(mode);
-    chooser_.set_members(members_);
-  }
-  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
-    chooser_.choose(states, actions);
-  }
-  void probabilities(int member, int copy, std::span<double> out) const override {
-    for (std::size_t a = 0; a < out.size(); ++a)
-      out[a] = std::exp(static_cast<double>(chooser_.log_probs(member)(static_cast<Eigen::Index>(a), copy)));
-  }
-
- private:
-  nn::Mlp<float> net_;
-  algo::SoftmaxPolicyChooser chooser_;
-  std::vector<const float*> members_;
-};
-
 class RandomSearch final : public algo::Learner {
  public:
   explicit RandomSearch(const algo::LearnerSettings& s)
@@ -93,9 +68,10 @@ class RandomSearch final : public algo::Learner {
     const std::vector<std::vector<float>> team(agents_.size(), params);
     algo::EvaluationBatch batch(settings_.task, settings_.problem, options_.candidates,
                                 algo::mix_seed(settings_.problem.seed, static_cast<std::uint64_t>(iteration_)));
-    LinearTeam policy(settings_, team, false, batch.action_rng());
+    const auto policy = algo::softmax_team_policy(member_sizes(settings_), env::task_shape(settings_.task).num_agents,
+                                                  team, false, batch.action_rng());
     env_steps_ += static_cast<long long>(options_.candidates) * settings_.problem.horizon;
-    return batch.run(policy);
+    return batch.run(*policy);
   }
   algo::IterationStats stats(const algo::EvaluationResult& r) const {
     algo::IterationStats s;
@@ -137,7 +113,8 @@ algo::LearnerSpec random_search_spec() {
   };
   spec.team_policy = [](const algo::LearnerSettings& s, std::span<const std::vector<float>> thetas,
                         algo::ActionRule rule, std::mt19937_64& rng) -> std::unique_ptr<algo::TeamPolicy> {
-    return std::make_unique<LinearTeam>(s, thetas, rule != algo::ActionRule::kSample, rng);
+    return algo::softmax_team_policy(member_sizes(s), env::task_shape(s.task).num_agents, thetas,
+                                     rule != algo::ActionRule::kSample, rng);
   };
   spec.memory = [](const algo::LearnerSettings& s) {
     const env::TaskShape shape = env::task_shape(s.task);

@@ -681,38 +681,12 @@ IterationStats Depaint::iterate() {
   return gather_stats();
 }
 
-namespace {
-
-// A saved DePAint team: member j draws from (or takes the mode of) its own softmax policy.
-class SoftmaxTeam final : public TeamPolicy {
- public:
-  SoftmaxTeam(const env::TaskShape& shape, std::span<const std::vector<float>> thetas, bool mode_actions,
-              std::mt19937_64& rng)
-      : net_(policy_layer_sizes(shape.state_dim, shape.num_actions)), chooser_(net_, rng) {
-    members_ = member_blocks(thetas, shape.num_agents, net_.num_params());
-    chooser_.set_mode_actions(mode_actions);
-    chooser_.set_members(members_);
-  }
-  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
-    chooser_.choose(states, actions);
-  }
-  void probabilities(int member, int copy, std::span<double> out) const override {
-    for (std::size_t a = 0; a < out.size(); ++a)
-      out[a] = std::exp(static_cast<double>(chooser_.log_probs(member)(static_cast<Index>(a), copy)));
-  }
-
- private:
-  nn::Mlp<float> net_;
-  SoftmaxPolicyChooser chooser_;
-  std::vector<const float*> members_;
-};
-
-}  // namespace
-
 std::unique_ptr<TeamPolicy> depaint_team_policy(const env::TaskConfig& task_config,
                                                 std::span<const std::vector<float>> thetas, bool mode_actions,
                                                 std::mt19937_64& rng) {
-  return std::make_unique<SoftmaxTeam>(env::task_shape(task_config), thetas, mode_actions, rng);
+  const env::TaskShape shape = env::task_shape(task_config);
+  return softmax_team_policy(policy_layer_sizes(shape.state_dim, shape.num_actions), shape.num_agents, thetas,
+                             mode_actions, rng);
 }
 
 EvaluationResult evaluate_team(const env::TaskConfig& task_config, const ProblemSettings& problem,

@@ -1,7 +1,11 @@
 #include "algo/team_policy.hpp"
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
+
+#include "nn/mlp.hpp"
 
 namespace depaint::algo {
 
@@ -33,6 +37,39 @@ std::vector<const float*> member_blocks(std::span<const std::vector<float>> thet
     members[j] = thetas[j].data() + j * params_per_member;  // decentralized execution: own block of own copy
   }
   return members;
+}
+
+namespace {
+
+class SoftmaxTeam final : public TeamPolicy {
+ public:
+  SoftmaxTeam(std::vector<int> layer_sizes, int num_agents, std::span<const std::vector<float>> thetas,
+              bool mode_actions, std::mt19937_64& rng)
+      : net_(std::move(layer_sizes)), chooser_(net_, rng) {
+    members_ = member_blocks(thetas, num_agents, net_.num_params());
+    chooser_.set_mode_actions(mode_actions);
+    chooser_.set_members(members_);
+  }
+  void choose(const Eigen::Ref<const Eigen::MatrixXf>& states, std::span<int> actions) override {
+    chooser_.choose(states, actions);
+  }
+  void probabilities(int member, int copy, std::span<double> out) const override {
+    for (std::size_t a = 0; a < out.size(); ++a)
+      out[a] = std::exp(static_cast<double>(chooser_.log_probs(member)(static_cast<Eigen::Index>(a), copy)));
+  }
+
+ private:
+  nn::Mlp<float> net_;
+  SoftmaxPolicyChooser chooser_;
+  std::vector<const float*> members_;
+};
+
+}  // namespace
+
+std::unique_ptr<TeamPolicy> softmax_team_policy(std::vector<int> layer_sizes, int num_agents,
+                                                std::span<const std::vector<float>> thetas, bool mode_actions,
+                                                std::mt19937_64& rng) {
+  return std::make_unique<SoftmaxTeam>(std::move(layer_sizes), num_agents, thetas, mode_actions, rng);
 }
 
 std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings,

@@ -61,6 +61,13 @@ class EvaluationBatch {
 std::vector<const float*> member_blocks(std::span<const std::vector<float>> thetas, int num_agents,
                                         Eigen::Index params_per_member);
 
+// A team of softmax MLPs of the given layer sizes over the whole state: member j draws from (or,
+// with mode_actions, takes the most probable action of) the policy in block j of copy j. DePAint's
+// and Safe Dec-PG's saved teams, and any learner whose members are such networks.
+std::unique_ptr<TeamPolicy> softmax_team_policy(std::vector<int> layer_sizes, int num_agents,
+                                                std::span<const std::vector<float>> thetas, bool mode_actions,
+                                                std::mt19937_64& rng);
+
 // The saved team of learner `settings.algorithm` as its spec builds it, acting by the spec's action rule.
 std::unique_ptr<TeamPolicy> make_team_policy(const LearnerSettings& settings,
                                              std::span<const std::vector<float>> thetas, std::mt19937_64& rng);
