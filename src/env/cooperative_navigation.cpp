@@ -45,8 +45,8 @@ class LandmarkController final : public Controller {
 //   u = (clamp(l_i) - p_i) - kDamping v_i + kRepulsion (kReach - r) / r (p_i - p_j)   [last term: r < kReach]
 // with j its nearest other agent at distance r and clamp() keeping the target kTargetInset inside
 // the box; `none` inside kDeadZone. Where p_i + kLookahead v_i is beyond box - kWallInset it
-// pushes inwards. The constants were chosen on episodes of seed 1 (n = 5), not on the
-// reported ones (seed 4242).
+// pushes inwards. The constants were chosen at n = 5 on episodes of the batched Python env, not
+// on `depaint eval`'s (docs/results.md, "The n = 5 bars are within reach").
 class SpreadController final : public Controller {
  public:
   static constexpr double kDeadZone = 0.05, kDamping = 0.2, kRepulsion = 2.0, kReach = 0.8, kTargetInset = 0.05,
