@@ -201,6 +201,11 @@ TEST(CliLearn, EvalController) {
   r = run_command(DEPAINT_BIN, "eval --controller nope");
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("random, landmark"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller spread --set agents=5 --episodes 10");  // no velocities
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("set env.observe_velocity = true"), std::string::npos) << r.output;
+  r = run_command(DEPAINT_BIN, "eval --controller spread --set agents=5 --set env.observe_velocity=true --episodes 10");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
   r = run_command(DEPAINT_BIN, "eval");
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }

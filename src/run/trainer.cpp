@@ -22,6 +22,7 @@
 #include "algo/learner.hpp"
 #include "algo/team_policy.hpp"
 #include "comm/in_process.hpp"
+#include "env/registry.hpp"
 #include "graph/mixing.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config_checks.hpp"
@@ -236,6 +237,10 @@ algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<s
 
 algo::EvaluationResult evaluate_controller(const io::RunConfig& config, const std::string& name, int episodes,
                                            std::uint64_t seed) {
+  const env::TaskSpec& spec = env::find_task(config.task.name);
+  if (const env::ControllerSpec* c = spec.controller(name); c != nullptr && c->unavailable_because)
+    if (const std::string why = c->unavailable_because(spec.complete(config.task.options)); !why.empty())
+      throw io::ConfigError("--controller " + name + ": " + why);
   const auto names = algo::controller_names(config.task);
   if (std::find(names.begin(), names.end(), name) == names.end()) {
     std::string known;
