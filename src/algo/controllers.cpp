@@ -36,19 +36,28 @@ std::vector<std::string> controller_names(const env::TaskConfig& task_config) {
   return names;
 }
 
-EvaluationResult evaluate_controller(const env::TaskConfig& task_config, const std::string& name, int horizon,
-                                     double peak_penalty, double gamma, int episodes, std::uint64_t seed) {
+std::string controller_refusal(const env::TaskConfig& task_config, const std::string& name) {
+  if (name == "random") return "";
   const env::TaskSpec& spec = env::find_task(task_config.name);
-  const env::ControllerSpec* scripted = name == "random" ? nullptr : spec.controller(name);
-  if (name != "random" && scripted == nullptr) {
+  const env::ControllerSpec* scripted = spec.controller(name);
+  if (scripted == nullptr) {
     std::string known;
     for (const auto& n : controller_names(task_config)) known += (known.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("controller \"" + name + "\" is not one of " + task_config.name + "'s: " + known);
+    return "controller \"" + name + "\" is not one of " + task_config.name + "'s: " + known;
   }
-  if (scripted != nullptr && scripted->unavailable_because) {
+  if (scripted->unavailable_because) {
     const std::string why = scripted->unavailable_because(spec.complete(task_config.options));
-    if (!why.empty()) throw std::invalid_argument("controller \"" + name + "\" cannot run here: " + why);
+    if (!why.empty()) return "controller \"" + name + "\" cannot run here: " + why;
   }
+  return "";
+}
+
+EvaluationResult evaluate_controller(const env::TaskConfig& task_config, const std::string& name, int horizon,
+                                     double peak_penalty, double gamma, int episodes, std::uint64_t seed) {
+  if (const std::string refusal = controller_refusal(task_config, name); !refusal.empty())
+    throw std::invalid_argument(refusal);
+  const env::TaskSpec& spec = env::find_task(task_config.name);
+  const env::ControllerSpec* scripted = name == "random" ? nullptr : spec.controller(name);
   ProblemSettings problem;
   problem.horizon = horizon;
   problem.peak_penalty = peak_penalty;

@@ -22,7 +22,6 @@
 #include "algo/learner.hpp"
 #include "algo/team_policy.hpp"
 #include "comm/in_process.hpp"
-#include "env/registry.hpp"
 #include "graph/mixing.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config_checks.hpp"
@@ -237,16 +236,8 @@ algo::EvaluationResult evaluate(const io::RunConfig& config, const std::vector<s
 
 algo::EvaluationResult evaluate_controller(const io::RunConfig& config, const std::string& name, int episodes,
                                            std::uint64_t seed) {
-  const env::TaskSpec& spec = env::find_task(config.task.name);
-  if (const env::ControllerSpec* c = spec.controller(name); c != nullptr && c->unavailable_because)
-    if (const std::string why = c->unavailable_because(spec.complete(config.task.options)); !why.empty())
-      throw io::ConfigError("--controller " + name + ": " + why);
-  const auto names = algo::controller_names(config.task);
-  if (std::find(names.begin(), names.end(), name) == names.end()) {
-    std::string known;
-    for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
-    throw io::ConfigError("--controller " + name + ": " + config.task.name + " has " + known);
-  }
+  if (const std::string refusal = algo::controller_refusal(config.task, name); !refusal.empty())
+    throw io::ConfigError("--controller: " + refusal);  // a config error (exit 2), not a failure
   return algo::evaluate_controller(config.task, name, config.problem.horizon, config.problem.peak_penalty,
                                    config.problem.gamma, episodes, seed);
 }
