@@ -200,6 +200,34 @@ TEST(Depaint, LambdaGrowsWhileTheConstraintIsViolatedAndStaysAtZeroWhenSatisfied
   }
 }
 
+// peak_penalty_factor scales the M of what the agents learn from, not of what they report: M = 20
+// with factor 2 learns exactly what M = 40 learns, and logs what M = 20 logs.
+TEST(Depaint, PeakPenaltyFactorScalesTheLearnedPenaltyNotTheReportedOne) {
+  testing::DepaintSetup forty = small_options(), twice = small_options(), twenty = small_options();
+  forty.peak_penalty = 40.0;
+  twice.peak_penalty = twenty.peak_penalty = 20.0;
+  twice.peak_penalty_factor = 2.0;
+  // 5 agents in the box, threshold 0.5 of J^C: peak violations and a violated average constraint.
+  TeamRun a = start(forty, 5, "ring", 0.5), b = start(twice, 5, "ring", 0.5), c = start(twenty, 5, "ring", 0.5);
+  ASSERT_GT(a.stats[0].peak_violation_rate, 0.0);  // else M would not matter
+  for (int t = 0; t < 3; ++t) {
+    a.stats.push_back(a.learner->iterate());
+    b.stats.push_back(b.learner->iterate());
+    c.stats.push_back(c.learner->iterate());
+  }
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ(0, std::memcmp(a.learner->theta(k).data(), b.learner->theta(k).data(),
+                             a.learner->theta(k).size() * sizeof(float)))
+        << "agent " << k;
+    EXPECT_EQ(a.learner->lambda(k), b.learner->lambda(k)) << "agent " << k;
+  }
+  EXPECT_NE(0, std::memcmp(b.learner->theta(0).data(), c.learner->theta(0).data(),
+                           b.learner->theta(0).size() * sizeof(float)));
+  // The initialisation's batch is the same for all three: b logs c's violation, not a's.
+  EXPECT_EQ(b.stats[0].constraint_violation, c.stats[0].constraint_violation);
+  EXPECT_LT(b.stats[0].constraint_violation, a.stats[0].constraint_violation);
+}
+
 TEST(Depaint, PrivateDualKeepsEachMultiplierToItsOwnConstraint) {
   testing::DepaintSetup o = small_options();
   o.private_dual = true;

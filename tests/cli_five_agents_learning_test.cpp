@@ -3,7 +3,8 @@
 // result at a small budget). Both on a ring, one thread, on the file's n = 5 task (velocities
 // and the nearest agent's offset in the state, so the margin is the learner's settings', not
 // the sensors'), scored like docs/results.md: sampled actions (the stochastic policies that
-// were trained), M = 20 (the file trains at 5 agents with M = 40), here on 200 episodes.
+// were trained), M = 20 (at 5 agents the file learns with twice M but reports at M), here on
+// 200 episodes.
 // The budget is 2.0M agent-environment steps: the file's B = 80 at 5 agents for 250 iterations,
 // the paper's B = 10 for 2007. Measured with these commands (objective, violation, peak rate):
 //   seed   shipped file                 paper's settings

@@ -253,9 +253,11 @@ void Depaint::sample_and_estimate(Agent& a, double weight) {
   const RolloutBuffer& batch = a.batch;
   for (std::size_t k = 0; k < samples; ++k) a.reward[k] = batch.reward[k * n + a.id];
   penalised_utility(batch, a.id, a.constraint, problem_.peak_penalty, a.chat);
-  a.figures = agent_figures(batch, a.id, a.constraint, gamma, a.chat);
-  // Without the fold (Safe Dec-PG as its paper states it) the agent learns from C alone.
-  if (!variant_.fold_peak) penalised_utility(batch, a.id, a.constraint, 0.0, a.chat);
+  a.figures = agent_figures(batch, a.id, a.constraint, gamma, a.chat);  // logged at the problem's M
+  // What the agent learns from: Chat with factor x M, or C alone without the fold (Safe Dec-PG as its
+  // paper states it).
+  const double learned_penalty = variant_.fold_peak ? problem_.peak_penalty * options_.peak_penalty_factor : 0.0;
+  if (learned_penalty != problem_.peak_penalty) penalised_utility(batch, a.id, a.constraint, learned_penalty, a.chat);
 
   // 2. Critics: TD(0) regression, full batch, Adam. Then their values for the advantages.
   auto fit_and_evaluate = [&](VectorXf& params, nn::Adam<float>& adam, const std::vector<double>& x,

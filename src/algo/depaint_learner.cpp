@@ -53,6 +53,8 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("lambda_init", &O::lambda_init, at_least(0), "initial Lagrange multiplier"),
       float_option("lambda_max", &O::lambda_max, at_least(0),
                    "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"),
+      float_option("peak_penalty_factor", &O::peak_penalty_factor, at_least(0),
+                   "the utilities it learns from use factor x peak_penalty; its figures use peak_penalty"),
       // Beyond the paper (docs/algorithm.md): every default is the paper's DePAint.
       word_option("step_rule", &O::step_rule,
                   {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}, {"natural", StepRule::kNatural}},

@@ -35,6 +35,10 @@ struct DepaintOptions {
   bool private_dual = false;  // lambda_i updated locally from vhat_i, never exchanged
   double lambda_init = 0.0;
   double lambda_max = 0.0;  // projection set Lambda = [0, lambda_max]; 0 = [0, inf)
+  // The utilities DePAint learns from use peak_penalty_factor x M (Chat = C - factor M 1[K < k]);
+  // every figure it logs or reports uses the problem's M, so runs trained with another factor are
+  // scored like the others. 1: the paper's (one Chat for both).
+  double peak_penalty_factor = 1.0;
   // Options beyond the paper (docs/algorithm.md, "Beyond the paper"). Each
   // default leaves the paper's DePAint bit-identical; each acts only on the agent's
   // own quantities, so nothing new is exchanged.
