@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "algo/depaint.hpp"
+#include "algo/figures.hpp"
 #include "algo/rollout.hpp"
 #include "comm/in_process.hpp"
 #include "graph/mixing.hpp"
@@ -226,6 +227,44 @@ TEST(Depaint, PeakPenaltyFactorScalesTheLearnedPenaltyNotTheReportedOne) {
   // The initialisation's batch is the same for all three: b logs c's violation, not a's.
   EXPECT_EQ(b.stats[0].constraint_violation, c.stats[0].constraint_violation);
   EXPECT_LT(b.stats[0].constraint_violation, a.stats[0].constraint_violation);
+}
+
+// The ramp against the indicator on hand-set margins (k = 0, M = 10, ramp 0.1, C = 2): the full
+// penalty outside the box and on its edge's inner side only up to the ramp.
+TEST(Depaint, PeakRampIsTheIndicatorOutsideTheBoxAndFallsToZeroAcrossItsWidth) {
+  RolloutBuffer batch;
+  batch.resize(5, 1, 1, 1);
+  const std::vector<double> margins{-0.3, 0.0, 0.025, 0.1, 0.5};
+  for (std::size_t k = 0; k < margins.size(); ++k) {
+    batch.peak_margin[k] = margins[k];
+    batch.utility[k] = 2.0;
+    batch.alive[k] = 1;
+  }
+  batch.alive[4] = 0;  // not alive: 0 whatever the margin
+  env::AgentConstraint constraint;
+  constraint.has_average = true;
+  constraint.peak_threshold = 0.0;
+  std::vector<double> indicator(5), ramp(5);
+  penalised_utility(batch, 0, constraint, 10.0, indicator);
+  ramped_penalised_utility(batch, 0, constraint, 10.0, 0.1, ramp);
+  const std::vector<double> expected_indicator{-8.0, 2.0, 2.0, 2.0, 0.0}, expected_ramp{-8.0, -8.0, -5.5, 2.0, 0.0};
+  for (std::size_t k = 0; k < 5; ++k) {
+    EXPECT_DOUBLE_EQ(indicator[k], expected_indicator[k]) << k;
+    EXPECT_DOUBLE_EQ(ramp[k], expected_ramp[k]) << k;
+    EXPECT_LE(ramp[k], indicator[k]) << k;  // never milder than the indicator
+  }
+}
+
+// peak_ramp changes what the agents learn from, not what they log.
+TEST(Depaint, PeakRampChangesTheLearnedPenaltyNotTheReportedOne) {
+  testing::DepaintSetup indicator = small_options(), ramp = small_options();
+  ramp.peak_ramp = 0.1;
+  TeamRun a = start(indicator, 5, "ring", 0.5), b = start(ramp, 5, "ring", 0.5);
+  a.stats.push_back(a.learner->iterate());
+  b.stats.push_back(b.learner->iterate());
+  EXPECT_EQ(a.stats[0].constraint_violation, b.stats[0].constraint_violation);  // the same first batch
+  EXPECT_NE(0, std::memcmp(a.learner->theta(0).data(), b.learner->theta(0).data(),
+                           a.learner->theta(0).size() * sizeof(float)));
 }
 
 TEST(Depaint, PrivateDualKeepsEachMultiplierToItsOwnConstraint) {

@@ -59,6 +59,7 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.entropy_schedule, y.entropy_schedule);
   EXPECT_EQ(x.eta2_schedule, y.eta2_schedule);
   EXPECT_EQ(x.peak_penalty_factor, y.peak_penalty_factor);
+  EXPECT_EQ(x.peak_ramp, y.peak_ramp);
   EXPECT_EQ(x.eval_mode_actions, y.eval_mode_actions);
   EXPECT_EQ(x.diagnostics, y.diagnostics);
   EXPECT_EQ(x.consensus_error_every, y.consensus_error_every);
@@ -92,7 +93,7 @@ void expect_same_cmix(const depaint::algo::CmixOptions& x, const depaint::algo::
 
 // A new field without its line above: these sizes change and the check fails (x86-64 layouts).
 static_assert(sizeof(depaint::algo::ProblemSettings) == 40, "compare the new ProblemSettings field in expect_same");
-static_assert(sizeof(depaint::algo::DepaintOptions) == 256, "compare the new DepaintOptions field in expect_same");
+static_assert(sizeof(depaint::algo::DepaintOptions) == 264, "compare the new DepaintOptions field in expect_same");
 static_assert(sizeof(depaint::algo::CmixOptions) == 152, "compare the new CmixOptions field in expect_same");
 
 void expect_same(const RunConfig& a, const RunConfig& b) {
@@ -253,9 +254,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
   // 1: [depaint] consensus_error_every (issue 27); 5: issue 24's natural-gradient and STORM keys;
   // 2: issue 24's page_probability and eta2_schedule; 2: issue 24's env.observe_velocity and
-  // env.observe_nearest_agent; 1: issue 24's depaint.peak_penalty_factor. (39 top-level keys:
+  // env.observe_nearest_agent; 2: issue 24's depaint.peak_penalty_factor and peak_ramp. (39 top-level keys:
   // comm_spin_seconds, issue 27, is the 39th.)
-  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 2u + 1u);
+  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 2u + 2u);
 }
 
 TEST(Config, TeamSizeTablesApplyAtTheirSizeOnly) {

@@ -254,10 +254,13 @@ void Depaint::sample_and_estimate(Agent& a, double weight) {
   for (std::size_t k = 0; k < samples; ++k) a.reward[k] = batch.reward[k * n + a.id];
   penalised_utility(batch, a.id, a.constraint, problem_.peak_penalty, a.chat);
   a.figures = agent_figures(batch, a.id, a.constraint, gamma, a.chat);  // logged at the problem's M
-  // What the agent learns from: Chat with factor x M, or C alone without the fold (Safe Dec-PG as its
-  // paper states it).
+  // What the agent learns from: Chat with factor x M (with the indicator or its ramp), or C alone
+  // without the fold (Safe Dec-PG as its paper states it).
   const double learned_penalty = variant_.fold_peak ? problem_.peak_penalty * options_.peak_penalty_factor : 0.0;
-  if (learned_penalty != problem_.peak_penalty) penalised_utility(batch, a.id, a.constraint, learned_penalty, a.chat);
+  if (options_.peak_ramp > 0 && learned_penalty > 0)
+    ramped_penalised_utility(batch, a.id, a.constraint, learned_penalty, options_.peak_ramp, a.chat);
+  else if (learned_penalty != problem_.peak_penalty)
+    penalised_utility(batch, a.id, a.constraint, learned_penalty, a.chat);
 
   // 2. Critics: TD(0) regression, full batch, Adam. Then their values for the advantages.
   auto fit_and_evaluate = [&](VectorXf& params, nn::Adam<float>& adam, const std::vector<double>& x,

@@ -55,6 +55,9 @@ std::vector<LearnerOption> depaint_keys() {
                    "upper end of the dual set Lambda = [0, lambda_max] (0: unbounded)"),
       float_option("peak_penalty_factor", &O::peak_penalty_factor, at_least(0),
                    "the utilities it learns from use factor x peak_penalty; its figures use peak_penalty"),
+      float_option("peak_ramp", &O::peak_ramp, at_least(0),
+                   "> 0: it learns from the peak penalty's ramp of this width inside the margin, "
+                   "clamp((k + ramp - K)/ramp, 0, 1), not the indicator; its figures keep the indicator"),
       // Beyond the paper (docs/algorithm.md): every default is the paper's DePAint.
       word_option("step_rule", &O::step_rule,
                   {{"sgd", StepRule::kSgd}, {"adam", StepRule::kAdam}, {"natural", StepRule::kNatural}},

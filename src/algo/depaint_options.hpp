@@ -39,6 +39,9 @@ struct DepaintOptions {
   // every figure it logs or reports uses the problem's M, so runs trained with another factor are
   // scored like the others. 1: the paper's (one Chat for both).
   double peak_penalty_factor = 1.0;
+  // > 0: what it learns from replaces the indicator 1[K < k] by the ramp clamp((k + ramp - K) / ramp, 0, 1),
+  // a denser signal that is 1 wherever the indicator is (algo/figures.hpp); its figures keep the indicator.
+  double peak_ramp = 0.0;
   // Options beyond the paper (docs/algorithm.md, "Beyond the paper"). Each
   // default leaves the paper's DePAint bit-identical; each acts only on the agent's
   // own quantities, so nothing new is exchanged.

@@ -26,6 +26,17 @@ void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentCo
   }
 }
 
+void ramped_penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                              double peak_penalty, double ramp, std::vector<double>& chat) {
+  const int n = batch.num_agents;
+  for (std::size_t k = 0; k < chat.size(); ++k) {
+    const std::size_t idx = k * n + agent;
+    const double c = constraint.has_average ? batch.utility[idx] : 0.0;
+    const double depth = (constraint.peak_threshold + ramp - batch.peak_margin[idx]) / ramp;
+    chat[k] = batch.alive[k] ? c - peak_penalty * std::clamp(depth, 0.0, 1.0) : 0.0;
+  }
+}
+
 AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
                            std::span<const double> chat) {
   AgentFigures f;

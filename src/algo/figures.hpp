@@ -65,6 +65,12 @@ struct AgentFigures {
 void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
                        double peak_penalty, std::vector<double>& chat);
 
+// The same with the indicator replaced by a ramp of width `ramp` > 0 (a learner's surrogate, never
+// a reported figure): Chat_i = C_i - M * clamp((k_i + ramp - K_i) / ramp, 0, 1). The ramp is 1
+// wherever the indicator is, so a team that keeps the ramped constraint keeps the peak one too.
+void ramped_penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                              double peak_penalty, double ramp, std::vector<double>& chat);
+
 // Figures of agent `agent` in `batch`; `chat` is its penalised utility (penalised_utility).
 AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
                            std::span<const double> chat);
