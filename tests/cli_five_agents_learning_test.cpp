@@ -3,17 +3,17 @@
 // result at a small budget). Both on a ring, one thread, on the file's n = 5 task (velocities
 // and the nearest agent's offset in the state, so the margin is the learner's settings', not
 // the sensors'), scored like docs/results.md: sampled actions (the stochastic policies that
-// were trained), M = 20 (at 5 agents the file learns with twice M but reports at M), here on
-// 200 episodes.
+// were trained), M = 20 (at 5 agents the file learns with twice M and a ramp at the box's edge
+// but reports with M and the indicator), here on 200 episodes.
 // The budget is 2.0M agent-environment steps: the file's B = 80 at 5 agents for 250 iterations,
 // the paper's B = 10 for 2007. Measured with these commands (objective, violation, peak rate):
 //   seed   shipped file                 paper's settings
-//   0      -101.38, 5.58, 0.0094        -106.68, 5.55, 0.0092
-//   1      -100.86, 5.21, 0.0084        -106.71, 6.32, 0.0117
-//   2      -102.03, 5.73, 0.0099        -108.14, 5.39, 0.0084
-// The shipped file is ahead by 5.3-6.1 in objective at a violation within 0.34 of the
+//   0      -102.45, 5.70, 0.0095        -106.68, 5.55, 0.0092
+//   1      -102.75, 5.76, 0.0095        -106.71, 6.32, 0.0117
+//   2      -101.46, 5.55, 0.0091        -108.14, 5.39, 0.0084
+// The shipped file is ahead by 4.0-6.7 in objective at a violation within 0.16 of the
 // paper's (below it on seed 1). 70-82 s per run measured with other runs sharing the 2 cores.
-// Asserted on seed 0: ahead by at least 4.0 in objective (below every measured lead), with a
+// Asserted on seed 0: ahead by at least 3.0 in objective (below every measured lead), with a
 // violation at most 1.0 above the paper's.
 #include <gtest/gtest.h>
 
@@ -56,7 +56,7 @@ TEST(CliFiveAgentsLearning, ShippedFileBeatsThePapersSettingsAtTheSameSteps) {
   const double shipped_violation = shipped["constraint_violation"].get<double>();
   const double paper_violation = paper["constraint_violation"].get<double>();
   RecordProperty("objective", std::to_string(shipped_objective) + " vs " + std::to_string(paper_objective));
-  EXPECT_GE(shipped_objective, paper_objective + 4.0)
+  EXPECT_GE(shipped_objective, paper_objective + 3.0)
       << "shipped " << shipped_objective << ", paper " << paper_objective;
   EXPECT_LE(shipped_violation, paper_violation + 1.0)
       << "shipped " << shipped_violation << ", paper " << paper_violation;
