@@ -246,7 +246,7 @@ TEST(Depaint, PeakRampIsTheIndicatorOutsideTheBoxAndFallsToZeroAcrossItsWidth) {
   constraint.peak_threshold = 0.0;
   std::vector<double> indicator(5), ramp(5);
   penalised_utility(batch, 0, constraint, 10.0, indicator);
-  ramped_penalised_utility(batch, 0, constraint, 10.0, 0.1, ramp);
+  penalised_utility(batch, 0, constraint, 10.0, ramp, 0.1);
   const std::vector<double> expected_indicator{-8.0, 2.0, 2.0, 2.0, 0.0}, expected_ramp{-8.0, -8.0, -5.5, 2.0, 0.0};
   for (std::size_t k = 0; k < 5; ++k) {
     EXPECT_DOUBLE_EQ(indicator[k], expected_indicator[k]) << k;

@@ -257,10 +257,9 @@ void Depaint::sample_and_estimate(Agent& a, double weight) {
   // What the agent learns from: Chat with factor x M (with the indicator or its ramp), or C alone
   // without the fold (Safe Dec-PG as its paper states it).
   const double learned_penalty = variant_.fold_peak ? problem_.peak_penalty * options_.peak_penalty_factor : 0.0;
-  if (options_.peak_ramp > 0 && learned_penalty > 0)
-    ramped_penalised_utility(batch, a.id, a.constraint, learned_penalty, options_.peak_ramp, a.chat);
-  else if (learned_penalty != problem_.peak_penalty)
-    penalised_utility(batch, a.id, a.constraint, learned_penalty, a.chat);
+  const double ramp = learned_penalty > 0 ? options_.peak_ramp : 0.0;
+  if (learned_penalty != problem_.peak_penalty || ramp > 0)
+    penalised_utility(batch, a.id, a.constraint, learned_penalty, a.chat, ramp);
 
   // 2. Critics: TD(0) regression, full batch, Adam. Then their values for the advantages.
   auto fit_and_evaluate = [&](VectorXf& params, nn::Adam<float>& adam, const std::vector<double>& x,

@@ -16,24 +16,16 @@ NonFiniteError::NonFiniteError(int agent_, int iteration_, const std::string& qu
       quantity(quantity_) {}
 
 void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                       double peak_penalty, std::vector<double>& chat) {
+                       double peak_penalty, std::vector<double>& chat, double ramp) {
   const int n = batch.num_agents;
   for (std::size_t k = 0; k < chat.size(); ++k) {
     const std::size_t idx = k * n + agent;
     const double c = constraint.has_average ? batch.utility[idx] : 0.0;
-    const bool peak_broken = batch.peak_margin[idx] < constraint.peak_threshold;
-    chat[k] = batch.alive[k] ? c - (peak_broken ? peak_penalty : 0.0) : 0.0;
-  }
-}
-
-void ramped_penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                              double peak_penalty, double ramp, std::vector<double>& chat) {
-  const int n = batch.num_agents;
-  for (std::size_t k = 0; k < chat.size(); ++k) {
-    const std::size_t idx = k * n + agent;
-    const double c = constraint.has_average ? batch.utility[idx] : 0.0;
-    const double depth = (constraint.peak_threshold + ramp - batch.peak_margin[idx]) / ramp;
-    chat[k] = batch.alive[k] ? c - peak_penalty * std::clamp(depth, 0.0, 1.0) : 0.0;
+    const double margin = batch.peak_margin[idx];
+    const double penalty = ramp > 0
+                               ? peak_penalty * std::clamp((constraint.peak_threshold + ramp - margin) / ramp, 0.0, 1.0)
+                               : (margin < constraint.peak_threshold ? peak_penalty : 0.0);
+    chat[k] = batch.alive[k] ? c - penalty : 0.0;
   }
 }
 

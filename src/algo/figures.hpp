@@ -62,14 +62,11 @@ struct AgentFigures {
 };
 
 // Chat_i = C_i - M * 1[K_i < k_i] (eq. new_peak); C_i = 0 for an agent without average constraint.
-void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                       double peak_penalty, std::vector<double>& chat);
-
-// The same with the indicator replaced by a ramp of width `ramp` > 0 (a learner's surrogate, never
-// a reported figure): Chat_i = C_i - M * clamp((k_i + ramp - K_i) / ramp, 0, 1). The ramp is 1
+// With `ramp` > 0 the indicator becomes a ramp of that width (a learner's surrogate, never a
+// reported figure): Chat_i = C_i - M * clamp((k_i + ramp - K_i) / ramp, 0, 1). The ramp is 1
 // wherever the indicator is, so a team that keeps the ramped constraint keeps the peak one too.
-void ramped_penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
-                              double peak_penalty, double ramp, std::vector<double>& chat);
+void penalised_utility(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint,
+                       double peak_penalty, std::vector<double>& chat, double ramp = 0.0);
 
 // Figures of agent `agent` in `batch`; `chat` is its penalised utility (penalised_utility).
 AgentFigures agent_figures(const RolloutBuffer& batch, int agent, const env::AgentConstraint& constraint, double gamma,
