@@ -3,6 +3,7 @@
 // message sizes of the spec, and the non-finite guard.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -252,6 +253,27 @@ TEST(Depaint, PeakRampIsTheIndicatorOutsideTheBoxAndFallsToZeroAcrossItsWidth) {
     EXPECT_DOUBLE_EQ(indicator[k], expected_indicator[k]) << k;
     EXPECT_DOUBLE_EQ(ramp[k], expected_ramp[k]) << k;
     EXPECT_LE(ramp[k], indicator[k]) << k;  // never milder than the indicator
+  }
+}
+
+// credit = own: agent k's estimate carries its advantages in member k's block only; the paper's
+// team credit fills every block. Read on the momentum estimate (what the tracking mixes), at the
+// initialisation and at a step with momentum.
+TEST(Depaint, OwnCreditFillsOnlyTheAgentsOwnMemberBlock) {
+  for (Credit credit : {Credit::kTeam, Credit::kOwn}) {
+    testing::DepaintSetup o = small_options();
+    o.credit = credit;
+    TeamRun r = start(o, 3, "ring");
+    const std::size_t p = r.learner->theta(0).size() / 3;
+    for (int t = 0; t < 2; ++t) {
+      r.learner->iterate();
+      for (int k = 0; k < 3; ++k)
+        for (int j = 0; j < 3; ++j) {
+          const auto u = r.learner->momentum_estimate(k).subspan(j * p, p);
+          const bool zero = std::all_of(u.begin(), u.end(), [](float v) { return v == 0.0f; });
+          EXPECT_EQ(zero, credit == Credit::kOwn && j != k) << "iteration " << t << ", agent " << k << ", member " << j;
+        }
+    }
   }
 }
 

@@ -53,6 +53,7 @@ void expect_same_depaint(const depaint::algo::DepaintOptions& x, const depaint::
   EXPECT_EQ(x.recursive_estimator, y.recursive_estimator);
   EXPECT_EQ(x.storm_c, y.storm_c);
   EXPECT_EQ(x.page_probability, y.page_probability);
+  EXPECT_EQ(x.credit, y.credit);
   EXPECT_EQ(x.normalize_advantages, y.normalize_advantages);
   EXPECT_EQ(x.entropy_coef, y.entropy_coef);
   EXPECT_EQ(x.eta1_schedule, y.eta1_schedule);
@@ -199,10 +200,12 @@ TEST(Config, ShortAliasesInSet) {
 }
 
 TEST(Config, FullKeysAndQuotedStringsInSet) {
-  const RunConfig c = parse_config("", "t",
-                                   {"depaint.batch=7", "env.name=predator_prey", "depaint.advantage=\"gae\"",
-                                    " horizon = 25 ", "topology=file:graphs/my ring.txt", "eta1=1e-4"});
+  const RunConfig c =
+      parse_config("", "t",
+                   {"depaint.batch=7", "env.name=predator_prey", "depaint.advantage=\"gae\"", " horizon = 25 ",
+                    "topology=file:graphs/my ring.txt", "eta1=1e-4", "depaint.credit=\"own\""});
   EXPECT_EQ(depaint_of(c).batch, 7);
+  EXPECT_EQ(depaint_of(c).credit, depaint::algo::Credit::kOwn);
   EXPECT_EQ(c.task.name, "predator_prey");
   EXPECT_EQ(depaint_of(c).advantage, depaint::algo::Advantage::kGae);
   EXPECT_EQ(c.problem.horizon, 25);
@@ -254,9 +257,9 @@ TEST(Config, EveryKeyHasAUniqueAliasOrIsTopLevel) {
   // 14: [safe_dec_pg]; 2 x 17: [mappo_lagrangian] and [ippo_lagrangian]; 5: multi_goal's own keys and reward_mode;
   // 1: [depaint] consensus_error_every (issue 27); 5: issue 24's natural-gradient and STORM keys;
   // 2: issue 24's page_probability and eta2_schedule; 2: issue 24's env.observe_velocity and
-  // env.observe_nearest_agent; 2: issue 24's depaint.peak_penalty_factor and peak_ramp. (39 top-level keys:
-  // comm_spin_seconds, issue 27, is the 39th.)
-  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 2u + 2u);
+  // env.observe_nearest_agent; 2: issue 24's depaint.peak_penalty_factor and peak_ramp; 1: issue 24's
+  // depaint.credit. (39 top-level keys: comm_spin_seconds, issue 27, is the 39th.)
+  EXPECT_EQ(ref.size(), 39u + 9u + 10u + 24u + 14u + 2u * 17u + 5u + 1u + 5u + 2u + 2u + 2u + 1u);
 }
 
 TEST(Config, TeamSizeTablesApplyAtTheirSizeOnly) {

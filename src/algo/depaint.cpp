@@ -333,9 +333,12 @@ void Depaint::sample_and_estimate(Agent& a, double weight) {
     for (int j = 0; j < n; ++j)
       for (std::size_t k = 0; k < samples; ++k) joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
   };
+  // credit = own: only member a.id's block of the estimate is computed; the other members' stay zero.
+  const bool own_credit = options_.credit == Credit::kOwn;
   auto accumulate_gradient = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
     pool_->parallel_for(n, [&](int j) {
       grad.segment(j * p, p).setZero();
+      if (own_credit && j != a.id) return;
       nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(), a.logits_grad[j]);
       if (options_.entropy_coef > 0)  // + coef * grad of the mean entropy (nn/categorical.hpp)
         nn::add_weighted_entropy_grad<float>(lp[j], a.entropy_weight.data(), a.logits_grad[j]);

@@ -80,6 +80,9 @@ std::vector<LearnerOption> depaint_keys() {
       float_option("storm_c", &O::storm_c, above(0), "recursive_estimator = storm: a_t = min(1, storm_c t^(-2/3))"),
       float_option("page_probability", &O::page_probability, half_open_above(0, 1),
                    "recursive_estimator = page: probability that an iteration's estimate is the fresh one alone"),
+      word_option("credit", &O::credit, {{"team", Credit::kTeam}, {"own", Credit::kOwn}},
+                  "members' blocks of an agent's policy-gradient estimate that carry its advantages: team (every "
+                  "member's, the paper's) | own (its own member's only, the others' zero)"),
       bool_option("normalize_advantages", &O::normalize_advantages,
                   "scale A^R and A^C each to mean 0 and standard deviation 1 over the batch"),
       float_option("entropy_coef", &O::entropy_coef, at_least(0),

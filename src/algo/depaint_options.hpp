@@ -16,6 +16,10 @@ enum class Estimator { kMomentum, kStorm, kPage };
 // How a rate changes over the run: kConstant, or kLinear from its value at
 // iteration 1 down to 1/T of it at iteration T (factor 1 - (t - 1) / T).
 enum class Schedule { kConstant, kLinear };
+// Which members' blocks of agent i's policy-gradient estimate carry its advantages: kTeam, every
+// member's (the paper's: the gradient of L_i in the whole team's parameters), or kOwn, member i's
+// only (docs/algorithm.md, "credit = own").
+enum class Credit { kTeam, kOwn };
 
 struct DepaintOptions {
   // T, H, gamma, M, the seed and the threads are the problem's (algo/problem.hpp).
@@ -60,6 +64,9 @@ struct DepaintOptions {
   // page_probability, else the recursion runs alone (a_t = 0); one coin per iteration for the whole team,
   // drawn from the run's seed. Its mean weight equals the momentum's at page_probability = beta.
   double page_probability = 0.2;
+  // kOwn: agent i's estimates at theta^t and theta^(t-1) keep member i's block only, the others' zero
+  // (not computed): each member then ascends its own agent's Lagrangian, with less noise from the others'.
+  Credit credit = Credit::kTeam;
   bool normalize_advantages = false;                // A^R and A^C each to mean 0, std 1 over the batch's alive steps
   double entropy_coef = 0.0;                        // + coef * grad of the policies' mean entropy in u (and ubar)
   Schedule eta1_schedule = Schedule::kConstant;     // of eta1 (the initialisation's eta1_init is not scheduled)
