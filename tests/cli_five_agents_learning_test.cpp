@@ -4,17 +4,19 @@
 // and the nearest agent's offset in the state, so the margin is the learner's settings', not
 // the sensors'), scored like docs/results.md: sampled actions (the stochastic policies that
 // were trained), M = 20 (at 5 agents the file learns with twice M and a ramp at the box's edge
-// but reports with M and the indicator), here on 200 episodes.
+// but reports with M and the indicator, and each agent's estimate moves its own member only:
+// depaint.credit = "own"), here on 200 episodes.
 // The budget is 2.0M agent-environment steps: the file's B = 80 at 5 agents for 250 iterations,
-// the paper's B = 10 for 2007. Measured with these commands (objective, violation, peak rate):
+// the paper's B = 10 for 2007. Measured with these commands (objective, violation, peak rate;
+// 2026-12-25, an AMD EPYC of CPU family 26: with -march=native the bits are the machine's):
 //   seed   shipped file                 paper's settings
-//   0      -102.45, 5.70, 0.0095        -106.68, 5.55, 0.0092
-//   1      -102.75, 5.76, 0.0095        -106.71, 6.32, 0.0117
-//   2      -101.46, 5.55, 0.0091        -108.14, 5.39, 0.0084
-// The shipped file is ahead by 4.0-6.7 in objective at a violation within 0.16 of the
-// paper's (below it on seed 1). 70-82 s per run measured with other runs sharing the 2 cores.
-// Asserted on seed 0: ahead by at least 3.0 in objective (below every measured lead), with a
-// violation at most 1.0 above the paper's.
+//   0      -98.39, 4.40, 0.0049         -106.32, 5.92, 0.0102
+//   1      -96.40, 4.04, 0.0040         -105.88, 4.66, 0.0062
+//   2      -97.61, 4.19, 0.0042         -107.33, 5.97, 0.0097
+// The shipped file is ahead by 7.9-9.7 in objective with a violation 0.6-1.8 below the
+// paper's (before credit = "own": ahead by 4.0-6.7 at a violation within 0.16 of it).
+// Asserted on seed 0: ahead by at least 5.0 in objective (below every measured lead), with a
+// violation no higher than the paper's.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -56,10 +58,9 @@ TEST(CliFiveAgentsLearning, ShippedFileBeatsThePapersSettingsAtTheSameSteps) {
   const double shipped_violation = shipped["constraint_violation"].get<double>();
   const double paper_violation = paper["constraint_violation"].get<double>();
   RecordProperty("objective", std::to_string(shipped_objective) + " vs " + std::to_string(paper_objective));
-  EXPECT_GE(shipped_objective, paper_objective + 3.0)
+  EXPECT_GE(shipped_objective, paper_objective + 5.0)
       << "shipped " << shipped_objective << ", paper " << paper_objective;
-  EXPECT_LE(shipped_violation, paper_violation + 1.0)
-      << "shipped " << shipped_violation << ", paper " << paper_violation;
+  EXPECT_LE(shipped_violation, paper_violation) << "shipped " << shipped_violation << ", paper " << paper_violation;
 }
 
 }  // namespace
