@@ -1,6 +1,6 @@
 # MPI backend tests (only when MPI was found): each case runs mpirun from a script.
 # Root in CI needs the allow-run-as-root variables; --oversubscribe lets 5 ranks share 2 cores.
-foreach(case IN ITEMS "equal 3" "equal 5" equal_pursuit audit fault mismatch resume_in_process interrupt nonfinite
+foreach(case IN ITEMS "equal 3" "equal 5" "equal_own 3" equal_pursuit audit fault mismatch resume_in_process interrupt nonfinite
                       "equal_lossy 3" "equal_lossy 5" async async_kill async_typed recovery
                       "safe_dec_pg_equal 3" safe_dec_pg_audit)
   string(REPLACE " " "_" name "mpi_${case}")

@@ -164,6 +164,16 @@ PY
     echo "ok: $n ranks equal the in-process run; $expect floats per agent per iteration"
     ;;
 
+  equal_own)
+    # depaint.credit = "own": each rank computes its own member's block only; still the same bits.
+    n=$1
+    train_ip --set agents="$n" --set depaint.credit=own --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
+    train_mpi "$n" --set agents="$n" --set depaint.credit=own --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
+    same_metrics ip/metrics.csv mpi/metrics.csv
+    same_policy_payload ip/policy.bin mpi/policy.bin
+    echo "ok: $n ranks with credit = own equal the in-process run"
+    ;;
+
   equal_pursuit)
     # Predator-prey with scripted prey and the pursuit options: 3 learning predators.
     pp=(--set name=predator_prey --set predators=3 --set prey=2 --set scripted_prey=true
