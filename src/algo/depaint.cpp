@@ -333,12 +333,13 @@ void Depaint::sample_and_estimate(Agent& a, double weight) {
     for (int j = 0; j < n; ++j)
       for (std::size_t k = 0; k < samples; ++k) joint[k] += lp[j](batch.actions[k * n + j], static_cast<Index>(k));
   };
-  // credit = own: only member a.id's block of the estimate is computed; the other members' stay zero.
+  // credit = own: only member a.id's block of the estimate is computed. The other members' blocks of
+  // u and ubar are zero from the constructor and nothing else writes them, so they are not cleared.
   const bool own_credit = options_.credit == Credit::kOwn;
   auto accumulate_gradient = [&](const VectorXf& theta, std::vector<Eigen::MatrixXf>& lp, VectorXf& grad) {
     pool_->parallel_for(n, [&](int j) {
-      grad.segment(j * p, p).setZero();
       if (own_credit && j != a.id) return;
+      grad.segment(j * p, p).setZero();
       nn::weighted_log_prob_grad<float>(lp[j], batch.actions.data() + j, n, a.weight.data(), a.logits_grad[j]);
       if (options_.entropy_coef > 0)  // + coef * grad of the mean entropy (nn/categorical.hpp)
         nn::add_weighted_entropy_grad<float>(lp[j], a.entropy_weight.data(), a.logits_grad[j]);
