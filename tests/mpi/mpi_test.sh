@@ -31,6 +31,7 @@ same_policy_payload() {
 }
 neighbours_ring() { local n=$1 i=$2; printf '%s\n' $(((i + n - 1) % n)) $(((i + 1) % n)) | sort -un; }
 
+credit=()  # equal_own: the credit option of its runs
 case $CASE in
   equal_lossy)
     # The link model (lost, late messages, stragglers, edges down) on 3 ranks equals the in-process run.
@@ -149,10 +150,14 @@ PY
     echo "ok: an abort under --enable-recovery leaves $records failure record(s) naming the error; a resume removes them"
     ;;
 
+  equal_own)
+    # depaint.credit = "own" (each rank computes its own member's block only): the same checks.
+    credit=(--set depaint.credit=own)
+    ;&
   equal)
     n=$1
-    train_ip --set agents="$n" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
-    train_mpi "$n" --set agents="$n" --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
+    train_ip --set agents="$n" "${credit[@]}" --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
+    train_mpi "$n" --set agents="$n" "${credit[@]}" --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
     same_metrics ip/metrics.csv mpi/metrics.csv
     same_policy_payload ip/policy.bin mpi/policy.bin
     # Rank 0 alone writes the team outputs; the others write nothing here.
@@ -161,17 +166,7 @@ PY
     d=$(d_of "$n")
     expect=$((2 * 2 * (d + 1)))
     grep -q "($expect per iteration)" mpi.log || { grep "# rank" mpi.log; fail "floats per iteration != $expect"; }
-    echo "ok: $n ranks equal the in-process run; $expect floats per agent per iteration"
-    ;;
-
-  equal_own)
-    # depaint.credit = "own": each rank computes its own member's block only; still the same bits.
-    n=$1
-    train_ip --set agents="$n" --set depaint.credit=own --out ip > ip.log 2>&1 || { cat ip.log; fail "in-process run"; }
-    train_mpi "$n" --set agents="$n" --set depaint.credit=own --out mpi > mpi.log 2>&1 || { cat mpi.log; fail "mpi run"; }
-    same_metrics ip/metrics.csv mpi/metrics.csv
-    same_policy_payload ip/policy.bin mpi/policy.bin
-    echo "ok: $n ranks with credit = own equal the in-process run"
+    echo "ok: $n ranks equal the in-process run${credit[*]:+ (${credit[*]})}; $expect floats per agent per iteration"
     ;;
 
   equal_pursuit)
